@@ -1,0 +1,65 @@
+"""Typed exceptions of gearfmu.
+
+Every error that a user can cause names what was wrong: the parameter, its value and the
+valid range (:class:`ParameterError`), or the physical state that ended a computation
+(:class:`BearingContactError`, :class:`IntegrationError`).
+"""
+from __future__ import annotations
+
+
+class GearfmuError(Exception):
+    """Base class of all gearfmu errors."""
+
+
+class ParameterError(GearfmuError, ValueError):
+    """A parameter is outside its valid range.
+
+    Attributes
+    ----------
+    name : str
+        Parameter name as in the public API (e.g. ``"clearance"``).
+    value : object
+        The rejected value.
+    valid : str
+        Human-readable valid range, e.g. ``"> 0"`` or ``"0 <= zeta_g < 1"``.
+    """
+
+    def __init__(self, name: str, value, valid: str, unit: str = ""):
+        self.name = name
+        self.value = value
+        self.valid = valid
+        self.unit = unit
+        u = f" {unit}" if unit else ""
+        super().__init__(f"parameter {name!r} = {value!r}{u} is invalid; valid range: {valid}")
+
+
+class BearingContactError(GearfmuError):
+    """The journal touches the sleeve (eccentricity ratio >= 1): the film model ends there.
+
+    Attributes
+    ----------
+    eps : float
+        Eccentricity ratio reached.
+    state : dict
+        Bearing state at which contact was detected (SI: x, y [m], vx, vy [m/s], spin [rad/s];
+        optionally the time and which bearing).
+    """
+
+    def __init__(self, eps: float, state: dict | None = None, where: str = "journal bearing"):
+        self.eps = float(eps)
+        self.state = dict(state or {})
+        self.where = where
+        details = ", ".join(f"{k}={v:.6g}" if isinstance(v, float) else f"{k}={v}"
+                            for k, v in self.state.items())
+        super().__init__(
+            f"{where}: journal contact, eccentricity ratio eps = {self.eps:.6g} >= 1"
+            + (f" ({details})" if details else "")
+            + "; the film-force model is valid only for eps < 1")
+
+
+class IntegrationError(GearfmuError):
+    """The time integrator could not proceed (step size underflow, too many steps, non-finite state)."""
+
+    def __init__(self, message: str, t: float | None = None):
+        self.t = t
+        super().__init__(message if t is None else f"{message} (at t = {t:.9g} s)")

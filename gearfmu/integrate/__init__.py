@@ -1,0 +1,156 @@
+"""Adaptive DOP853 integration of gearfmu's models with exactly restorable state.
+
+:class:`Integrator` is the Python handle over the numba loop in :mod:`.dop853`: it owns the
+integrator state ``(t, y, h)``, which :meth:`Integrator.get_state` / :meth:`set_state` save and
+restore exactly (a restored run replays bit for bit).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import IntegrationError
+from . import dop853
+from .dop853 import STATUS_TEXT
+
+__all__ = ["Integrator", "IntegratorState", "Event", "StepResult", "STATUS_TEXT"]
+
+
+@dataclass(frozen=True)
+class IntegratorState:
+    """Everything that determines the future of an integration: time, state, next step size."""
+
+    t: float
+    y: np.ndarray
+    h: float
+
+    def copy(self):
+        return IntegratorState(self.t, self.y.copy(), self.h)
+
+
+@dataclass(frozen=True)
+class Event:
+    """Crossings of the hyperplane family ``a . y = c + k period`` (k integer; period 0: one plane).
+
+    direction: +1 counts crossings with ``a . y`` increasing, -1 decreasing, 0 both.
+    capacity: most crossings stored per :meth:`Integrator.advance` call (extra ones are counted).
+    """
+
+    a: np.ndarray
+    c: float = 0.0
+    period: float = 0.0
+    direction: int = 1
+    capacity: int = 100000
+
+
+@dataclass
+class StepResult:
+    status: int
+    t: float
+    t_out: np.ndarray
+    y_out: np.ndarray
+    t_events: np.ndarray
+    y_events: np.ndarray
+    n_events_total: int
+    n_accepted: int
+    n_rejected: int
+    n_fev: int
+
+    @property
+    def ok(self):
+        return self.status == dop853.OK
+
+    @property
+    def message(self):
+        return STATUS_TEXT.get(self.status, f"status {self.status}")
+
+
+_NO_EV_A = np.zeros(1)
+_NO_EV_T = np.zeros(0)
+_NO_EV_Y = np.zeros((0, 1))
+
+
+class Integrator:
+    """DOP853 integration of model ``model`` (id in :mod:`gearfmu.models.rhs`) with parameter
+    array ``p``, in the model's own (normalised) units.
+
+    Parameters
+    ----------
+    rtol, atol : float or (n,) array
+        Local error tolerances per component (``atol + rtol |y|``).
+    hmax : float
+        Largest step size.
+    max_steps : int
+        Most steps (accepted + rejected) per :meth:`advance` call.
+    """
+
+    def __init__(self, model: int, p, y0, t0: float = 0.0, *, rtol=1e-9, atol=1e-9,
+                 hmax: float = np.inf, max_steps: int = 10_000_000, h0: float = 0.0):
+        self.model = int(model)
+        self.p = np.ascontiguousarray(p, dtype=float)
+        y0 = np.array(y0, dtype=float)
+        n = y0.shape[0]
+        self.rtol = np.broadcast_to(np.asarray(rtol, dtype=float), (n,)).copy()
+        self.atol = np.broadcast_to(np.asarray(atol, dtype=float), (n,)).copy()
+        if np.any(self.atol <= 0) and np.any(self.rtol <= 0):
+            pass
+        if np.any(self.atol < 0) or np.any(self.rtol < 0) or np.any(self.atol + self.rtol <= 0):
+            raise ValueError("tolerances must be >= 0 and atol + rtol > 0 per component")
+        self.hmax = float(hmax)
+        self.max_steps = int(max_steps)
+        self.t = float(t0)
+        self.y = y0
+        self.h = float(h0)
+        self.n_accepted = 0
+        self.n_rejected = 0
+        self.n_fev = 0
+
+    @property
+    def n(self) -> int:
+        return self.y.shape[0]
+
+    def get_state(self) -> IntegratorState:
+        return IntegratorState(self.t, self.y.copy(), self.h)
+
+    def set_state(self, s: IntegratorState) -> None:
+        self.t = float(s.t)
+        self.y = np.array(s.y, dtype=float)
+        self.h = float(s.h)
+
+    def advance(self, t_end: float, t_out=None, event: Event | None = None) -> StepResult:
+        """Integrate to ``t_end``; returns outputs at ``t_out`` and event crossings.
+
+        On failure (``result.ok`` false) the integrator stays at the last accepted time
+        ``result.t`` with its state there; callers that need all-or-nothing semantics save
+        the state before and restore it.
+        """
+        t_out = np.ascontiguousarray(np.zeros(0) if t_out is None else t_out, dtype=float)
+        if t_out.size and (np.any(np.diff(t_out) < 0) or t_out[0] < self.t or t_out[-1] > t_end):
+            raise ValueError("t_out must be increasing and inside [t, t_end]")
+        y_out = np.empty((t_out.size, self.n))
+        if event is None:
+            ev_a, ev_c, ev_per, ev_dir = np.zeros(self.n), 0.0, 0.0, 0
+            t_ev, y_ev = _NO_EV_T, np.zeros((0, self.n))
+        else:
+            ev_a = np.ascontiguousarray(event.a, dtype=float)
+            ev_c, ev_per, ev_dir = float(event.c), float(event.period), int(event.direction)
+            t_ev = np.empty(event.capacity)
+            y_ev = np.empty((event.capacity, self.n))
+        y = self.y.copy()
+        st, t, h, nacc, nrej, nfev, nout, nev = dop853.integrate(
+            self.model, self.p, self.t, y, float(t_end), self.h, self.atol, self.rtol,
+            self.hmax, self.max_steps, t_out, y_out, ev_a, ev_c, ev_per, ev_dir, t_ev, y_ev)
+        self.t, self.y, self.h = t, y, h
+        self.n_accepted += nacc
+        self.n_rejected += nrej
+        self.n_fev += nfev
+        kept = min(nev, t_ev.shape[0])
+        return StepResult(st, t, t_out[:nout], y_out[:nout], t_ev[:kept].copy(), y_ev[:kept].copy(),
+                          nev, nacc, nrej, nfev)
+
+    def advance_or_raise(self, t_end, t_out=None, event=None) -> StepResult:
+        r = self.advance(t_end, t_out, event)
+        if not r.ok:
+            raise IntegrationError(f"integration stopped: {r.message}", r.t)
+        return r
