@@ -45,6 +45,8 @@ SAFETY = 0.9
 MIN_FACTOR = 0.2
 MAX_FACTOR = 10.0
 ERROR_EXPONENT = -1.0 / 8.0             # error estimator of order 7
+N_SCAN = 32         # dense-output samples scanned for the first switching-surface crossing
+GRAZE_TOL = 1e-10   # stage branch margins below -GRAZE_TOL signal an excursion in the step
 
 # status codes returned by integrate()
 OK = 0
@@ -62,9 +64,12 @@ STATUS_TEXT = {OK: "ok", CONTACT1: "journal contact in bearing 1 (eps >= 1)",
 
 
 @jit
-def _stages(model, p, t, y, h, K, ytmp, n):
+def _stages(model, p, t, y, h, K, ytmp, n, has_sw):
     """Stages 1..11 (K[0] = f(t, y) given) and K[12] = f(t+h, y_new); y_new in ytmp.
-    Returns the rhs status (non-zero: a stage state was invalid, e.g. journal contact)."""
+    Returns the rhs status (non-zero: a stage state was invalid, e.g. journal contact) and,
+    for a model with switching surfaces, the smallest branch margin over the stage states
+    (a negative value reveals an excursion off the frozen branch inside the step)."""
+    mmin = np.inf
     for s in range(1, N_STAGES):
         for i in range(n):
             acc = 0.0
@@ -73,13 +78,15 @@ def _stages(model, p, t, y, h, K, ytmp, n):
             ytmp[i] = y[i] + h * acc
         st = rhs(model, t + C[s] * h, ytmp, p, K[s])
         if st != 0:
-            return st
+            return st, mmin
+        if has_sw:
+            mmin = min(mmin, switch_value(model, t + C[s] * h, ytmp, p))
     for i in range(n):
         acc = 0.0
         for j in range(N_STAGES):
             acc += B[j] * K[j, i]
         ytmp[i] = y[i] + h * acc
-    return rhs(model, t + h, ytmp, p, K[N_STAGES])
+    return rhs(model, t + h, ytmp, p, K[N_STAGES]), mmin
 
 
 @jit
@@ -196,8 +203,8 @@ def _switch_root(model, p, t, h, F, y, ytmp, n):
     sa = 0.0
     xb = -1.0
     sb = 0.0
-    for k in range(1, 17):
-        x = k / 16.0
+    for k in range(1, N_SCAN + 1):
+        x = k / N_SCAN
         _interp(F, y, x, ytmp, n)
         s = switch_value(model, t + x * h, ytmp, p)
         if s < 0.0:
@@ -349,7 +356,7 @@ def _integrate(model, p, t0, y, t_end, h, atol, rtol, hmax, max_steps,
             return STEP_TOO_SMALL, t, h_prop, nacc, nrej, nfev, k_out, n_ev
         rejected = False
         while True:
-            st = _stages(model, p, t, y, h, K, ynew, n)
+            st, stage_margin = _stages(model, p, t, y, h, K, ynew, n, has_sw)
             nfev += N_STAGES
             if st != 0:
                 # a stage left the valid region (journal contact): retry smaller; if the
@@ -382,11 +389,14 @@ def _integrate(model, p, t0, y, t_end, h, atol, rtol, hmax, max_steps,
             if not math.isfinite(ynew[i]):
                 return NONFINITE, t, h, nacc, nrej, nfev, k_out, n_ev
         t_new = t_end if clipped else t + h
-        # a step leaving the frozen branch is truncated at the switching surface
+        # a step leaving the frozen branch is truncated at the switching surface; an
+        # excursion that leaves and re-enters inside the step (a grazing contact) shows in the
+        # stage states: then the dense output is scanned, and if the excursion is too short
+        # for the scan the step is halved
         dense_ok = False
         truncated = False
         xmax = 1.0
-        if has_sw and switch_value(model, t_new, ynew, p) < 0.0:
+        if has_sw and (switch_value(model, t_new, ynew, p) < 0.0 or stage_margin < -GRAZE_TOL):
             st = _dense(model, p, t, y, ynew, h, K, ytmp, F, n)
             nfev += 3
             if st != 0:
@@ -399,6 +409,10 @@ def _integrate(model, p, t0, y, t_end, h, atol, rtol, hmax, max_steps,
                 t_new = t + xs * h
                 _interp(F, y, xs, ynew, n)
                 clipped = False
+            elif xs < 0.0 and stage_margin < -GRAZE_TOL and h > 1e3 * min_step:
+                h *= 0.5
+                nrej += 1
+                continue
         # dense output, computed only when a requested output or an event lies in the step
         need_dense = k_out < n_out and t_out[k_out] < t_new
         g_new = 0.0
@@ -451,7 +465,7 @@ def _integrate(model, p, t0, y, t_end, h, atol, rtol, hmax, max_steps,
         t = t_new
         g_old = g_new
         nacc += 1
-        if truncated:
+        if truncated or (has_sw and switch_value(model, t, y, p) < 0.0):
             # restart on the new branch at the surface
             set_mode(model, t, y, p)
             st = rhs(model, t, y, p, K[0])
