@@ -1,6 +1,6 @@
 r"""Numba kernels of the journal-bearing film force (dimensionless, scalar, allocation free).
 
-Every kernel is ``@numba.njit(cache=True)``, uses scalar float64 ``math`` only, allocates
+Every kernel is compiled by ``gearfmu._jit.jit`` (numba, cached), uses scalar float64 ``math`` only, allocates
 nothing and raises nothing, so that the model kernels can call it from their own numba code.
 The plain-Python twin of each kernel is its ``.py_func``; the tests compare the two.
 
@@ -49,7 +49,7 @@ from __future__ import annotations
 
 import math
 
-import numba
+from .._jit import jit
 
 #: Kernel id of the finite-length impedance model (Childs, Moes & van Leeuwen 1977).
 FINITE = 0
@@ -59,7 +59,7 @@ SHORT = 1
 _HALF_PI = 0.5 * math.pi
 
 
-@numba.njit(cache=True)
+@jit
 def finite_force_nd(X, Y, Xd, Yd, Om, DL):
     r"""Finite-length impedance film force (Childs, Moes & van Leeuwen 1977), dimensionless.
 
@@ -155,7 +155,7 @@ def finite_force_nd(X, Y, Xd, Yd, Om, DL):
     return m * cphi, m * sphi
 
 
-@numba.njit(cache=True)
+@jit
 def short_force_nd(X, Y, Xd, Yd, Om, DL):
     r"""Short-bearing (Ocvirk) pi-film force, general dynamic form, dimensionless.
 
@@ -271,7 +271,7 @@ def short_force_nd(X, Y, Xd, Yd, Om, DL):
     return gr * cb - gt * sb, gr * sb + gt * cb
 
 
-@numba.njit(cache=True)
+@jit
 def film_force_nd(model, X, Y, Xd, Yd, Om, DL):
     """Film force of bearing model ``model`` (:data:`FINITE` or :data:`SHORT`), dimensionless.
 
