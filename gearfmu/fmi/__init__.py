@@ -1,0 +1,44 @@
+"""FMI 2.0 co-simulation infrastructure of gearfmu (over pythonfmu 0.7.0 and fmpy).
+
+Defining an FMU (a script in ``fmus/``, registered in
+:data:`gearfmu.fmi.build.REGISTERED_FMUS`)::
+
+    from gearfmu.fmi import FmuSlave, StepDiscard, input_, output, parameter
+
+    class Load(FmuSlave):
+        variables = (
+            input_("omega", "AngularVelocity", start=0.0, description="..."),
+            output("M", "Torque", depends_on=("omega",), description="..."),
+            parameter("M20", "Torque", start=21.14, min=-1e5, max=1e5, description="..."),
+        )
+
+        @property
+        def M(self):                 # direct feedthrough: computed when read
+            return self.M20
+
+Modules
+-------
+variables
+    The declarative variable table (:func:`parameter`, :func:`input_`, :func:`output`).
+units
+    Unit and quantity catalogues written into modelDescription.xml.
+slave
+    :class:`FmuSlave`: registration, FMI state machine, range checks, rollback, FMU state,
+    and the exception -> FMI status mapping.
+model_description
+    modelDescription.xml from the table.
+cbridge
+    The C shim that is the FMU binary (C hosts, fmi2Error statuses).
+build
+    :func:`~gearfmu.fmi.build.build_fmu`, :func:`~gearfmu.fmi.build.build_all`.
+numba_cache
+    A numba cache location shared by all extractions of an FMU.
+process
+    :func:`~gearfmu.fmi.process.exit_now` and friends: end a process that loaded FMUs
+    without the interpreter-exit abort.
+"""
+from .slave import FmuSlave, Mode, StepDiscard
+from .variables import Variable, VariableTable, input_, local, output, parameter
+
+__all__ = ["FmuSlave", "Mode", "StepDiscard", "Variable", "VariableTable", "input_",
+           "local", "output", "parameter"]

@@ -1,0 +1,375 @@
+/*
+ * gearfmu FMI 2.0 co-simulation shim: the binary of every gearfmu FMU on linux64.
+ *
+ * It stands in front of pythonfmu's export library (shipped next to it as
+ * PYTHONFMU_INNER) and fixes four things pythonfmu 0.7.0 cannot do itself:
+ *
+ * 1. C hosts. pythonfmu's library is not linked against libpython (undefined Py* symbols)
+ *    and hosts dlopen FMUs RTLD_LOCAL, so numpy's extension modules would not find the
+ *    interpreter. Before loading the inner library the shim dlopens libpython with
+ *    RTLD_GLOBAL (unless the host process already provides Python, e.g. fmpy).
+ *    The path of the build interpreter's libpython is compiled in (GEARFMU_LIBPYTHON),
+ *    with its soname as fallback (GEARFMU_LIBPYTHON_SONAME).
+ * 2. Statuses. pythonfmu maps every Python exception to fmi2Fatal and then frees the Python
+ *    slave, so a slave cannot return fmi2Error. The shim gives the inner library its own
+ *    logger, records the worst status logged during each call and returns
+ *    max(inner status, worst logged status). The Python slave logs with status fmi2Error
+ *    (or fmi2Discard / fmi2Warning) and returns normally; the host sees that status.
+ * 3. Logging. The inner library logs only while debug logging is on, so errors were lost
+ *    with loggingOn = fmi2False. The inner library always logs to the shim; the shim passes
+ *    on every message with status != fmi2OK, and fmi2OK messages when the host enabled debug
+ *    logging for their category. Messages are escaped ('%' -> "%%") because FMI loggers
+ *    treat the message as a printf format.
+ * 4. Exit. pythonfmu's library corrupts the heap when it is unloaded (see at_exit below),
+ *    which made processes abort at exit. The shim never unloads it and releases its state
+ *    at exit in an order that works.
+ *
+ * After the inner library returned fmi2Fatal its Python objects are gone: the shim refuses
+ * further calls on that instance and does not call the inner fmi2FreeInstance (which would
+ * release them a second time).
+ *
+ * The inner library, libpython and the shim itself stay loaded until the process exits:
+ * finalising and re-initialising an embedded Python with numpy loaded is not supported, and
+ * a host may load an FMU many times.
+ */
+#define _GNU_SOURCE
+#include <dlfcn.h>
+#include <pthread.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#ifndef GEARFMU_LIBPYTHON
+#define GEARFMU_LIBPYTHON ""
+#endif
+#ifndef GEARFMU_LIBPYTHON_SONAME
+#define GEARFMU_LIBPYTHON_SONAME ""
+#endif
+#ifndef PYTHONFMU_INNER
+#define PYTHONFMU_INNER "libpythonfmu-export.so"
+#endif
+
+#define EXPORT __attribute__((visibility("default")))
+
+/* ---- FMI 2.0 types (fmi2TypesPlatform.h, fmi2FunctionTypes.h; ABI is plain C) ---- */
+typedef void *fmi2Component;
+typedef void *fmi2ComponentEnvironment;
+typedef void *fmi2FMUstate;
+typedef unsigned int fmi2ValueReference;
+typedef double fmi2Real;
+typedef int fmi2Integer;
+typedef int fmi2Boolean;
+typedef char fmi2Char;
+typedef const fmi2Char *fmi2String;
+typedef char fmi2Byte;
+#define fmi2True 1
+#define fmi2False 0
+typedef enum { fmi2OK, fmi2Warning, fmi2Discard, fmi2Error, fmi2Fatal, fmi2Pending } fmi2Status;
+typedef enum { fmi2ModelExchange, fmi2CoSimulation } fmi2Type;
+typedef enum { fmi2DoStepStatus, fmi2PendingStatus, fmi2LastSuccessfulTime, fmi2Terminated } fmi2StatusKind;
+typedef void (*fmi2CallbackLogger)(fmi2ComponentEnvironment, fmi2String, fmi2Status, fmi2String, fmi2String, ...);
+typedef void *(*fmi2CallbackAllocateMemory)(size_t, size_t);
+typedef void (*fmi2CallbackFreeMemory)(void *);
+typedef void (*fmi2StepFinished)(fmi2ComponentEnvironment, fmi2Status);
+typedef struct {
+    fmi2CallbackLogger logger;
+    fmi2CallbackAllocateMemory allocateMemory;
+    fmi2CallbackFreeMemory freeMemory;
+    fmi2StepFinished stepFinished;
+    fmi2ComponentEnvironment componentEnvironment;
+} fmi2CallbackFunctions;
+
+/* ---- one instance ---- */
+typedef struct {
+    fmi2Component inner;
+    fmi2CallbackFunctions inner_cb; /* given to the inner library: our logger, env = this */
+    fmi2CallbackFunctions host_cb;  /* copy of the host's callbacks */
+    char *name;
+    int logging_on;
+    size_t n_categories;
+    char **categories;
+    fmi2Status worst; /* worst status logged during the current call */
+    int dead;         /* inner library returned fmi2Fatal */
+} Shim;
+
+/* ---- the forwarded functions: name, parameters, arguments for the inner call ---- */
+#define COMP fmi2Component c
+#define FORWARDED(X) \
+    X(fmi2SetupExperiment, (COMP, fmi2Boolean tolDef, fmi2Real tol, fmi2Real t0, fmi2Boolean stopDef, fmi2Real t1), (s->inner, tolDef, tol, t0, stopDef, t1)) \
+    X(fmi2EnterInitializationMode, (COMP), (s->inner)) \
+    X(fmi2ExitInitializationMode, (COMP), (s->inner)) \
+    X(fmi2Terminate, (COMP), (s->inner)) \
+    X(fmi2Reset, (COMP), (s->inner)) \
+    X(fmi2GetReal, (COMP, const fmi2ValueReference vr[], size_t n, fmi2Real v[]), (s->inner, vr, n, v)) \
+    X(fmi2GetInteger, (COMP, const fmi2ValueReference vr[], size_t n, fmi2Integer v[]), (s->inner, vr, n, v)) \
+    X(fmi2GetBoolean, (COMP, const fmi2ValueReference vr[], size_t n, fmi2Boolean v[]), (s->inner, vr, n, v)) \
+    X(fmi2GetString, (COMP, const fmi2ValueReference vr[], size_t n, fmi2String v[]), (s->inner, vr, n, v)) \
+    X(fmi2SetReal, (COMP, const fmi2ValueReference vr[], size_t n, const fmi2Real v[]), (s->inner, vr, n, v)) \
+    X(fmi2SetInteger, (COMP, const fmi2ValueReference vr[], size_t n, const fmi2Integer v[]), (s->inner, vr, n, v)) \
+    X(fmi2SetBoolean, (COMP, const fmi2ValueReference vr[], size_t n, const fmi2Boolean v[]), (s->inner, vr, n, v)) \
+    X(fmi2SetString, (COMP, const fmi2ValueReference vr[], size_t n, const fmi2String v[]), (s->inner, vr, n, v)) \
+    X(fmi2GetFMUstate, (COMP, fmi2FMUstate *st), (s->inner, st)) \
+    X(fmi2SetFMUstate, (COMP, fmi2FMUstate st), (s->inner, st)) \
+    X(fmi2FreeFMUstate, (COMP, fmi2FMUstate *st), (s->inner, st)) \
+    X(fmi2SerializedFMUstateSize, (COMP, fmi2FMUstate st, size_t *size), (s->inner, st, size)) \
+    X(fmi2SerializeFMUstate, (COMP, fmi2FMUstate st, fmi2Byte b[], size_t size), (s->inner, st, b, size)) \
+    X(fmi2DeSerializeFMUstate, (COMP, const fmi2Byte b[], size_t size, fmi2FMUstate *st), (s->inner, b, size, st)) \
+    X(fmi2GetDirectionalDerivative, (COMP, const fmi2ValueReference u[], size_t nu, const fmi2ValueReference z[], size_t nz, const fmi2Real dz[], fmi2Real dv[]), (s->inner, u, nu, z, nz, dz, dv)) \
+    X(fmi2SetRealInputDerivatives, (COMP, const fmi2ValueReference vr[], size_t n, const fmi2Integer order[], const fmi2Real v[]), (s->inner, vr, n, order, v)) \
+    X(fmi2GetRealOutputDerivatives, (COMP, const fmi2ValueReference vr[], size_t n, const fmi2Integer order[], fmi2Real v[]), (s->inner, vr, n, order, v)) \
+    X(fmi2DoStep, (COMP, fmi2Real t, fmi2Real h, fmi2Boolean noSetPrior), (s->inner, t, h, noSetPrior)) \
+    X(fmi2CancelStep, (COMP), (s->inner)) \
+    X(fmi2GetStatus, (COMP, const fmi2StatusKind k, fmi2Status *v), (s->inner, k, v)) \
+    X(fmi2GetRealStatus, (COMP, const fmi2StatusKind k, fmi2Real *v), (s->inner, k, v)) \
+    X(fmi2GetIntegerStatus, (COMP, const fmi2StatusKind k, fmi2Integer *v), (s->inner, k, v)) \
+    X(fmi2GetBooleanStatus, (COMP, const fmi2StatusKind k, fmi2Boolean *v), (s->inner, k, v)) \
+    X(fmi2GetStringStatus, (COMP, const fmi2StatusKind k, fmi2String *v), (s->inner, k, v))
+
+#define DECLARE_POINTER(name, params, args) static fmi2Status (*p_##name) params;
+FORWARDED(DECLARE_POINTER)
+static fmi2Component (*p_fmi2Instantiate)(fmi2String, fmi2Type, fmi2String, fmi2String,
+                                          const fmi2CallbackFunctions *, fmi2Boolean, fmi2Boolean);
+static void (*p_fmi2FreeInstance)(fmi2Component);
+static void (*p_finalize)(void); /* pythonfmu's finalizePythonInterpreter */
+
+/* ---- loading (once per process and shim copy) ---- */
+static pthread_mutex_t load_lock = PTHREAD_MUTEX_INITIALIZER;
+static int loaded = 0;
+static char load_error[2048] = "";
+
+static int try_load(const char *path) {
+    void *h = dlopen(path, RTLD_NOW | RTLD_LOCAL);
+    const char *missing = NULL;
+    if (!h) {
+        snprintf(load_error, sizeof load_error, "cannot load %s: %s", path, dlerror());
+        return 0;
+    }
+#define LOAD_POINTER(name, params, args) \
+    if (!(p_##name = (fmi2Status(*) params)dlsym(h, #name))) missing = #name;
+    FORWARDED(LOAD_POINTER)
+    p_fmi2Instantiate = dlsym(h, "fmi2Instantiate");
+    p_fmi2FreeInstance = dlsym(h, "fmi2FreeInstance");
+    if (!p_fmi2Instantiate) missing = "fmi2Instantiate";
+    if (!p_fmi2FreeInstance) missing = "fmi2FreeInstance";
+    if (missing) {
+        snprintf(load_error, sizeof load_error, "%s does not export %s", path, missing);
+        return 0; /* keep h loaded: unloading a half-initialised Python library is worse */
+    }
+    *(void **)&p_finalize = dlsym(h, "finalizePythonInterpreter");
+    return 1;
+}
+
+/* pythonfmu 0.7.0 keeps its interpreter state in a global std::shared_ptr that a static
+ * destructor releases at exit, and then its library destructor assigns to that destroyed
+ * shared_ptr again (use after free, seen with valgrind): the heap is corrupted and the host
+ * aborts later at exit ("corrupted double-linked list", "free(): corrupted unsorted
+ * chunks"), or at every unload of the library. So: never unload it, and at exit release the
+ * state through pythonfmu's own finalizePythonInterpreter() while the shared_ptr is still
+ * alive. This handler is registered after the inner library was loaded, so it runs before
+ * that library's static destructors. */
+static void at_exit(void) {
+    if (p_finalize) p_finalize();
+}
+
+/* Keep this shim mapped after the host's dlclose (RTLD_NODELETE): the at_exit handler must
+ * stay callable, and a reload of the same FMU then reuses the loaded libraries. */
+static void pin_self(void) {
+    Dl_info info;
+    if (dladdr((void *)&pin_self, &info) && info.dli_fname)
+        dlopen(info.dli_fname, RTLD_LAZY | RTLD_NOLOAD | RTLD_NODELETE);
+}
+
+static void load_python(void) {
+    /* A Python host (fmpy, a Python master) already has the interpreter in its global
+     * scope: loading a second libpython would be wrong. */
+    if (dlsym(RTLD_DEFAULT, "Py_IsInitialized")) return;
+    if (GEARFMU_LIBPYTHON[0] && dlopen(GEARFMU_LIBPYTHON, RTLD_NOW | RTLD_GLOBAL)) return;
+    if (GEARFMU_LIBPYTHON_SONAME[0] && dlopen(GEARFMU_LIBPYTHON_SONAME, RTLD_NOW | RTLD_GLOBAL)) return;
+    /* Not fatal here: loading the inner library then reports the undefined Py* symbols. */
+}
+
+/* Directory of this shared library, with a trailing '/', or "" if unknown. */
+static void own_directory(char *out, size_t size) {
+    Dl_info info;
+    out[0] = '\0';
+    if (dladdr((void *)&own_directory, &info) && info.dli_fname) {
+        char *real = realpath(info.dli_fname, NULL);
+        const char *p = real ? real : info.dli_fname;
+        const char *slash = strrchr(p, '/');
+        if (slash && (size_t)(slash - p + 2) <= size) {
+            memcpy(out, p, (size_t)(slash - p + 1));
+            out[slash - p + 1] = '\0';
+        }
+        free(real);
+    }
+}
+
+/* Resource location URI -> local path (file:///x or file:/x), "%20" -> ' '. */
+static void uri_to_path(const char *uri, char *out, size_t size) {
+    const char *p = uri ? uri : "";
+    size_t n = 0;
+    if (strncmp(p, "file://", 7) == 0) p += 7;
+    else if (strncmp(p, "file:", 5) == 0) p += 5;
+    for (; *p && n + 1 < size; ++p) {
+        if (p[0] == '%' && p[1] == '2' && p[2] == '0') { out[n++] = ' '; p += 2; }
+        else out[n++] = *p;
+    }
+    out[n] = '\0';
+}
+
+static int ensure_loaded(const char *resource_uri) {
+    char path[8192], dir[4096];
+    pthread_mutex_lock(&load_lock);
+    if (!loaded) {
+        load_python();
+        own_directory(dir, sizeof dir);
+        snprintf(path, sizeof path, "%s%s", dir, PYTHONFMU_INNER);
+        loaded = try_load(path);
+        if (!loaded) {
+            /* The host may have copied the binary elsewhere: use the extracted FMU. */
+            uri_to_path(resource_uri, dir, sizeof dir);
+            snprintf(path, sizeof path, "%s/../binaries/linux64/%s", dir, PYTHONFMU_INNER);
+            loaded = try_load(path);
+        }
+        if (loaded) {
+            pin_self();
+            atexit(at_exit);
+        }
+    }
+    pthread_mutex_unlock(&load_lock);
+    return loaded;
+}
+
+/* ---- logging ---- */
+static const char *default_category(fmi2Status status) {
+    static const char *names[] = {"logAll", "logStatusWarning", "logStatusDiscard",
+                                  "logStatusError", "logStatusFatal", "logAll"};
+    return (status >= fmi2OK && status <= fmi2Pending) ? names[status] : "logAll";
+}
+
+static int category_enabled(const Shim *s, const char *category) {
+    size_t i;
+    if (!s->logging_on) return 0;
+    if (s->n_categories == 0) return 1;
+    for (i = 0; i < s->n_categories; ++i)
+        if (strcmp(s->categories[i], "logAll") == 0 || (category && strcmp(s->categories[i], category) == 0))
+            return 1;
+    return 0;
+}
+
+static void host_log(const fmi2CallbackFunctions *cb, const char *name, fmi2Status status,
+                     const char *category, const char *message) {
+    size_t n = strlen(message), i, j = 0;
+    char *escaped;
+    if (!cb || !cb->logger) return;
+    escaped = malloc(2 * n + 1);
+    if (!escaped) return;
+    for (i = 0; i < n; ++i) {
+        if (message[i] == '%') escaped[j++] = '%';
+        escaped[j++] = message[i];
+    }
+    escaped[j] = '\0';
+    cb->logger(cb->componentEnvironment, name ? name : "", status,
+               (category && category[0]) ? category : default_category(status), escaped);
+    free(escaped);
+}
+
+/* The logger the inner library calls: pythonfmu passes the message as the format string
+ * with no arguments, so it is used verbatim. */
+static void shim_logger(fmi2ComponentEnvironment env, fmi2String instance, fmi2Status status,
+                        fmi2String category, fmi2String message, ...) {
+    Shim *s = (Shim *)env;
+    (void)instance;
+    if (!s || !message) return;
+    if (status > s->worst && status <= fmi2Fatal) s->worst = status;
+    if (status == fmi2OK && !category_enabled(s, category)) return;
+    host_log(&s->host_cb, s->name, status, category, message);
+}
+
+static int call_begin(Shim *s, const char *function) {
+    if (!s) return 0;
+    if (s->dead) {
+        char msg[256];
+        snprintf(msg, sizeof msg, "%s: the instance is unusable after an earlier fatal error;"
+                 " only fmi2FreeInstance is allowed", function);
+        host_log(&s->host_cb, s->name, fmi2Fatal, "logStatusFatal", msg);
+        return 0;
+    }
+    s->worst = fmi2OK;
+    return 1;
+}
+
+static fmi2Status call_end(Shim *s, fmi2Status status) {
+    if (status == fmi2Fatal) s->dead = 1;
+    return (s->worst > status && status != fmi2Pending) ? s->worst : status;
+}
+
+/* ---- exported FMI 2.0 functions ---- */
+#define DEFINE_FORWARD(name, params, args) \
+    EXPORT fmi2Status name params { \
+        Shim *s = (Shim *)c; \
+        if (!call_begin(s, #name)) return s ? fmi2Fatal : fmi2Error; \
+        return call_end(s, p_##name args); \
+    }
+FORWARDED(DEFINE_FORWARD)
+
+EXPORT const char *fmi2GetTypesPlatform(void) { return "default"; }
+EXPORT const char *fmi2GetVersion(void) { return "2.0"; }
+
+EXPORT fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String guid,
+                                     fmi2String resources, const fmi2CallbackFunctions *functions,
+                                     fmi2Boolean visible, fmi2Boolean loggingOn) {
+    Shim *s;
+    if (!ensure_loaded(resources)) {
+        host_log(functions, name, fmi2Fatal, "logStatusFatal", load_error);
+        return NULL;
+    }
+    s = calloc(1, sizeof *s);
+    if (!s) return NULL;
+    if (functions) s->host_cb = *functions;
+    s->name = strdup(name ? name : "");
+    s->logging_on = loggingOn;
+    s->inner_cb.logger = shim_logger;
+    s->inner_cb.allocateMemory = s->host_cb.allocateMemory;
+    s->inner_cb.freeMemory = s->host_cb.freeMemory;
+    s->inner_cb.stepFinished = NULL; /* not asynchronous */
+    s->inner_cb.componentEnvironment = s;
+    /* The inner library always logs to us; we filter (see the header comment). */
+    s->inner = p_fmi2Instantiate(name, type, guid, resources, &s->inner_cb, visible, fmi2True);
+    if (!s->inner) {
+        free(s->name);
+        free(s);
+        return NULL;
+    }
+    return s;
+}
+
+EXPORT void fmi2FreeInstance(fmi2Component c) {
+    Shim *s = (Shim *)c;
+    size_t i;
+    if (!s) return;
+    if (!s->dead) p_fmi2FreeInstance(s->inner);
+    for (i = 0; i < s->n_categories; ++i) free(s->categories[i]);
+    free(s->categories);
+    free(s->name);
+    free(s);
+}
+
+EXPORT fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingOn, size_t n,
+                                      const fmi2String categories[]) {
+    Shim *s = (Shim *)c;
+    size_t i;
+    if (!s) return fmi2Error;
+    for (i = 0; i < s->n_categories; ++i) free(s->categories[i]);
+    free(s->categories);
+    s->categories = NULL;
+    s->n_categories = 0;
+    s->logging_on = loggingOn;
+    if (n > 0 && categories) {
+        s->categories = calloc(n, sizeof *s->categories);
+        if (!s->categories) return fmi2Error;
+        for (i = 0; i < n; ++i) s->categories[i] = strdup(categories[i] ? categories[i] : "");
+        s->n_categories = n;
+    }
+    return fmi2OK;
+}

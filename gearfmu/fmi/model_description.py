@@ -1,0 +1,197 @@
+"""modelDescription.xml of a gearfmu FMU, written from the slave's variable table.
+
+pythonfmu 0.7.0 writes no units, min/max, type or unit definitions, no
+``ModelStructure/InitialUnknowns`` and no output dependencies, and its capability flags
+default to ``needsExecutionTool="true"``, ``canGetAndSetFMUstate="false"``. The build step
+replaces its XML with the one produced here: the GUID and generation time are kept from
+pythonfmu's file, everything else comes from the class (:class:`gearfmu.fmi.FmuSlave`) and
+its table, and the variable list is checked against pythonfmu's (same names, same value
+references).
+
+Element order follows the FMI 2.0 schema (``fmi2ModelDescription.xsd``): CoSimulation,
+UnitDefinitions, TypeDefinitions, LogCategories, DefaultExperiment, ModelVariables,
+ModelStructure.
+"""
+from __future__ import annotations
+
+import xml.etree.ElementTree as ET
+
+from pythonfmu import __version__ as _pythonfmu_version
+
+from .. import __version__ as _gearfmu_version
+from .units import quantity_of, unit_of
+from .variables import Variable
+
+__all__ = ["build_model_description", "rewrite_model_description", "ModelDescriptionError"]
+
+_BASE_ORDER = ("kg", "m", "s", "A", "K", "mol", "cd", "rad")
+
+
+class ModelDescriptionError(ValueError):
+    """pythonfmu's modelDescription does not match the slave class's table."""
+
+
+def _num(x) -> str:
+    return str(x) if isinstance(x, int) and not isinstance(x, bool) else repr(float(x))
+
+
+def _start_text(v: Variable) -> str:
+    if v.type == "Boolean":
+        return "true" if v.start else "false"
+    if v.type == "String":
+        return str(v.start)
+    return _num(v.start)
+
+
+def _scalar_variable(v: Variable, vr: int) -> ET.Element:
+    attrib = {"name": v.name, "valueReference": str(vr), "description": v.description,
+              "causality": v.causality, "variability": v.variability}
+    if v.causality != "input" and v.initial is not None:
+        attrib["initial"] = v.initial
+    sv = ET.Element("ScalarVariable", attrib)
+    typed = {}
+    if v.type == "Real":
+        if v.quantity:
+            typed["declaredType"] = v.quantity
+        typed["unit"] = v.unit
+        if v.display_unit:
+            typed["displayUnit"] = v.display_unit
+    if v.type in ("Real", "Integer"):
+        for key, bound in (("min", v.min), ("max", v.max)):
+            if bound is not None and abs(bound) != float("inf"):
+                typed[key] = _num(bound)
+        if v.nominal is not None:
+            typed["nominal"] = _num(v.nominal)
+    if v.start is not None:
+        typed["start"] = _start_text(v)
+    ET.SubElement(sv, v.type, typed)
+    return sv
+
+
+def _unit_definitions(names) -> ET.Element:
+    defs = ET.Element("UnitDefinitions")
+    for name in sorted(names):
+        unit = unit_of(name)
+        el = ET.SubElement(defs, "Unit", {"name": unit.name})
+        ET.SubElement(el, "BaseUnit", {k: str(unit.base[k]) for k in _BASE_ORDER
+                                       if unit.base.get(k)})
+        for display, factor in unit.display.items():
+            ET.SubElement(el, "DisplayUnit", {"name": display, "factor": repr(float(factor))})
+    return defs
+
+
+def _type_definitions(quantities) -> ET.Element:
+    defs = ET.Element("TypeDefinitions")
+    for name in sorted(quantities):
+        q = quantity_of(name)
+        el = ET.SubElement(defs, "SimpleType", {"name": q.name})
+        attrib = {"quantity": q.name, "unit": q.unit}
+        if q.display_unit:
+            attrib["displayUnit"] = q.display_unit
+        ET.SubElement(el, "Real", attrib)
+    return defs
+
+
+def build_model_description(cls, *, guid: str, generation_date: str) -> bytes:
+    """The complete modelDescription.xml (UTF-8 bytes) of an :class:`FmuSlave` subclass.
+
+    Parameters
+    ----------
+    cls : type
+        The slave class (its ``table``, ``description``, ``author``, ``version``,
+        ``default_experiment``, ``log_categories``).
+    guid, generation_date : str
+        Kept from pythonfmu's XML (the GUID is what the host passes to fmi2Instantiate).
+    """
+    table = cls.table
+    model = cls.__name__
+    root = ET.Element("fmiModelDescription", {k: v for k, v in (
+        ("fmiVersion", "2.0"), ("modelName", model), ("guid", guid),
+        ("description", cls.description or (cls.__doc__ or "").strip().split("\n")[0]),
+        ("author", cls.author), ("version", cls.version), ("copyright", cls.copyright),
+        ("license", cls.license),
+        ("generationTool", f"gearfmu {_gearfmu_version} (PythonFMU {_pythonfmu_version})"),
+        ("generationDateAndTime", generation_date),
+        ("variableNamingConvention", "structured")) if v})
+    ET.SubElement(root, "CoSimulation", {
+        "modelIdentifier": model,
+        "needsExecutionTool": "false",
+        "canHandleVariableCommunicationStepSize": "true",
+        "canInterpolateInputs": "false",
+        "maxOutputDerivativeOrder": "0",
+        "canRunAsynchronuously": "false",
+        "canBeInstantiatedOnlyOncePerProcess": "false",
+        "canNotUseMemoryManagementFunctions": "true",
+        "canGetAndSetFMUstate": "true",
+        "canSerializeFMUstate": "true",
+        "providesDirectionalDerivative": "false",
+    })
+    reals = [v for v in table if v.type == "Real"]
+    units = {v.unit for v in reals}
+    if units:
+        root.append(_unit_definitions(units))
+    quantities = {v.quantity for v in reals if v.quantity}
+    if quantities:
+        root.append(_type_definitions(quantities))
+    if cls.log_categories:
+        cats = ET.SubElement(root, "LogCategories")
+        for name, text in cls.log_categories.items():
+            ET.SubElement(cats, "Category", {"name": name, "description": text})
+    de = cls.default_experiment
+    if de is not None:
+        ET.SubElement(root, "DefaultExperiment", {k: _num(x) for k, x in (
+            ("startTime", de.start_time), ("stopTime", de.stop_time),
+            ("stepSize", de.step_size), ("tolerance", de.tolerance)) if x is not None})
+    mv = ET.SubElement(root, "ModelVariables")
+    for vr, v in enumerate(table):
+        mv.append(_scalar_variable(v, vr))
+    structure = ET.SubElement(root, "ModelStructure")
+    index = {v.name: i + 1 for i, v in enumerate(table)}  # 1-based ScalarVariable index
+    def unknown(parent, v, deps):
+        deps = [str(i) for i in sorted(deps)]
+        ET.SubElement(parent, "Unknown", {"index": str(index[v.name]),
+                                          "dependencies": " ".join(deps),
+                                          "dependenciesKind": " ".join(["dependent"] * len(deps))})
+
+    outputs = table.of("output")
+    if outputs:
+        node = ET.SubElement(structure, "Outputs")
+        for v in outputs:
+            unknown(node, v, {index[d] for d in v.depends_on})
+    # Initial unknowns: outputs computed during initialisation and calculated parameters.
+    # They may depend on the inputs they feed through and on every exact parameter.
+    params = {index[v.name] for v in table if v.causality == "parameter"}
+    unknowns = [v for v in table if v.causality == "calculatedParameter" or (
+        v.causality == "output" and v.initial in ("approx", "calculated"))]
+    if unknowns:
+        node = ET.SubElement(structure, "InitialUnknowns")
+        for v in unknowns:
+            unknown(node, v, {index[d] for d in v.depends_on or ()} | params)
+    ET.indent(root, space="  ")
+    return b'<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="utf-8") + b"\n"
+
+
+def rewrite_model_description(pythonfmu_xml: bytes, cls) -> bytes:
+    """Replace pythonfmu's modelDescription.xml by :func:`build_model_description`.
+
+    Parameters
+    ----------
+    pythonfmu_xml : bytes
+        The file pythonfmu wrote.
+    cls : type
+        The slave class the FMU was built from.
+
+    Raises
+    ------
+    ModelDescriptionError
+        pythonfmu's variables (names in value-reference order) differ from the table.
+    """
+    old = ET.fromstring(pythonfmu_xml)
+    theirs = [(int(sv.get("valueReference")), sv.get("name"))
+              for sv in old.iter("ScalarVariable")]
+    ours = [(vr, v.name) for vr, v in enumerate(cls.table)]
+    if sorted(theirs) != ours:
+        raise ModelDescriptionError(f"{cls.__name__}: pythonfmu registered {sorted(theirs)}, "
+                                    f"the table says {ours}")
+    return build_model_description(cls, guid=old.get("guid"),
+                                   generation_date=old.get("generationDateAndTime"))

@@ -1,0 +1,536 @@
+"""Base class of every gearfmu co-simulation slave (over :class:`pythonfmu.Fmi2Slave`).
+
+A subclass declares its variables in one table and writes the model in four hooks:
+
+>>> from gearfmu.fmi import FmuSlave, StepDiscard, input_, output, parameter
+>>> class Spinner(FmuSlave):
+...     '''A flywheel driven by a torque input.'''
+...     variables = (
+...         input_("M", "Torque", start=0.0, description="Driving torque"),
+...         output("omega", "AngularVelocity", depends_on=(), description="Speed"),
+...         parameter("I", "MomentOfInertia", start=0.1, min=1e-6, max=1e3,
+...                   description="Polar moment of inertia"),
+...     )
+...     hidden_state = ("phi",)            # saved/restored with the FMU state
+...     def setup(self):                   # after construction: allocate hidden state
+...         self.phi = 0.0
+...     def initialize(self):              # after the parameters were checked
+...         self.omega = 0.0
+...     def step(self, t, h):              # advance; raise StepDiscard to refuse the step
+...         omega = self.omega + h * self.M / self.I
+...         if abs(omega) > 1e4:
+...             raise StepDiscard(f"overspeed omega = {omega:.6g} rad/s")
+...         self.phi += h * omega
+...         self.omega = omega
+>>> s = Spinner(instance_name="s")
+>>> s.setup_experiment(0.0); s.enter_initialization_mode(); s.exit_initialization_mode()
+>>> s.set_real([0], [1.0]); s.do_step(0.0, 0.5), s.get_real([1])
+(True, [5.0])
+
+What the base does around the hooks, and how it maps onto FMI statuses
+(measured on pythonfmu 0.7.0 with the :mod:`gearfmu.fmi.cbridge` shim in front of it):
+
+=====================================  ===================================================
+situation                              result
+=====================================  ===================================================
+parameter out of range at              message naming parameter, value and range; the
+``exitInitializationMode``             call returns ``fmi2Error``; the instance refuses
+(also ``ParameterError`` raised by     further steps
+``validate`` / ``initialize``)
+setting a variable the FMI state       message; nothing is set; ``fmi2Error``
+machine does not allow (a fixed
+parameter after initialisation, an
+output, a non-finite or out-of-range
+input while stepping)
+``step`` raises :class:`StepDiscard`,  state restored to before the step, message;
+``BearingContactError`` or             ``fmi2Discard`` (the master may retry with a
+``IntegrationError`` (`discard_on`),   smaller step or roll back)
+or produces a non-finite output
+any other exception in a hook          state restored, message with traceback;
+                                       ``fmi2Error``; the instance is then in error state
+=====================================  ===================================================
+
+Why not just raise: pythonfmu 0.7.0 turns *any* Python exception into ``fmi2Fatal``,
+releases the slave object, and later calls on the same instance touch freed memory. The base
+therefore never lets an exception out of an FMI entry point: it logs the message with status
+``fmi2Error`` (or ``fmi2Discard``) and returns normally. pythonfmu's own binary cannot
+return ``fmi2Error`` without an exception, so every gearfmu FMU has a small C shim as its
+binary (:mod:`gearfmu.fmi.cbridge`) that returns the worst status logged during a call.
+``do_step`` returns ``False`` for a discard, which pythonfmu already maps to
+``fmi2Discard``.
+
+FMU state (``fmi2GetFMUstate`` / ``fmi2SetFMUstate`` / serialisation) is: every stored
+variable value, the attributes named in `hidden_state` (numpy arrays are copied), the
+communication time and the FMI state of the instance. Serialisation is ``pickle`` (bit-exact
+for floats and arrays). Only deserialise states you produced yourself: unpickling runs code.
+"""
+from __future__ import annotations
+
+import copy
+import enum
+import math
+import pickle
+import sys
+import traceback
+from typing import ClassVar
+from collections.abc import Sequence
+
+from pythonfmu import Boolean, Fmi2Slave, Integer, Real, String
+from pythonfmu.default_experiment import DefaultExperiment
+from pythonfmu.enums import Fmi2Causality, Fmi2Initial, Fmi2Status, Fmi2Variability
+
+from .. import __version__ as _gearfmu_version
+from ..errors import BearingContactError, GearfmuError, IntegrationError, ParameterError
+from . import bundle
+from .variables import Variable, VariableTable
+
+__all__ = ["FmuSlave", "StepDiscard", "Mode"]
+
+_PY_TYPES = {"Real": Real, "Integer": Integer, "Boolean": Boolean, "String": String}
+_STATE_FORMAT = b"gearfmu-fmu-state-1\n"
+_IMMUTABLE = (float, int, bool, str, bytes, type(None), complex)
+
+
+class StepDiscard(GearfmuError):
+    """Raise from :meth:`FmuSlave.step` when this step cannot be done.
+
+    The base restores the state of before the step, logs the message and ``fmi2DoStep``
+    returns ``fmi2Discard``.
+    """
+
+
+class Mode(enum.Enum):
+    """FMI 2.0 co-simulation state of an instance (what may be called and set)."""
+
+    INSTANTIATED = "instantiated"
+    INITIALIZATION = "initialization mode"
+    STEP = "step mode"
+    TERMINATED = "terminated"
+    ERROR = "error state"
+
+
+def _copy_value(value):
+    """Independent copy of a hidden-state value (arrays copied, immutables shared)."""
+    if isinstance(value, _IMMUTABLE):
+        return value
+    if type(value).__module__ == "numpy" and hasattr(value, "copy"):
+        return value.copy()  # ndarray or numpy scalar; no numpy import needed here
+    return copy.deepcopy(value)
+
+
+def _settable(v: Variable, mode: Mode) -> bool:
+    """FMI 2.0 rule for fmi2SetXXX per state (spec section 4.2.4); inputs count as exact."""
+    if v.variability == "constant":
+        return False
+    initial = "exact" if v.causality == "input" else v.initial
+    if mode is Mode.INSTANTIATED:
+        return initial in ("exact", "approx")
+    if mode is Mode.INITIALIZATION:
+        return initial == "exact"
+    if mode is Mode.STEP:
+        return v.causality == "input" or (v.causality == "parameter"
+                                          and v.variability == "tunable")
+    return False
+
+
+class FmuSlave(Fmi2Slave):
+    """Table-driven FMI 2.0 co-simulation slave; subclass it once per FMU.
+
+    Class attributes to set in a subclass
+    -------------------------------------
+    variables : sequence of Variable
+        The variable table (see :mod:`gearfmu.fmi.variables`). Each variable is an instance
+        attribute named ``Variable.attr`` initialised to its start value, unless the class
+        defines a ``property`` of that name (a derived output computed on demand, e.g. a
+        torque with direct feedthrough from an input).
+    hidden_state : tuple of str
+        Further attributes that determine the future (state vector, integrator step size,
+        internal time, phase). They are saved with the FMU state and restored on rollback.
+    discard_on : tuple of exception types
+        Exceptions from :meth:`step` that mean "this step cannot be done" (``fmi2Discard``).
+    description, author, version, copyright, license : str
+        Written into modelDescription.xml.
+    default_experiment : pythonfmu.default_experiment.DefaultExperiment
+    uses_numba : bool
+        If True the build installs the stable numba cache locator
+        (:mod:`gearfmu.fmi.numba_cache`) before the FMU script imports its kernels.
+
+    Hooks to override
+    -----------------
+    setup()
+        Called at the end of construction: create hidden state.
+    validate()
+        Called at ``exitInitializationMode`` after every variable passed its range check:
+        cross-parameter checks; raise :class:`gearfmu.errors.ParameterError`.
+    initialize()
+        Called after :meth:`validate`: compute initial state and outputs.
+    step(t, h)
+        Advance from `t` to ``t + h``. Raise :class:`StepDiscard` (or a `discard_on` type)
+        when the step cannot be done; the base restores the state.
+    """
+
+    variables: ClassVar[Sequence[Variable]] = ()
+    hidden_state: ClassVar[tuple] = ()
+    discard_on: ClassVar[tuple] = (StepDiscard, BearingContactError, IntegrationError)
+    uses_numba: ClassVar[bool] = False
+
+    author = "gearfmu"
+    version = _gearfmu_version
+    description = None
+    copyright = None
+    license = None
+    default_experiment = DefaultExperiment(start_time=0.0, stop_time=1.0, step_size=1e-3)
+
+    table: ClassVar[VariableTable] = VariableTable(())
+    """The compiled, checked table (built from `variables` when the class is defined)."""
+
+    # ------------------------------------------------------------------ class definition
+    def __init_subclass__(cls, **kwargs):
+        super().__init_subclass__(**kwargs)
+        cls.table = VariableTable(cls.variables)
+        reserved = set(dir(FmuSlave)) | _INSTANCE_ATTRS
+        derived = set()
+        for v in cls.table:
+            member = getattr(cls, v.attr, None)
+            if isinstance(member, property):
+                derived.add(v.attr)
+                if v.causality in ("parameter", "input"):
+                    raise TypeError(f"{cls.__name__}: {v.causality} {v.name!r} cannot be a "
+                                    f"property; only outputs and locals may be derived")
+            elif v.attr in reserved:
+                raise TypeError(f"{cls.__name__}: variable attribute {v.attr!r} clashes with "
+                                f"an attribute of FmuSlave/Fmi2Slave; rename it or set attr=")
+        attrs = {v.attr for v in cls.table}
+        for name in cls.hidden_state:
+            if name in reserved or name in attrs:
+                raise TypeError(f"{cls.__name__}: hidden state {name!r} clashes with a "
+                                f"variable or a base-class attribute")
+        cls._derived = frozenset(derived)
+        cls._stored = tuple(v.attr for v in cls.table if v.attr not in derived)
+        cls._attr_by_type = {t: {i: v.attr for i, v in enumerate(cls.table) if v.type == t}
+                             for t in _PY_TYPES}
+        cls._settable_in = {m: frozenset(i for i, v in enumerate(cls.table) if _settable(v, m))
+                            for m in Mode}
+        cls._real_outputs = tuple(v.attr for v in cls.table
+                                  if v.causality == "output" and v.type == "Real")
+
+    # ------------------------------------------------------------------ construction
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        self.mode = Mode.INSTANTIATED
+        self.start_time = 0.0
+        self.stop_time = None
+        self.tolerance = None
+        self.time = 0.0
+        cls = type(self)
+        for v in cls.table:
+            if v.attr not in cls._derived:
+                setattr(self, v.attr, v.placeholder)
+        for v in cls.table:
+            self.register_variable(self._pythonfmu_variable(v), nested=False)
+        self._tidy_sys_path()
+        mismatch = bundle.imported_package_mismatch(self.resources)
+        if mismatch:
+            self.log(mismatch, Fmi2Status.warning)
+        self.setup()
+
+    def _pythonfmu_variable(self, v: Variable):
+        attr = v.attr
+        kwargs = dict(causality=Fmi2Causality[v.causality],
+                      variability=Fmi2Variability[v.variability],
+                      description=v.description,
+                      getter=lambda: getattr(self, attr),
+                      setter=lambda value: setattr(self, attr, value))
+        if v.causality != "input" and v.initial is not None:
+            kwargs["initial"] = Fmi2Initial[v.initial]
+        return _PY_TYPES[v.type](v.name, **kwargs)
+
+    def _tidy_sys_path(self):
+        # pythonfmu inserts the resources directory at sys.path[0] on every instantiation;
+        # keep one entry so that loading an FMU many times does not grow sys.path.
+        res = self.resources
+        if res and sys.path.count(res) > 1:
+            first = sys.path.index(res)
+            sys.path[first + 1:] = [p for p in sys.path[first + 1:] if p != res]
+
+    # ------------------------------------------------------------------ hooks
+    def setup(self) -> None:
+        """Create hidden state (called at the end of ``__init__``)."""
+
+    def validate(self) -> None:
+        """Cross-parameter checks; raise :class:`gearfmu.errors.ParameterError`."""
+
+    def initialize(self) -> None:
+        """Compute the initial state and outputs from the (checked) parameters."""
+
+    def step(self, t: float, h: float) -> None:
+        """Advance the model from `t` to ``t + h`` (default: nothing, a static model)."""
+
+    # ------------------------------------------------------------------ logging
+    def log_error(self, msg: str) -> None:
+        """Log `msg` with status ``fmi2Error`` (the current FMI call returns ``fmi2Error``)."""
+        self.log(msg, Fmi2Status.error)
+
+    def _fail(self, msg: str) -> None:
+        """Log an error that leaves the instance unusable (FMI error state)."""
+        self.mode = Mode.ERROR
+        self.log_error(msg)
+
+    def _unexpected(self, where: str, exc: BaseException) -> None:
+        tb = "".join(traceback.format_exception(type(exc), exc, exc.__traceback__))
+        self._fail(f"{type(self).__name__}: unexpected error in {where}: "
+                   f"{type(exc).__name__}: {exc}\n{tb}")
+
+    # ------------------------------------------------------------------ FMI state machine
+    def setup_experiment(self, start_time: float, stop_time=None, tolerance=None):
+        """Store start/stop time and tolerance (called from ``fmi2SetupExperiment``)."""
+        if self.mode is not Mode.INSTANTIATED:
+            self.log_error(f"fmi2SetupExperiment is not allowed in {self.mode.value}")
+            return
+        self.start_time = float(start_time)
+        self.time = self.start_time
+        self.stop_time = stop_time
+        self.tolerance = tolerance
+
+    def enter_initialization_mode(self):
+        """Enter initialisation mode (``fmi2EnterInitializationMode``)."""
+        if self.mode is not Mode.INSTANTIATED:
+            self.log_error(f"fmi2EnterInitializationMode is not allowed in {self.mode.value}")
+            return
+        self.mode = Mode.INITIALIZATION
+
+    def exit_initialization_mode(self):
+        """Check every variable's range, then :meth:`validate` and :meth:`initialize`.
+
+        On an invalid value: log one message per offending variable (name, value, valid
+        range) and go to error state, so ``fmi2ExitInitializationMode`` returns
+        ``fmi2Error``.
+        """
+        if self.mode is not Mode.INITIALIZATION:
+            self.log_error(f"fmi2ExitInitializationMode is not allowed in {self.mode.value}")
+            return
+        problems = [p for p in (v.problem(getattr(self, v.attr)) for v in self.table
+                                if v.causality in ("parameter", "input")) if p]
+        if problems:
+            for p in problems:
+                self.log_error(f"{type(self).__name__}: {p}")
+            self.mode = Mode.ERROR
+            return
+        try:
+            self.validate()
+            self.initialize()
+        except ParameterError as e:
+            self._fail(f"{type(self).__name__}: {e}")
+            return
+        except GearfmuError as e:
+            self._fail(f"{type(self).__name__}: initialisation failed: {e}")
+            return
+        except Exception as e:  # noqa: BLE001 - never let an exception reach pythonfmu
+            self._unexpected("initialize", e)
+            return
+        bad = self._nonfinite_outputs()
+        if bad:
+            self._fail(f"{type(self).__name__}: initialisation gave non-finite outputs {bad}")
+            return
+        self.mode = Mode.STEP
+
+    def do_step(self, current_time: float, step_size: float) -> bool:
+        """One communication step; see the module docstring for the status mapping.
+
+        Returns
+        -------
+        bool
+            ``False`` for a discarded step (pythonfmu: ``fmi2Discard``), else ``True``.
+        """
+        if self.mode is not Mode.STEP:
+            self.log_error(f"fmi2DoStep is not allowed in {self.mode.value}")
+            return True
+        if not (math.isfinite(step_size) and step_size > 0.0):
+            self.log_error(f"fmi2DoStep: communication step size {step_size!r} must be > 0")
+            return True
+        if abs(current_time - self.time) > 1e-9 * max(1.0, abs(self.time)):
+            self.log_error(f"fmi2DoStep: currentCommunicationPoint = {current_time!r} s but "
+                           f"the FMU is at t = {self.time!r} s (set an FMU state to go back)")
+            return True
+        before = self._snapshot()
+        try:
+            self.step(current_time, step_size)
+        except self.discard_on as e:
+            self._restore(before)
+            self.log(f"{type(self).__name__}: step t = {current_time!r} s, h = {step_size!r}"
+                     f" s discarded, state kept at t = {current_time!r} s: {e}",
+                     Fmi2Status.discard)
+            return False
+        except Exception as e:  # noqa: BLE001
+            self._restore(before)
+            self._unexpected(f"step at t = {current_time!r} s", e)
+            return True
+        bad = self._nonfinite_outputs()
+        if bad:
+            self._restore(before)
+            self.log(f"{type(self).__name__}: step t = {current_time!r} s, h = {step_size!r}"
+                     f" s discarded: non-finite outputs {bad}", Fmi2Status.discard)
+            return False
+        self.time = current_time + step_size
+        return True
+
+    def terminate(self):
+        """``fmi2Terminate``: no further steps."""
+        self.mode = Mode.TERMINATED
+
+    def _nonfinite_outputs(self) -> dict:
+        bad = {}
+        for attr in self._real_outputs:
+            try:
+                value = float(getattr(self, attr))
+            except Exception as e:  # noqa: BLE001 - a derived output that cannot be computed
+                bad[attr] = f"{type(e).__name__}: {e}"
+                continue
+            if not math.isfinite(value):
+                bad[attr] = value
+        return bad
+
+    # ------------------------------------------------------------------ get / set
+    def _get(self, type_: str, vrs, convert, fallback):
+        attrs = self._attr_by_type[type_]
+        try:
+            return [convert(getattr(self, attrs[vr])) for vr in vrs]
+        except Exception:  # noqa: BLE001 - redo one by one to say which one failed
+            pass
+        values = []
+        for vr in vrs:
+            try:
+                values.append(convert(getattr(self, attrs[vr])))
+            except KeyError:
+                self.log_error(f"fmi2Get{type_}: no {type_} variable with value reference {vr}")
+                values.append(fallback)
+            except Exception as e:  # noqa: BLE001
+                self.log_error(f"fmi2Get{type_}: {self.table[vr].name} cannot be computed: "
+                               f"{type(e).__name__}: {e}")
+                values.append(fallback)
+        return values
+
+    def _set(self, type_: str, vrs, values):
+        table, allowed, mode = self.table, self._settable_in[self.mode], self.mode
+        attrs = self._attr_by_type[type_]
+        problems, updates = [], []
+        for vr, value in zip(vrs, values):
+            if vr not in attrs:
+                problems.append(f"no {type_} variable with value reference {vr}")
+                continue
+            v = table[vr]
+            if vr not in allowed:
+                problems.append(self._why_not_settable(v))
+                continue
+            value = v.coerce(value)
+            if mode is Mode.STEP:
+                problem = v.problem(value)
+                if problem:
+                    problems.append(problem)
+                    continue
+            updates.append((v.attr, value))
+        if problems:
+            # All or nothing: a refused call changes no variable.
+            for p in problems:
+                self.log_error(f"fmi2Set{type_} refused: {p}")
+            return
+        for attr, value in updates:
+            setattr(self, attr, value)
+
+    def _why_not_settable(self, v: Variable) -> str:
+        what = f"{v.variability} {v.causality} {v.name!r}"
+        if self.mode in (Mode.TERMINATED, Mode.ERROR):
+            return f"{what}: no variable can be set in {self.mode.value}"
+        if v.causality == "parameter" and v.variability == "fixed":
+            return (f"{what} cannot be set in {self.mode.value}; fixed parameters can only "
+                    f"be set before fmi2ExitInitializationMode")
+        return f"{what} cannot be set in {self.mode.value}"
+
+    def get_real(self, vrs):
+        return self._get("Real", vrs, float, math.nan)
+
+    def get_integer(self, vrs):
+        return self._get("Integer", vrs, int, 0)
+
+    def get_boolean(self, vrs):
+        return self._get("Boolean", vrs, bool, False)
+
+    def get_string(self, vrs):
+        return self._get("String", vrs, str, "")
+
+    def set_real(self, vrs, values):
+        self._set("Real", vrs, values)
+
+    def set_integer(self, vrs, values):
+        self._set("Integer", vrs, values)
+
+    def set_boolean(self, vrs, values):
+        self._set("Boolean", vrs, values)
+
+    def set_string(self, vrs, values):
+        self._set("String", vrs, values)
+
+    # ------------------------------------------------------------------ FMU state
+    def _snapshot(self) -> dict:
+        """Everything that determines the future, with arrays copied."""
+        return {
+            "time": self.time,
+            "mode": self.mode.name,
+            "experiment": (self.start_time, self.stop_time, self.tolerance),
+            "values": {a: getattr(self, a) for a in self._stored},
+            "hidden": {a: _copy_value(getattr(self, a)) for a in self.hidden_state},
+        }
+
+    def _restore(self, snap: dict) -> None:
+        self.time = snap["time"]
+        self.mode = Mode[snap["mode"]]
+        self.start_time, self.stop_time, self.tolerance = snap["experiment"]
+        for a, value in snap["values"].items():
+            setattr(self, a, value)
+        for a, value in snap["hidden"].items():
+            # copy again: the same saved state may be restored many times
+            setattr(self, a, _copy_value(value))
+
+    def _get_fmu_state(self) -> dict:
+        state = self._snapshot()
+        state["model"] = type(self).__name__
+        state["signature"] = self.table.signature
+        return state
+
+    def _set_fmu_state(self, state) -> None:
+        if not isinstance(state, dict) or "error" in state:
+            why = state.get("error") if isinstance(state, dict) else repr(type(state))
+            self.log_error(f"fmi2SetFMUstate: not a usable FMU state: {why}")
+            return
+        if (state.get("model"), state.get("signature")) != (type(self).__name__,
+                                                           self.table.signature):
+            self.log_error(f"fmi2SetFMUstate: the state belongs to model {state.get('model')!r}"
+                           f" (table {state.get('signature')}), not to {type(self).__name__}"
+                           f" (table {self.table.signature})")
+            return
+        try:
+            self._restore(state)
+        except Exception as e:  # noqa: BLE001
+            self._unexpected("fmi2SetFMUstate", e)
+
+    @staticmethod
+    def _fmu_state_to_bytes(state) -> bytes:
+        return _STATE_FORMAT + pickle.dumps(state, protocol=pickle.HIGHEST_PROTOCOL)
+
+    @staticmethod
+    def _fmu_state_from_bytes(data: bytes):
+        # Called on the class, without an instance to log to: errors travel inside the
+        # returned object and are reported by _set_fmu_state as fmi2Error.
+        if not data.startswith(_STATE_FORMAT):
+            return {"error": "not a serialized gearfmu FMU state (wrong header)"}
+        try:
+            return pickle.loads(data[len(_STATE_FORMAT):])
+        except Exception as e:  # noqa: BLE001
+            return {"error": f"cannot deserialize the FMU state: {type(e).__name__}: {e}"}
+
+
+# Attributes pythonfmu's Fmi2Slave.__init__ and ours create on the instance.
+_INSTANCE_ATTRS = {"vars", "instance_name", "resources", "visible", "log_queue", "guid",
+                   "author", "license", "version", "copyright", "modelName", "description",
+                   "default_experiment", "mode", "start_time", "stop_time", "tolerance",
+                   "time"}
