@@ -34,7 +34,8 @@ class ParameterError(GearfmuError, ValueError):
 
 
 class BearingContactError(GearfmuError):
-    """The journal touches the sleeve (eccentricity ratio >= 1): the film model ends there.
+    """The journal touches the sleeve (eccentricity ratio >= 1, or the model's contact limit
+    ``eps_contact``): the film model ends there.
 
     Attributes
     ----------
@@ -45,16 +46,18 @@ class BearingContactError(GearfmuError):
         optionally the time and which bearing).
     """
 
-    def __init__(self, eps: float, state: dict | None = None, where: str = "journal bearing"):
+    def __init__(self, eps: float, state: dict | None = None, where: str = "journal bearing",
+                 limit: float = 1.0):
         self.eps = float(eps)
+        self.limit = float(limit)
         self.state = dict(state or {})
         self.where = where
         details = ", ".join(f"{k}={v:.6g}" if isinstance(v, float) else f"{k}={v}"
                             for k, v in self.state.items())
         super().__init__(
-            f"{where}: journal contact, eccentricity ratio eps = {self.eps:.6g} >= 1"
+            f"{where}: journal contact, eccentricity ratio eps = {self.eps:.6g} >= {self.limit:g}"
             + (f" ({details})" if details else "")
-            + "; the film-force model is valid only for eps < 1")
+            + f"; the film-force model is used only for eps < {self.limit:g}")
 
 
 class IntegrationError(GearfmuError):

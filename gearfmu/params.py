@@ -107,6 +107,10 @@ class GearPairParams:
     diameter: float = _f(35.56e-3, "m", "> 0", "paper", "bearing diameter D = 2R", _pos)
     clearance: float = _f(_CR, "m", "0 < Cr < D/2", "paper", "radial clearance Cr (also x_c)", _pos)
     viscosity: float = _f(68.95e-4, "Pa s", "> 0", "paper", "oil viscosity mu", _pos)
+    eps_contact: float = _f(0.995, "1", "0 < eps_contact <= 1", "choice",
+                            "eccentricity ratio taken as journal contact (minimum film thickness "
+                            "(1 - eps_contact) Cr, 0.38 um nominal); the film model ends there",
+                            lambda x: 0 < x <= 1)
     bearing_model: str = _f("finite", "", "'finite' or 'short'", "paper",
                             "film-force theory: finite-length impedance or short (Ocvirk)",
                             lambda x: x in ("finite", "short"))

@@ -354,6 +354,18 @@ def test_contact_raises_typed_error():
     assert "bearing 2" in str(ei.value) and ei.value.eps == pytest.approx(math.hypot(0.6, 0.81), rel=1e-12)
 
 
+def test_contact_limit_is_reached_under_a_violent_load():
+    """With the contact limit eps_contact (minimum film thickness) the film's singularity at
+    eps -> 1 no longer hides contact: a torque reversal a thousand times the nominal one
+    drives journal 1 past eps_contact = 0.995 and the run stops with BearingContactError
+    quickly (not after millions of tiny steps)."""
+    P = P0.with_normalised_torque(-20.0, 0.0185)
+    m5 = GearPair5(P, omega1=0.05 * W0)
+    with pytest.raises(BearingContactError) as ei:
+        m5.simulate(m5.static_state() * 0, (0, 50 * m5.mesh_period), max_steps=20000)
+    assert ei.value.limit == 0.995 and ei.value.eps >= 0.99
+
+
 def test_bad_parameters_raise_parameter_error():
     with pytest.raises(ParameterError, match="clearance"):
         GearPairParams(clearance=0.0)

@@ -55,6 +55,8 @@ __all__ = ["REGISTERED_FMUS", "DEFINITIONS_DIR", "build_fmu", "build_all", "Buil
 REGISTERED_FMUS: tuple[str, ...] = (
     "Motor",
     "Load",
+    "GearPair6",
+    "GearPair5",
 )
 """FMU definitions :func:`build_all` builds: script names in :data:`DEFINITIONS_DIR`
 without ``.py``. Registering a new FMU is adding its name here."""

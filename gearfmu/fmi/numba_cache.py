@@ -53,11 +53,18 @@ def _make_locator_class():
             self._py_file = py_file
             self._lineno = py_func.__code__.co_firstlineno
             rel = Path(py_file).resolve().relative_to(Path(resources).resolve())
+            self._package_root = Path(resources).resolve() / "gearfmu"
             digest = hashlib.sha256(Path(py_file).read_bytes()).hexdigest()[:16]
             self._cache_path = str(cache_root() / f"{'.'.join(rel.with_suffix('').parts)}-{digest}")
 
         def get_cache_path(self):
             return self._cache_path
+
+        def get_source_stamp(self):
+            # every kernel of the bundle is stamped with the hash of all its kernel
+            # sources: a cached integrator must not outlive a change in a model it inlines
+            from .._jit import kernel_source_stamp
+            return (super().get_source_stamp(), kernel_source_stamp(str(self._package_root)))
 
         @classmethod
         def from_function(cls, py_func, py_file):

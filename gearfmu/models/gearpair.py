@@ -56,6 +56,7 @@ def pack(params: GearPairParams, *, omega1: float = 0.0, linear_bearings=None) -
     Cr, k0, w0, m = P.clearance, P.k0, n.omega0, n.m
     p = np.zeros(K.P_SIZE)
     p[K.P_MODE] = K.MODE_FREE_W
+    p[K.P_EPS2] = P.eps_contact ** 2
     p[K.P_MU1] = P.m1 / m
     p[K.P_MU2] = P.m2 / m
     p[K.P_R1C] = P.R1 / Cr
@@ -96,6 +97,42 @@ def pack(params: GearPairParams, *, omega1: float = 0.0, linear_bearings=None) -
             p[off + 4:off + 8] = Kb.ravel()
             p[off + 8:off + 12] = Cb.ravel()
     return p
+
+
+#: output ports of the gear-pair FMUs, in the order of :meth:`GearPairModel.port_outputs`
+PORTS = ("u1", "v1", "u2", "v2", "phi1", "phi2", "omega1", "omega2", "w", "F_mesh",
+         "Fb1x", "Fb1y", "Fb2x", "Fb2y")
+
+
+@jit
+def _port_outputs(six, tau, y, p, out):
+    tmp = np.empty(10)
+    if six:
+        st = K.aux6(tau, y, p, tmp)
+        out[0] = y[0]
+        out[1] = y[1]
+        out[2] = y[3]
+        out[3] = y[4]
+        out[4] = y[2]
+        out[5] = tmp[8]
+        out[6] = y[8]
+        out[7] = tmp[9]
+    else:
+        st = K.aux5(tau, y, p, tmp)
+        Om1 = p[K.P_OMEGA1]
+        Om2 = Om1 * p[K.P_R1C] / p[K.P_R2C]
+        out[0] = y[0]
+        out[1] = y[1]
+        out[2] = y[3]
+        out[3] = y[4]
+        out[4] = Om1 * tau
+        out[5] = Om2 * tau
+        out[6] = Om1
+        out[7] = Om2
+    out[8] = tmp[0]
+    for j in range(5):
+        out[9 + j] = tmp[3 + j]
+    return st
 
 
 @jit
@@ -225,7 +262,7 @@ class GearPairModel:
             names = self.state_names
             st = {"t": t_si, "x": x[names.index(f"u{i}")], "y": x[names.index(f"v{i}")]}
             eps = math.hypot(st["x"], st["y"]) / self.params.clearance
-            raise BearingContactError(eps, st, where=f"bearing {i}")
+            raise BearingContactError(eps, st, where=f"bearing {i}", limit=self.params.eps_contact)
         raise IntegrationError(f"integration stopped: {r.message}", t_si)
 
     def outputs(self, t, x) -> dict:
@@ -238,6 +275,25 @@ class GearPairModel:
         return {"w": out[:, 0] * Cr, "w_dot": out[:, 1] * Cr * w0, "k_g": out[:, 2] * self.params.k0,
                 "F_mesh": out[:, 3] * F, "Fb1x": out[:, 4] * F, "Fb1y": out[:, 5] * F,
                 "Fb2x": out[:, 6] * F, "Fb2y": out[:, 7] * F}
+
+    def set_torques(self, M1: float, M2: float) -> None:
+        """Make both applied torques constant [N m] (the FMU's zero-order-hold inputs)."""
+        n = self.norm
+        self.p[K.P_T1:K.P_T1 + K.NTL] = 0.0
+        self.p[K.P_T2:K.P_T2 + K.NTL] = 0.0
+        self.p[K.P_T1] = n.torque(M1, 1)
+        self.p[K.P_T2] = n.torque(M2, 2)
+
+    def output_scales(self) -> np.ndarray:
+        """SI scale of each entry of :func:`port_outputs` (kernel units -> SI)."""
+        Cr, F, w0 = self.params.clearance, self.norm.force, self.norm.omega0
+        return np.array([Cr, Cr, Cr, Cr, 1.0, 1.0, w0, w0, Cr, F, F, F, F, F])
+
+    def port_outputs(self, tau: float, y: np.ndarray, out: np.ndarray) -> int:
+        """The FMU output ports at kernel state ``y`` (kernel units, order of
+        :data:`PORTS`), written into ``out``; multiply by :meth:`output_scales` for SI.
+        Returns the kernel status (non-zero: a journal at eps >= 1)."""
+        return _port_outputs(self.model_id == GEARPAIR6, tau, y, self.p, out)
 
     def static_tooth_force(self) -> float:
         """Static tooth load F = M1/R1 [N] of the constant part of the driving torque."""
@@ -316,13 +372,6 @@ class GearPair6(GearPairModel):
         n1 = self.params.n1
         return Event(a, c=phase / n1, period=2 * math.pi / n1, direction=1, capacity=capacity)
 
-    def set_torques(self, M1: float, M2: float) -> None:
-        """Make both applied torques constant [N m] (the FMU's zero-order-hold inputs)."""
-        n = self.norm
-        self.p[K.P_T1:K.P_T1 + K.NTL] = 0.0
-        self.p[K.P_T2:K.P_T2 + K.NTL] = 0.0
-        self.p[K.P_T1] = n.torque(M1, 1)
-        self.p[K.P_T2] = n.torque(M2, 2)
 
 
 class GearPair5(GearPairModel):

@@ -30,8 +30,9 @@ journal; journal spins are +Omega1 (gear 1) and -Omega2 (gear 2 turns the other 
 Gravity acts along +y (the line of action): Fy_i includes mu_i g_hat. Unbalance: force
 mu_i (e_u/Cr) Omega_i^2 along the rotating mass offset (angle phi1, and -phi2 for gear 2).
 
-Each rhs returns 0, or 1 / 2 when the journal of bearing 1 / 2 reaches eps >= 1 (the film
-model ends there; the integrator reports it).
+Each rhs returns 0, or 1 / 2 when the journal of bearing 1 / 2 reaches eps >= eps_contact
+(``GearPairParams.eps_contact``, at most 1: the film model ends there; the integrator
+reports it).
 """
 from __future__ import annotations
 
@@ -75,7 +76,8 @@ P_ES = P_EC + NH_MAX
 P_LB1 = P_ES + NH_MAX  # linear bearing 1 (NLB)
 P_LB2 = P_LB1 + NLB
 P_MODE = P_LB2 + NLB   # frozen backlash branch during a step (set by the integrator), -1: from W
-P_SIZE = P_MODE + 1
+P_EPS2 = P_MODE + 1    # eps_contact^2: journal contact where eps >= eps_contact
+P_SIZE = P_EPS2 + 1
 
 # backlash branches (eq. after 10): drive-side contact, teeth apart, back-side contact
 MODE_FREE_W = -1
@@ -112,7 +114,7 @@ def bearing_restoring(p, off, X, Y, Xd, Yd, Om):
         fx = p[off + 2] + p[off + 4] * dx + p[off + 5] * dy + p[off + 8] * Xd + p[off + 9] * Yd
         fy = p[off + 3] + p[off + 6] * dx + p[off + 7] * dy + p[off + 10] * Xd + p[off + 11] * Yd
         return fx, fy, False
-    if X * X + Y * Y >= 1.0:
+    if X * X + Y * Y >= p[P_EPS2]:
         return 0.0, 0.0, True
     gx, gy = film_force_nd(model, X, Y, Xd, Yd, Om, p[P_DL])
     s = p[P_SIGMA]

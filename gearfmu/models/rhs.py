@@ -7,10 +7,12 @@ from .._jit import jit
 from . import kernels as _k
 from .kernels import rhs5, rhs6
 from .linear import rhs_linear
+from . import train_kernels as _t
 
 LINEAR = 0        #: y' = A y + f cos(omega t) (tests, Floquet checks)
 GEARPAIR6 = 1     #: six-DOF gear pair, eq. (12)
 GEARPAIR5 = 2     #: five-DOF gear pair, eq. (18)
+TRAIN = 3         #: flexible geared train, reduced or complete (paper section 4)
 
 
 @jit
@@ -19,6 +21,8 @@ def rhs(model, t, y, p, dydt):
         return rhs6(t, y, p, dydt)
     if model == GEARPAIR5:
         return rhs5(t, y, p, dydt)
+    if model == TRAIN:
+        return _t.rhs_train(t, y, p, dydt)
     return rhs_linear(t, y, p, dydt)
 
 
@@ -31,6 +35,8 @@ def set_mode(model, t, y, p):
         return _k.set_mode(True, t, y, p)
     if model == GEARPAIR5:
         return _k.set_mode(False, t, y, p)
+    if model == TRAIN:
+        return _t.set_mode_train(t, y, p)
     return False
 
 
@@ -40,6 +46,8 @@ def switch_value(model, t, y, p):
         return _k.switch_value(True, t, y, p)
     if model == GEARPAIR5:
         return _k.switch_value(False, t, y, p)
+    if model == TRAIN:
+        return _t.switch_value_train(t, y, p)
     return 1.0
 
 
@@ -48,3 +56,5 @@ def clear_mode(model, p):
     """Unfreeze the branch: rhs evaluations then follow the state (the default)."""
     if model == GEARPAIR6 or model == GEARPAIR5:
         p[_k.P_MODE] = _k.MODE_FREE_W
+    elif model == TRAIN:
+        _t.clear_mode_train(p)

@@ -1,0 +1,36 @@
+"""GearPair5 FMU: the five-DOF gear pair with prescribed mean speed (paper eq. 18).
+
+Parameter omega1 (prescribed speed of gear 1); inputs M1, M2 [N m] enter the mesh forcing
+F = m (R1 M1/I1 + R2 M2/I2 - e''), eq. (15). Outputs: gear-centre displacements, w, the mesh
+force and the film forces on both journals. The initial state is the static equilibrium.
+"""
+import math
+
+from gearfmu.fmi.gearpair import GearPairSlave, output_table, parameter_table, torque_inputs
+from gearfmu.fmi.variables import parameter
+from gearfmu.models.gearpair import GearPair5 as _Model
+from gearfmu.params import GearPairParams
+from pythonfmu.default_experiment import DefaultExperiment
+
+_P = GearPairParams()
+_PORTS = ("u1", "v1", "u2", "v2", "w", "F_mesh", "Fb1x", "Fb1y", "Fb2x", "Fb2y")
+_TM = 2 * math.pi / (_P.n1 * 0.15 * _P.omega0)
+
+
+class GearPair5(GearPairSlave):
+    """Spur gear pair on two finite-length journal bearings, prescribed speed (5 DOF)."""
+
+    description = ("Spur gear pair on oil journal bearings, five DOF with prescribed mean "
+                   "speed (Theodossiades & Natsiavas 2001, eq. 18)")
+    default_experiment = DefaultExperiment(start_time=0.0, stop_time=200 * _TM, step_size=_TM / 16)
+    ports = _PORTS
+    variables = (torque_inputs(_P) + output_table(_PORTS) + parameter_table(_P) + (
+        parameter("omega1", "AngularVelocity", start=round(0.15 * _P.omega0, 6), min=0.0,
+                  max=1e5, min_open=True, description="prescribed mean speed of gear 1"),
+    ))
+
+    def make_model(self, P):
+        return _Model(P, omega1=self.omega1, rtol=self.rtol, atol=self.atol)
+
+    def initial_state(self):
+        return self._model.static_state()

@@ -1,0 +1,42 @@
+"""GearPair6 FMU: the six-DOF gear pair with free rotation and torque inputs (paper eq. 12).
+
+Inputs M1 (driving torque on gear 1) and M2 (resisting torque on gear 2) [N m], held over
+each communication step. Outputs: gear-centre displacements, rotations and speeds, the
+dynamic transmission error w, the mesh force and the film forces on both journals. Every
+physical parameter of :class:`gearfmu.params.GearPairParams` is an FMU parameter with its
+nominal start value; the initial state is the static equilibrium at ``omega1_start``.
+"""
+import math
+
+from gearfmu.fmi.gearpair import GearPairSlave, output_table, parameter_table, torque_inputs
+from gearfmu.fmi.variables import parameter
+from gearfmu.models.gearpair import GearPair6 as _Model
+from gearfmu.params import GearPairParams
+from pythonfmu.default_experiment import DefaultExperiment
+
+_P = GearPairParams()
+_PORTS = ("u1", "v1", "u2", "v2", "phi1", "phi2", "omega1", "omega2", "w", "F_mesh",
+          "Fb1x", "Fb1y", "Fb2x", "Fb2y")
+_TM = 2 * math.pi / (_P.n1 * 0.15 * _P.omega0)
+
+
+class GearPair6(GearPairSlave):
+    """Spur gear pair on two finite-length journal bearings, free rotation (6 DOF)."""
+
+    description = ("Spur gear pair on oil journal bearings, six DOF with free rotation "
+                   "(Theodossiades & Natsiavas 2001, eq. 12)")
+    default_experiment = DefaultExperiment(start_time=0.0, stop_time=200 * _TM, step_size=_TM / 16)
+    ports = _PORTS
+    variables = (torque_inputs(_P) + output_table(_PORTS) + parameter_table(_P) + (
+        parameter("omega1_start", "AngularVelocity", start=round(0.15 * _P.omega0, 6), min=0.0,
+                  max=1e5, min_open=True,
+                  description="initial speed of gear 1 (state starts at the static equilibrium)"),
+        parameter("phi1_start", "Angle", start=0.0, min=-1e6, max=1e6,
+                  description="initial rotation of gear 1"),
+    ))
+
+    def make_model(self, P):
+        return _Model(P, rtol=self.rtol, atol=self.atol)
+
+    def initial_state(self):
+        return self._model.static_state(self.omega1_start, self.phi1_start)

@@ -1,0 +1,226 @@
+"""The gear-pair FMUs' shared part: the parameter table generated from
+:class:`gearfmu.params.GearPairParams` (one source for names, start values, units, ranges and
+descriptions) and :class:`GearPairSlave`, the thin adapter over the package's kernels that
+``fmus/GearPair6.py`` and ``fmus/GearPair5.py`` specialise.
+
+Each communication step holds the torque inputs constant (zero-order hold) and integrates
+with the package's DOP853 to the FMU tolerance, whatever the step size: the integrator's
+step size carries over between communication steps, and the whole integrator state
+``(tau, y, h)`` is the FMU's hidden state (saved, restored and serialised with it).
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+from ..errors import BearingContactError, ParameterError
+from ..integrate import IntegratorState
+from ..integrate import dop853
+from ..params import GearPairParams
+from .slave import FmuSlave, StepDiscard
+from .variables import input_, output, parameter
+
+#: harmonics of k_g and e exposed as FMU parameters (k_cos1..k_cos3, ...)
+N_HARMONICS = 3
+
+# field -> (kind, min, max, min_open, max_open); kinds are gearfmu.fmi.units quantities
+_SPEC = {
+    "n1": ("Integer", 1, 1000, False, False),
+    "R1": ("Length", 0.0, 10.0, True, False),
+    "R2": ("Length", 0.0, 10.0, True, False),
+    "m1": ("Mass", 0.0, 1e5, True, False),
+    "m2": ("Mass", 0.0, 1e5, True, False),
+    "I1": ("MomentOfInertia", 0.0, 1e4, True, False),
+    "I2": ("MomentOfInertia", 0.0, 1e4, True, False),
+    "length": ("Length", 0.0, 10.0, True, False),
+    "diameter": ("Length", 0.0, 10.0, True, False),
+    "clearance": ("Length", 0.0, 1e-2, True, False),
+    "viscosity": ("DynamicViscosity", 0.0, 100.0, True, False),
+    "eps_contact": ("Ratio", 0.0, 1.0, True, False),
+    "k0": ("TranslationalSpringConstant", 0.0, 1e13, True, False),
+    "e0": ("Displacement", -1e-2, 1e-2, False, False),
+    "zeta_g": ("Ratio", 0.0, 1.0, False, True),
+    "backlash": ("Displacement", 0.0, 1e-2, False, False),
+    "g": ("Acceleration", 0.0, 100.0, False, False),
+    "unbalance1": ("Displacement", 0.0, 1e-2, False, False),
+    "unbalance2": ("Displacement", 0.0, 1e-2, False, False),
+}
+_HARMONIC_SPEC = {"k_cos": ("Ratio", -1.0, 1.0), "k_sin": ("Ratio", -1.0, 1.0),
+                  "e_cos": ("Displacement", -1e-2, 1e-2), "e_sin": ("Displacement", -1e-2, 1e-2)}
+#: enumerations as Integer parameters (FMI has no enumerated Real)
+BEARING_MODELS = {1: "finite", 2: "short"}
+MESH_DAMPING = {1: "linear", 2: "contact"}
+
+
+def _field(name):
+    return next(f for f in dataclasses.fields(GearPairParams) if f.name == name)
+
+
+def parameter_table(defaults: GearPairParams | None = None) -> tuple:
+    """FMU parameters of the physical model, generated from the GearPairParams fields."""
+    P = defaults or GearPairParams()
+    out = []
+    for f in dataclasses.fields(GearPairParams):
+        meta = f.metadata
+        desc = f"{meta['description']} [{meta['source']}]"
+        v = getattr(P, f.name)
+        if f.name in _SPEC:
+            kind, lo, hi, lo_open, hi_open = _SPEC[f.name]
+            out.append(parameter(f.name, kind, start=v, min=lo, max=hi, min_open=lo_open,
+                                 max_open=hi_open, description=desc))
+        elif f.name in _HARMONIC_SPEC:
+            kind, lo, hi = _HARMONIC_SPEC[f.name]
+            for k in range(N_HARMONICS):
+                start = v[k] if k < len(v) else 0.0
+                out.append(parameter(f"{f.name}{k + 1}", kind, start=start, min=lo, max=hi,
+                                     description=f"{meta['description']}, harmonic {k + 1} "
+                                                 f"[{meta['source']}]"))
+        elif f.name == "bearing_model":
+            start = {v: k for k, v in BEARING_MODELS.items()}[v]
+            out.append(parameter("bearing_model", "Integer", start=start, min=1, max=2,
+                                 description="film-force theory: 1 = finite-length impedance "
+                                             "(paper), 2 = short bearing (Ocvirk)"))
+        elif f.name == "mesh_damping":
+            start = {v: k for k, v in MESH_DAMPING.items()}[v]
+            out.append(parameter("mesh_damping", "Integer", start=start, min=1, max=2,
+                                 description="mesh damping: 1 = linear everywhere, 2 = only "
+                                             "while the teeth are in contact (paper Fig. 9(b))"))
+        elif f.name == "gravity":
+            out.append(parameter("gravity", "Boolean", start=bool(v),
+                                 description="include the gear weights m_i g along +y "
+                                             "(the line of action)"))
+        # M1, M2 (torque laws) are the FMU's inputs
+    out.append(parameter("rtol", "Ratio", start=1e-9, min=1e-14, max=1e-3,
+                         description="relative tolerance of the internal DOP853 integrator"))
+    out.append(parameter("atol", "Ratio", start=1e-9, min=1e-14, max=1e-3,
+                         description="absolute tolerance of the internal integrator, in "
+                                     "units of Cr (lengths) and Cr omega0 (velocities)"))
+    out.append(parameter("max_steps", "Integer", start=200000, min=100, max=1000000000,
+                         description="most internal integrator steps per communication step "
+                                     "(more: the step is discarded)"))
+    return tuple(out)
+
+
+def torque_inputs(P: GearPairParams | None = None) -> tuple:
+    P = P or GearPairParams()
+    return (input_("M1", "Torque", start=P.M1.M0,
+                   description="driving torque on gear 1 (motor), positive along omega1"),
+            input_("M2", "Torque", start=P.M2.M0,
+                   description="resisting torque on gear 2 (load), positive against omega2"))
+
+
+_OUT_DESC = {
+    "u1": ("Displacement", "centre of gear 1 normal to the line of action (x)"),
+    "v1": ("Displacement", "centre of gear 1 along the line of action (y)"),
+    "u2": ("Displacement", "centre of gear 2 normal to the line of action (x)"),
+    "v2": ("Displacement", "centre of gear 2 along the line of action (y)"),
+    "phi1": ("Angle", "rotation of gear 1 (counter-clockwise about +z)"),
+    "phi2": ("Angle", "rotation of gear 2 (measured so that rolling is R1 phi1 = R2 phi2)"),
+    "omega1": ("AngularVelocity", "speed of gear 1"),
+    "omega2": ("AngularVelocity", "speed of gear 2 (turning opposite to gear 1)"),
+    "w": ("Displacement", "dynamic transmission error, eq. (7)"),
+    "F_mesh": ("Force", "mesh force c_g w' + k_g f(w), eq. (9)"),
+    "Fb1x": ("Force", "film force of bearing 1 on its journal, x"),
+    "Fb1y": ("Force", "film force of bearing 1 on its journal, y"),
+    "Fb2x": ("Force", "film force of bearing 2 on its journal, x"),
+    "Fb2y": ("Force", "film force of bearing 2 on its journal, y"),
+}
+
+
+def output_table(names) -> tuple:
+    """Output ports (no direct feedthrough: all are functions of the state)."""
+    return tuple(output(n, _OUT_DESC[n][0], depends_on=(), description=_OUT_DESC[n][1])
+                 for n in names)
+
+
+class GearPairSlave(FmuSlave):
+    """Adapter over :class:`gearfmu.models.GearPair6` / ``GearPair5`` (set ``model_class``).
+
+    Hidden state: kernel state ``y``, kernel time ``tau`` and the integrator's next step
+    size ``h``; the parameters and inputs are registered variables.
+    """
+
+    uses_numba = True
+    hidden_state = ("y", "tau", "h")
+    discard_on = (StepDiscard, BearingContactError)
+    ports: tuple = ()
+
+    def setup(self):
+        self.y = np.zeros(0)
+        self.tau = 0.0
+        self.h = 0.0
+        self._model = None
+        self._integ = None
+        self._scales = None
+        self._out = None
+        from ..models.gearpair import PORTS
+        self._port_index = [(n, PORTS.index(n)) for n in self.ports]
+
+    # parameters -> GearPairParams (validated there: ParameterError names the field)
+    def gearpair_params(self) -> GearPairParams:
+        kw = {}
+        for f in dataclasses.fields(GearPairParams):
+            if f.name in _SPEC:
+                kw[f.name] = getattr(self, f.name)
+            elif f.name in _HARMONIC_SPEC:
+                vals = [getattr(self, f"{f.name}{k + 1}") for k in range(N_HARMONICS)]
+                while vals and vals[-1] == 0.0:
+                    vals.pop()
+                kw[f.name] = tuple(vals)
+        kw["n1"] = int(self.n1)
+        kw["bearing_model"] = BEARING_MODELS[int(self.bearing_model)]
+        kw["mesh_damping"] = MESH_DAMPING[int(self.mesh_damping)]
+        kw["gravity"] = bool(self.gravity)
+        return GearPairParams(**kw)
+
+    def make_model(self, P):
+        raise NotImplementedError
+
+    def initial_state(self):
+        raise NotImplementedError
+
+    def validate(self):
+        P = self.gearpair_params()            # raises ParameterError naming the field
+        self._model = self.make_model(P)
+
+    def initialize(self):
+        m = self._model
+        m.set_torques(self.M1, self.M2)
+        x0 = self.initial_state()
+        self.y = m.to_kernel(x0)
+        self.tau = m.norm.time(self.start_time)
+        self.h = 0.0
+        self._integ = m.integrator(x0, self.start_time, max_steps=int(self.max_steps))
+        self._scales = m.output_scales()
+        self._out = np.empty(len(self._scales))
+        self._update_outputs()
+
+    def _update_outputs(self):
+        st = self._model.port_outputs(self.tau, self.y, self._out)
+        if st != 0:
+            raise BearingContactError(1.0, {"tau": self.tau}, where=f"bearing {st}")
+        vals = self._out * self._scales
+        for name, idx in self._port_index:
+            setattr(self, name, float(vals[idx]))
+
+    def step(self, t, h):
+        m = self._model
+        if not (math.isfinite(self.M1) and math.isfinite(self.M2)):
+            raise StepDiscard(f"non-finite torque input M1 = {self.M1!r}, M2 = {self.M2!r}")
+        m.set_torques(self.M1, self.M2)
+        integ = self._integ
+        integ.set_state(IntegratorState(self.tau, self.y, self.h))
+        r = integ.advance(m.norm.time(t + h))
+        if not r.ok:
+            if r.status in (dop853.CONTACT1, dop853.CONTACT2):
+                i = r.status
+                x = m.from_kernel(integ.y[None, :])[0]
+                ui, vi = x[m.state_names.index(f"u{i}")], x[m.state_names.index(f"v{i}")]
+                raise BearingContactError(math.hypot(ui, vi) / m.params.clearance,
+                                          {"t": m.norm.time_si(r.t), "x": ui, "y": vi},
+                                          where=f"bearing {i}", limit=m.params.eps_contact)
+            raise StepDiscard(f"integration stopped at t = {m.norm.time_si(r.t):.9g} s: {r.message}")
+        self.y, self.tau, self.h = integ.y.copy(), integ.t, integ.h
+        self._update_outputs()
