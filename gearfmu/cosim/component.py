@@ -1,0 +1,351 @@
+"""One FMU instance inside a co-simulated system: an adapter over :class:`fmpy.fmi2.FMU2Slave`.
+
+It owns the instance, captures the FMU's log messages (logger callback with fmpy's native
+proxy that formats the variadic message), turns every failing FMI call into an
+:class:`~gearfmu.cosim.errors.FMUError` naming the instance, the function, the status, the
+time and the last log messages, and does the batched value exchange the master asks for.
+
+Batched exchange: per FMU and per FMI type there is one ``fmi2Get<T>`` and one
+``fmi2Set<T>`` call per macro step. The value buffers are ctypes arrays that *alias* slices
+of the master's numpy signal vectors (``ctypes.Array.from_buffer``), so ``fmi2GetReal``
+writes straight into the vector the connections read from, with no Python lists in between.
+"""
+from __future__ import annotations
+
+import ctypes
+import logging
+import os
+import time as _time
+from collections import deque
+from ctypes import byref
+
+import numpy as np
+from fmpy.fmi1 import FMICallException
+
+from .errors import STATUS_NAMES, ConfigurationError, FMUError
+from .model import FMUInfo
+
+__all__ = ["Component", "LogMessage"]
+
+_log = logging.getLogger("gearfmu.cosim.fmu")
+_LEVEL = {0: logging.DEBUG, 1: logging.WARNING, 2: logging.INFO, 3: logging.ERROR,
+          4: logging.ERROR, 5: logging.INFO}
+
+#: FMI type -> (ctypes element type, numpy dtype, getter name, setter name)
+_CTYPES = {
+    "Real": (ctypes.c_double, np.float64, "fmi2GetReal", "fmi2SetReal"),
+    "Integer": (ctypes.c_int, np.int32, "fmi2GetInteger", "fmi2SetInteger"),
+    "Boolean": (ctypes.c_int, np.int32, "fmi2GetBoolean", "fmi2SetBoolean"),
+}
+
+
+def exchange_type(var) -> str:
+    """The exchange channel of a variable: Enumeration travels as Integer."""
+    return "Integer" if var.type == "Enumeration" else var.type
+
+
+class LogMessage(tuple):
+    """``(status, category, message)`` as logged by the FMU."""
+
+    __slots__ = ()
+
+    def __new__(cls, status: int, category: str, message: str):
+        return super().__new__(cls, (status, category, message))
+
+    status = property(lambda self: self[0])
+    category = property(lambda self: self[1])
+    message = property(lambda self: self[2])
+
+    def __str__(self):
+        return f"[{STATUS_NAMES.get(self[0], self[0])}] {self[2]}"
+
+
+class Component:
+    """A named FMU instance of the system.
+
+    Parameters
+    ----------
+    name : str
+        Instance name, unique in the system (no ``.``).
+    info : FMUInfo
+        The FMU's static description.
+    parameters : mapping
+        Variable name -> value, set after ``fmi2SetupExperiment`` and before
+        ``fmi2EnterInitializationMode``; checked and converted to the variable's type here.
+    log_size : int
+        How many log messages to keep.
+
+    Attributes
+    ----------
+    log : collections.deque of LogMessage
+        The most recent log messages of this instance.
+    do_step_time, exchange_time : float
+        Wall time [s] spent in ``doStep`` and in get/set calls.
+    do_step_calls : int
+    """
+
+    def __init__(self, name: str, info: FMUInfo, parameters=None, *, log_size: int = 200):
+        self.name = name
+        self.info = info
+        self.log: deque[LogMessage] = deque(maxlen=log_size)
+        self.n_log = 0      # messages received so far (the deque keeps only the last ones)
+        self._mark = 0      # n_log before the last doStep / checked call
+        self.fmu = None
+        self.instantiated = False
+        self.initialized = False
+        self.fatal = False
+        self.do_step_time = 0.0
+        self.exchange_time = 0.0
+        self.do_step_calls = 0
+        self._callbacks = None
+        self.parameters = {}
+        for pname, value in (parameters or {}).items():
+            where = f"parameter {name}.{pname}"
+            var = info.variable(pname, where)
+            if not info.is_settable(var):
+                raise ConfigurationError(
+                    where, f"cannot be set (causality {var.causality!r}, variability "
+                    f"{var.variability!r}, initial {var.initial!r}); settable are parameters, "
+                    "inputs and variables with initial='exact' or 'approx'", "causality")
+            self.parameters[pname] = info.coerce(var, value, where)
+        self._reads_full = []  # (getter, name, vr array, n, value array)
+        self._reads_min = []   # the same for the coupling outputs only
+        self._writes = []  # (setter, vr array, n, value array, numpy view, source index, vector)
+
+    # ------------------------------------------------------------------ helpers
+    def recent_log(self, n: int = 5) -> list[str]:
+        """The log messages of the last checked call (doStep etc.), or else the last `n`."""
+        new = min(self.n_log - self._mark, len(self.log))
+        msgs = list(self.log)[-new:] if new > 0 else list(self.log)[-n:]
+        return [str(m) for m in msgs]
+
+    def error(self, function: str, status, t, detail: str = "") -> FMUError:
+        """An :class:`FMUError` for this instance (not raised)."""
+        return FMUError(self.name, function, status, t, self.recent_log(), detail)
+
+    def _logger(self, env, instance, status, category, message):
+        try:
+            text = message.decode("utf-8", "replace") if message else ""
+            cat = category.decode("utf-8", "replace") if category else ""
+            self.log.append(LogMessage(int(status), cat, text))
+            self.n_log += 1
+            _log.log(_LEVEL.get(int(status), logging.INFO), "%s [%s] %s", self.name,
+                     STATUS_NAMES.get(int(status), status), text)
+        except Exception:  # noqa: BLE001 - never raise into C
+            pass
+
+    # ------------------------------------------------------------------ lifecycle
+    def instantiate(self, unzip_dir: str, *, t0: float, stop: float | None,
+                    tolerance: float | None, logging_on: bool) -> None:
+        """Load the library, instantiate, ``setupExperiment`` and apply the parameters."""
+        from fmpy import calloc, free
+        from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE,
+                               fmi2CallbackFreeMemoryTYPE, fmi2CallbackFunctions,
+                               fmi2CallbackLoggerTYPE)
+
+        info = self.info
+        try:
+            self.fmu = FMU2Slave(guid=info.guid, unzipDirectory=os.path.abspath(unzip_dir),
+                                 modelIdentifier=info.model_identifier, instanceName=self.name)
+        except Exception as e:  # noqa: BLE001 - fmpy raises bare Exception
+            raise self.error("load library", None, t0, str(e)) from e
+        cb = fmi2CallbackFunctions()
+        cb.logger = fmi2CallbackLoggerTYPE(self._logger)
+        cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+        cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+        try:
+            from fmpy.logging import addLoggerProxy
+            addLoggerProxy(byref(cb))
+        except Exception:  # noqa: BLE001 - unformatted messages are still messages
+            pass
+        self._callbacks = cb  # keep alive as long as the instance
+        try:
+            self.fmu.instantiate(callbacks=cb, loggingOn=logging_on)
+        except Exception as e:  # noqa: BLE001
+            self.fmu.freeLibrary()
+            self.fmu = None
+            raise self.error("fmi2Instantiate", None, t0, str(e)) from e
+        self.instantiated = True
+        self.call("fmi2SetupExperiment", t0, self.fmu.setupExperiment,
+                  tolerance=tolerance, startTime=t0, stopTime=stop)
+        self.set_values(self.parameters, t0)
+
+    def call(self, function: str, t, fn, *args, **kwargs):
+        """Call ``fn(*args, **kwargs)``; an FMI failure becomes an :class:`FMUError`."""
+        self._mark = self.n_log
+        try:
+            return fn(*args, **kwargs)
+        except FMICallException as e:
+            if e.status == 4:
+                self.fatal = True
+            raise self.error(function, e.status, t) from None
+        except Exception as e:  # noqa: BLE001 - e.g. a ctypes error
+            raise self.error(function, None, t, f"{type(e).__name__}: {e}") from e
+
+    def set_values(self, values: dict, t) -> None:
+        """Set typed values by variable name (not batched: parameters, rare updates)."""
+        by_type: dict[str, tuple[list, list]] = {}
+        for pname, value in values.items():
+            var = self.info.variables[pname]
+            vrs, vals = by_type.setdefault(var.type, ([], []))
+            vrs.append(var.valueReference)
+            vals.append(value)
+        f = self.fmu
+        setters = {"Real": (f.setReal, "fmi2SetReal"), "Integer": (f.setInteger, "fmi2SetInteger"),
+                   "Enumeration": (f.setInteger, "fmi2SetInteger"),
+                   "Boolean": (f.setBoolean, "fmi2SetBoolean"),
+                   "String": (f.setString, "fmi2SetString")}
+        for t_name, (vrs, vals) in by_type.items():
+            fn, fname = setters[t_name]
+            self.call(fname, t, fn, vrs, vals)
+
+    def get_values(self, names, t) -> list:
+        """Read variables by name (not batched), Python values in the given order."""
+        f = self.fmu
+        getters = {"Real": (f.getReal, "fmi2GetReal"), "Integer": (f.getInteger, "fmi2GetInteger"),
+                   "Enumeration": (f.getInteger, "fmi2GetInteger"),
+                   "Boolean": (f.getBoolean, "fmi2GetBoolean"),
+                   "String": (f.getString, "fmi2GetString")}
+        out = []
+        for n in names:
+            var = self.info.variables[n]
+            fn, fname = getters[var.type]
+            v = self.call(fname, t, fn, [var.valueReference])[0]
+            if var.type == "Boolean":
+                v = bool(v)
+            elif var.type == "String" and isinstance(v, bytes):
+                v = v.decode("utf-8", "replace")
+            out.append(v)
+        return out
+
+    def enter_initialization_mode(self, t) -> None:
+        self.call("fmi2EnterInitializationMode", t, self.fmu.enterInitializationMode)
+
+    def exit_initialization_mode(self, t) -> None:
+        self.call("fmi2ExitInitializationMode", t, self.fmu.exitInitializationMode)
+        self.initialized = True
+
+    def close(self) -> None:
+        """Terminate (if initialised and not fatal) and free the instance; never raises."""
+        if self.fmu is None:
+            return
+        if self.initialized and not self.fatal:
+            try:
+                self.fmu.terminate()
+            except Exception:  # noqa: BLE001 - closing regardless
+                pass
+        if self.instantiated and not self.fatal:
+            try:
+                self.fmu.freeInstance()  # also unloads the library
+            except Exception:  # noqa: BLE001
+                pass
+        self.fmu = None
+        self.instantiated = self.initialized = False
+
+    # ------------------------------------------------------------------ state
+    def get_state(self, t):
+        """A new FMU state handle (``fmi2GetFMUstate``)."""
+        return self.call("fmi2GetFMUstate", t, self.fmu.getFMUstate)
+
+    def set_state(self, state, t) -> None:
+        self.call("fmi2SetFMUstate", t, self.fmu.setFMUstate, state)
+
+    def free_state(self, state) -> None:
+        if self.fmu is not None and not self.fatal:
+            try:
+                self.fmu.freeFMUstate(state)
+            except Exception:  # noqa: BLE001 - freeing is best effort
+                pass
+
+    def serialize_state(self, state, t) -> bytes:
+        return self.call("fmi2SerializeFMUstate", t, self.fmu.serializeFMUstate, state)
+
+    def deserialize_state(self, data: bytes, t):
+        return self.call("fmi2DeSerializeFMUstate", t, self.fmu.deSerializeFMUstate, data)
+
+    # ------------------------------------------------------------------ batched exchange
+    def plan(self, reads: dict, writes: dict, vectors: dict) -> None:
+        """Prepare the batched calls.
+
+        Parameters
+        ----------
+        reads : dict
+            FMI type -> (list of value references, offset into ``vectors[type]``, number
+            of leading entries needed for the coupling): one ``fmi2Get<T>`` writes the
+            values into the contiguous slice at that offset. The trailing entries (variables
+            only recorders need) are read only when ``read(t, full=True)``.
+        writes : dict
+            FMI type -> (list of value references, numpy index array into
+            ``vectors[type]``): the inputs one ``fmi2Set<T>`` call sets from those slots.
+        vectors : dict
+            FMI type -> the master's numpy signal vector.
+        """
+        f = self.fmu
+        self._reads_full, self._reads_min = [], []
+        for t_name, (vrs, offset, n_min) in reads.items():
+            n = len(vrs)
+            if n == 0:
+                continue
+            ct, _, getter, _ = _CTYPES[t_name]
+            vec = vectors[t_name]
+            buf = (ct * n).from_buffer(vec[offset:offset + n])
+            full = (getattr(f, getter), getter, (ctypes.c_uint * n)(*vrs), n, buf)
+            self._reads_full.append(full)
+            if n_min == n:
+                self._reads_min.append(full)
+            elif n_min > 0:
+                self._reads_min.append((getattr(f, getter), getter,
+                                        (ctypes.c_uint * n_min)(*vrs[:n_min]), n_min,
+                                        (ct * n_min).from_buffer(vec[offset:offset + n_min])))
+        self._writes = []
+        for t_name, (vrs, src) in writes.items():
+            n = len(vrs)
+            if n == 0:
+                continue
+            ct, dt, _, setter = _CTYPES[t_name]
+            view = np.zeros(n, dtype=dt)
+            buf = (ct * n).from_buffer(view)
+            self._writes.append((getattr(f, setter), setter, (ctypes.c_uint * n)(*vrs), n, buf,
+                                 view, np.asarray(src, dtype=np.intp), vectors[t_name]))
+
+    def read(self, t, full: bool = True) -> None:
+        """One ``fmi2Get<T>`` per type into the master's vectors (`full`: also the
+        variables that only recorders need)."""
+        c = self.fmu.component
+        t1 = _time.perf_counter()
+        try:
+            for fn, name, vr, n, buf in (self._reads_full if full else self._reads_min):
+                fn(c, vr, n, buf)
+        except FMICallException as e:
+            raise self.error(name, e.status, t) from None
+        self.exchange_time += _time.perf_counter() - t1
+
+    def write(self, t) -> None:
+        """One ``fmi2Set<T>`` per type from the master's vectors."""
+        c = self.fmu.component
+        t1 = _time.perf_counter()
+        try:
+            for fn, name, vr, n, buf, view, src, vec in self._writes:
+                np.take(vec, src, out=view)
+                fn(c, vr, n, buf)
+        except FMICallException as e:
+            raise self.error(name, e.status, t) from None
+        self.exchange_time += _time.perf_counter() - t1
+
+    def do_step(self, t: float, h: float, no_set_prior: bool) -> int:
+        """``fmi2DoStep(t, h)``; returns 0 (OK/Warning) or 2 (Discard), raises otherwise."""
+        self._mark = self.n_log
+        t1 = _time.perf_counter()
+        try:
+            self.fmu.fmi2DoStep(self.fmu.component, t, h, 1 if no_set_prior else 0)
+        except FMICallException as e:
+            self.do_step_time += _time.perf_counter() - t1
+            self.do_step_calls += 1
+            if e.status == 2:
+                return 2
+            if e.status == 4:
+                self.fatal = True
+            raise self.error("fmi2DoStep", e.status, t, f"step {h:.6g} s") from None
+        self.do_step_time += _time.perf_counter() - t1
+        self.do_step_calls += 1
+        return 0

@@ -1,0 +1,874 @@
+"""The co-simulation master: FMI 2.0 co-simulation FMUs coupled on a fixed communication grid.
+
+Algorithm (one macro step ``[t_k, t_{k+1}]``, ``t_k = t0 + k h``; inputs are held constant
+over the step, i.e. zero-order hold):
+
+* **Jacobi** - every FMU gets the outputs of ``t_k``: set all inputs, ``doStep`` all, read
+  all outputs.
+* **Gauss-Seidel** - in the order of :mod:`gearfmu.cosim.graph`, each FMU's inputs are set
+  from the newest outputs (those of ``t_{k+1}`` for FMUs already stepped), then it steps and
+  its outputs are read.
+
+Both are first-order accurate in ``h`` for ZOH coupling (the input error over a step is
+``O(h)``); Gauss-Seidel has a smaller constant.
+
+Step rejection: before a macro step the master saves every FMU's state
+(``fmi2GetFMUstate``) if all FMUs can. If an FMU returns ``fmi2Discard``, all FMUs are
+rolled back (``fmi2SetFMUstate``) and the macro step is redone as 2, 4, 8, ... equal
+sub-steps with data exchange after each, at most ``max_rejections`` times; after that a
+:class:`~gearfmu.cosim.errors.StepRejectedError` names the FMU, the time and its log, and
+the system is left at the start of the step. Only grid points are recorded.
+
+Exchange cost: one ``fmi2Get<T>`` and one ``fmi2Set<T>`` call per FMU, per FMI type, per
+(sub-)step, into and out of preallocated numpy signal vectors.
+"""
+from __future__ import annotations
+
+import hashlib
+import math
+import os
+import shutil
+import tempfile
+import time as _time
+import warnings
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .component import Component, exchange_type
+from .errors import (AlgebraicLoopWarning, ConfigurationError, CosimError, FMUError, StateError,
+                     StepRejectedError)
+from .graph import Ordering, coupling_order
+from .grid import TimeGrid
+from .model import EXCHANGE_TYPES, did_you_mean, read_info
+from .recorder import Recorder, Recording
+
+__all__ = ["MasterOptions", "ComponentSpec", "Connection", "System", "SystemState", "RunStats",
+           "simulate", "ALGORITHMS"]
+
+ALGORITHMS = ("gauss-seidel", "jacobi")
+_DTYPES = {"Real": np.float64, "Integer": np.int32, "Boolean": np.int32}
+
+
+# ---------------------------------------------------------------------- configuration objects
+@dataclass(frozen=True, kw_only=True)
+class MasterOptions:
+    """Options of the master (keyword-only).
+
+    Parameters
+    ----------
+    step : float
+        Communication step ``h`` [s], > 0.
+    algorithm : {"gauss-seidel", "jacobi"}
+        Coupling scheme.
+    start : float
+        Start time ``t0`` [s].
+    stop : float or None
+        Stop time [s] passed to ``fmi2SetupExperiment`` (and the default end of
+        :meth:`System.run`); None: not defined.
+    max_rejections : int
+        How many times a macro step may be rolled back and retried with halved sub-steps
+        after an ``fmi2Discard``; 0 disables rollback (and the per-step state saving).
+    tolerance : float or None
+        Relative tolerance passed to ``fmi2SetupExperiment``.
+    logging_on : bool
+        ``loggingOn`` of ``fmi2Instantiate``. On by default: pythonfmu 0.7.0 FMUs pass no
+        message at all to the logger otherwise, not even the reason for a Discard or Error,
+        and the errors of the master quote the FMU's messages.
+    order : tuple of str or None
+        Explicit Gauss-Seidel order (all component names); None: from the dependencies.
+    """
+
+    step: float
+    algorithm: str = "gauss-seidel"
+    start: float = 0.0
+    stop: float | None = None
+    max_rejections: int = 4
+    tolerance: float | None = None
+    logging_on: bool = True
+    order: tuple | None = None
+
+    def __post_init__(self):
+        def bad(name, reason):
+            raise ConfigurationError(f"MasterOptions.{name}", reason)
+
+        for name in ("step", "start"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+                bad(name, f"must be a finite number, got {v!r}")
+        if self.step <= 0:
+            bad("step", f"must be > 0, got {self.step!r}")
+        if self.stop is not None and not (isinstance(self.stop, (int, float))
+                                          and math.isfinite(self.stop) and self.stop >= self.start):
+            bad("stop", f"must be a finite number >= start = {self.start!r}, got {self.stop!r}")
+        if self.algorithm not in ALGORITHMS:
+            bad("algorithm", f"must be one of {list(ALGORITHMS)}, got {self.algorithm!r}"
+                + did_you_mean(str(self.algorithm), ALGORITHMS))
+        if isinstance(self.max_rejections, bool) or not isinstance(self.max_rejections, int) \
+                or self.max_rejections < 0:
+            bad("max_rejections", f"must be an integer >= 0, got {self.max_rejections!r}")
+        if self.tolerance is not None and not (isinstance(self.tolerance, (int, float))
+                                               and self.tolerance > 0):
+            bad("tolerance", f"must be > 0 or None, got {self.tolerance!r}")
+        if self.order is not None:
+            object.__setattr__(self, "order", tuple(self.order))
+
+
+@dataclass(frozen=True)
+class ComponentSpec:
+    """One FMU of the system: instance `name`, FMU file `path`, `parameters` by variable name."""
+
+    name: str
+    path: Path
+    parameters: Mapping = field(default_factory=dict)
+
+
+def _split(qualified: str, where: str) -> tuple[str, str]:
+    comp, dot, var = qualified.strip().partition(".")
+    if not dot or not comp or not var:
+        raise ConfigurationError(where, f"{qualified!r} is not an FMU-qualified variable "
+                                 "name like 'gear.u1'")
+    return comp, var
+
+
+@dataclass(frozen=True)
+class Connection:
+    """A connection from an output to an input, FMU-qualified: ``Connection("motor.M",
+    "gear.M1")``. The component name is the part before the first ``.``."""
+
+    source: str
+    target: str
+
+    @classmethod
+    def parse(cls, text: str) -> "Connection":
+        """``Connection.parse("motor.M -> gear.M1")``."""
+        src, arrow, dst = str(text).partition("->")
+        if not arrow or not src.strip() or not dst.strip():
+            raise ConfigurationError(f"connection {text!r}",
+                                     "expected 'component.output -> component.input'")
+        c = cls(src.strip(), dst.strip())
+        c.split()
+        return c
+
+    def split(self) -> tuple[tuple[str, str], tuple[str, str]]:
+        """``((source component, variable), (target component, variable))``."""
+        return (_split(self.source, f"connection {self}"),
+                _split(self.target, f"connection {self}"))
+
+    def __str__(self):
+        return f"{self.source} -> {self.target}"
+
+
+@dataclass
+class RunStats:
+    """Run facts.
+
+    Attributes
+    ----------
+    steps : int
+        Completed macro steps (grid steps and off-grid end steps).
+    substeps : int
+        Exchange steps actually taken (``steps`` plus the extra sub-steps of retries).
+    rejections : int
+        Rollbacks after an ``fmi2Discard``.
+    wall_time : float
+        Wall time [s] spent stepping (excluding initialisation).
+    """
+
+    steps: int = 0
+    substeps: int = 0
+    rejections: int = 0
+    wall_time: float = 0.0
+
+
+class SystemState:
+    """A saved state of a whole :class:`System` (FMU states + master buffers + time).
+
+    Obtained from :meth:`System.get_state`, restored with :meth:`System.set_state`, released
+    with :meth:`System.free_state` (or when the system closes). A state holds FMU-owned
+    memory; it is valid only for the system that made it.
+
+    Attributes
+    ----------
+    time : float
+        Simulation time [s].
+    step_index : int
+        Index ``k`` of the last grid point ``t0 + k h <= time``.
+    on_grid : bool
+        Whether ``time`` is that grid point.
+    """
+
+    __slots__ = ("time", "step_index", "on_grid", "_owner", "_handles", "_layout", "_vectors",
+                 "_freed")
+
+    def __init__(self, owner, time, step_index, on_grid, handles, layout, vectors):
+        self.time = time
+        self.step_index = step_index
+        self.on_grid = on_grid
+        self._owner = owner
+        self._handles = handles
+        self._layout = layout
+        self._vectors = vectors
+        self._freed = False
+
+    @property
+    def freed(self) -> bool:
+        return self._freed
+
+    def __repr__(self):
+        return (f"SystemState(time={self.time!r}, step_index={self.step_index}"
+                f"{', freed' if self._freed else ''})")
+
+
+# ---------------------------------------------------------------------- the system
+class System:
+    """A set of FMI 2.0 co-simulation FMUs, their connections, and the master that runs them.
+
+    Parameters
+    ----------
+    components : sequence of ComponentSpec, or mapping
+        The FMUs. A mapping may give ``name -> path``, ``name -> (path, parameters)`` or
+        ``name -> ComponentSpec``. Names are instance names, unique, without ``.``.
+    connections : sequence of Connection or str
+        ``"motor.M -> gear.M1"`` (output -> input, same FMI type). An input takes at most
+        one connection; an unconnected input keeps its start value.
+    options : MasterOptions
+    unzip_dir : path-like or None
+        Where to extract the FMUs. None: a temporary directory removed at :meth:`close`.
+        Given: a stable directory (``<stem>-<content hash>`` per FMU, reused across runs;
+        useful for FMUs that cache compiled code in their resources).
+
+    Raises
+    ------
+    ConfigurationError
+        Unknown component or variable, wrong causality or type, duplicate names or inputs,
+        a parameter that cannot be set or has the wrong type.
+
+    Notes
+    -----
+    Typical use::
+
+        opts = MasterOptions(step=1e-4, algorithm="gauss-seidel")
+        with System({"motor": "Motor.fmu", "gear": "GearPair6.fmu"},
+                    ["motor.M -> gear.M1", "gear.omega1 -> motor.omega"],
+                    options=opts) as system:
+            rec = system.recorder(["gear.u1", "gear.v1"])
+            system.step_to(0.1)
+            s = system.get_state()      # shooting: restart from here
+            system.step_to(0.2)
+            system.set_state(s)
+
+    The instance is initialised on entering the ``with`` block (or by :meth:`initialize`).
+    """
+
+    def __init__(self, components, connections=(), *, options: MasterOptions,
+                 unzip_dir=None):
+        if not isinstance(options, MasterOptions):
+            raise ConfigurationError("options", f"expected MasterOptions, got "
+                                     f"{type(options).__name__}")
+        self.options = options
+        self.grid = TimeGrid(float(options.start), float(options.step))
+        self._unzip_root = None if unzip_dir is None else Path(unzip_dir).resolve()
+        specs = self._specs(components)
+        self.components: dict[str, Component] = {}
+        for spec in specs:
+            where = f"component {spec.name!r}"
+            if not isinstance(spec.name, str) or not spec.name or "." in spec.name \
+                    or "->" in spec.name or spec.name != spec.name.strip():
+                raise ConfigurationError(where, "a component name must be a non-empty string "
+                                         "without '.', '->' or surrounding spaces")
+            if spec.name in self.components:
+                raise ConfigurationError(where, "duplicate component name")
+            info = read_info(spec.path)
+            self.components[spec.name] = Component(spec.name, info, dict(spec.parameters))
+        if not self.components:
+            raise ConfigurationError("components", "a system needs at least one FMU")
+        self.connections = tuple(self._check_connection(c) for c in connections)
+        self._inputs_src = {}  # (comp, input) -> (comp, output)
+        for c in self.connections:
+            (sc, sv), (tc, tv) = c.split()
+            if (tc, tv) in self._inputs_src:
+                raise ConfigurationError(f"connection {c}", f"input {c.target} is already "
+                                         f"connected from {'.'.join(self._inputs_src[tc, tv])}",
+                                         "value")
+            self._inputs_src[tc, tv] = (sc, sv)
+            if tv in self.components[tc].parameters:
+                raise ConfigurationError(f"parameter {c.target}", f"the input is connected from "
+                                         f"{c.source}; a start value would be overwritten",
+                                         "value")
+        self.ordering = self._ordering()
+        if self.ordering.loops:
+            warnings.warn(self.ordering.note, AlgebraicLoopWarning, stacklevel=2)
+        self.stats = RunStats()
+        self.time: float | None = None
+        self._k = 0
+        self._on_grid = True
+        self._recorders: list[Recorder] = []
+        self._states: list[SystemState] = []
+        self._vectors: dict[str, np.ndarray] = {}
+        self._slots: dict[tuple[str, str], tuple[str, int]] = {}
+        self._layout = None
+        self._unzipped: dict[str, str] = {}
+        self._tempdir = None
+        self._initialized = False
+        self._closed = False
+        self._failed: Exception | None = None
+        self.can_rollback = all(c.info.can_get_set_state for c in self.components.values())
+
+    # ------------------------------------------------------------------ construction helpers
+    @staticmethod
+    def _specs(components) -> list[ComponentSpec]:
+        if isinstance(components, Mapping):
+            out = []
+            for name, v in components.items():
+                if isinstance(v, ComponentSpec):
+                    out.append(ComponentSpec(name, v.path, v.parameters))
+                elif isinstance(v, (tuple, list)):
+                    out.append(ComponentSpec(name, v[0], v[1] if len(v) > 1 else {}))
+                else:
+                    out.append(ComponentSpec(name, v))
+            return out
+        return [c if isinstance(c, ComponentSpec) else ComponentSpec(*c) for c in components]
+
+    def _component(self, name: str, where: str) -> Component:
+        try:
+            return self.components[name]
+        except KeyError:
+            raise ConfigurationError(where, f"no component {name!r} in the system"
+                                     + did_you_mean(name, self.components), "unknown") from None
+
+    def _check_connection(self, c) -> Connection:
+        conn = c if isinstance(c, Connection) else Connection.parse(c)
+        where = f"connection {conn}"
+        (sc, sv), (tc, tv) = conn.split()
+        src = self._component(sc, where)
+        dst = self._component(tc, where)
+        svar = src.info.variable(sv, where)
+        tvar = dst.info.variable(tv, where)
+        if svar.causality != "output":
+            raise ConfigurationError(where, f"{conn.source} has causality {svar.causality!r}; "
+                                     "a connection must start at an output", "causality")
+        if tvar.causality != "input":
+            raise ConfigurationError(where, f"{conn.target} has causality {tvar.causality!r}; "
+                                     "a connection must end at an input", "causality")
+        ts, tt = exchange_type(svar), exchange_type(tvar)
+        if ts not in EXCHANGE_TYPES or tt not in EXCHANGE_TYPES:
+            raise ConfigurationError(where, f"cannot connect variables of type {svar.type}/"
+                                     f"{tvar.type}; supported: {list(EXCHANGE_TYPES)}", "type")
+        if ts != tt:
+            raise ConfigurationError(where, f"type mismatch: {conn.source} is {svar.type}, "
+                                     f"{conn.target} is {tvar.type}", "type")
+        return conn
+
+    def _ordering(self) -> Ordering:
+        edges = []
+        for c in self.connections:
+            (sc, _), (tc, tv) = c.split()
+            if self.components[tc].info.depends_on_input(tv):
+                edges.append((sc, tc, str(c)))
+        auto = coupling_order(self.components, edges)
+        if self.options.order is None:
+            return auto
+        given = tuple(self.options.order)
+        if sorted(given) != sorted(self.components):
+            raise ConfigurationError("MasterOptions.order", f"must list every component once: "
+                                     f"{sorted(self.components)}, got {list(given)}")
+        return Ordering(given, auto.loops, auto.edges)
+
+    # ------------------------------------------------------------------ properties
+    @property
+    def order(self) -> tuple:
+        """Stepping order (Gauss-Seidel; also the initialisation order)."""
+        return self.ordering.order
+
+    @property
+    def order_note(self) -> str | None:
+        """Why the order is a fallback (algebraic loop), or None."""
+        return self.ordering.note
+
+    @property
+    def step_index(self) -> int:
+        """Index ``k`` of the last grid point reached."""
+        return self._k
+
+    # ------------------------------------------------------------------ lifecycle
+    def __enter__(self):
+        if not self._initialized:
+            try:
+                self.initialize()
+            except BaseException:
+                self.close()
+                raise
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+        return False
+
+    def _extract(self, comp: Component) -> str:
+        import fmpy
+
+        key = os.fspath(comp.info.path)
+        if key in self._unzipped:
+            return self._unzipped[key]
+        if self._unzip_root is not None:
+            digest = hashlib.sha256(comp.info.path.read_bytes()).hexdigest()[:12]
+            target = self._unzip_root / f"{comp.info.path.stem}-{digest}"
+            if not (target / "modelDescription.xml").is_file():
+                tmp = Path(tempfile.mkdtemp(prefix=target.name + ".", dir=self._unzip_root))
+                fmpy.extract(key, unzipdir=os.fspath(tmp))
+                try:
+                    tmp.rename(target)
+                except OSError:  # another process won the race: use its copy
+                    shutil.rmtree(tmp, ignore_errors=True)
+        else:
+            if self._tempdir is None:
+                self._tempdir = tempfile.mkdtemp(prefix="gearfmu-cosim-")
+            target = Path(self._tempdir) / f"{len(self._unzipped)}-{comp.info.path.stem}"
+            fmpy.extract(key, unzipdir=os.fspath(target))
+        self._unzipped[key] = os.path.abspath(target)
+        return self._unzipped[key]
+
+    def initialize(self) -> None:
+        """Instantiate every FMU, set the parameters, run the initialisation and propagate
+        the initial outputs in dependency order (in and after initialisation mode)."""
+        if self._closed:
+            raise CosimError("the system is closed")
+        if self._initialized:
+            raise CosimError("the system is already initialised")
+        o = self.options
+        t0 = self.grid.t0
+        if self._unzip_root is not None:
+            self._unzip_root.mkdir(parents=True, exist_ok=True)
+        comps = list(self.components.values())
+        for c in comps:
+            c.instantiate(self._extract(c), t0=t0, stop=o.stop, tolerance=o.tolerance,
+                          logging_on=o.logging_on)
+        self._build_plan()
+        for c in comps:
+            c.enter_initialization_mode(t0)
+        self._propagate(t0, read_first=True)
+        for c in comps:
+            c.exit_initialization_mode(t0)
+        self._propagate(t0, read_first=True)
+        self._initialized = True
+        self.time = t0
+        self._k = 0
+        self._on_grid = True
+        self._sample()
+
+    def _propagate(self, t, read_first: bool) -> None:
+        comps = self.components
+        if read_first:
+            for c in comps.values():
+                c.read(t)
+        for name in self.order:
+            comps[name].write(t)
+            comps[name].read(t)
+
+    def close(self) -> None:
+        """Free saved states, terminate and free every instance, remove temporary files.
+        Idempotent; never raises for FMU failures."""
+        if self._closed:
+            return
+        for s in list(self._states):
+            self.free_state(s)
+        for c in self.components.values():
+            c.close()
+        if self._tempdir is not None:
+            shutil.rmtree(self._tempdir, ignore_errors=True)
+            self._tempdir = None
+        self._closed = True
+        self._initialized = False
+
+    # ------------------------------------------------------------------ signal layout
+    def _resolve(self, qualified: str, where: str):
+        cname, vname = _split(qualified, where)
+        comp = self._component(cname, where)
+        var = comp.info.variable(vname, where)
+        t = exchange_type(var)
+        if t not in EXCHANGE_TYPES:
+            raise ConfigurationError(where, f"{qualified} is of type {var.type}; only "
+                                     f"{list(EXCHANGE_TYPES)} can be recorded")
+        return cname, vname, var, t
+
+    def _build_plan(self) -> None:
+        """(Re)build the signal vectors, the batched calls and the recorder bindings."""
+        reads = {name: {t: [] for t in EXCHANGE_TYPES} for name in self.components}
+        coupling = set()  # outputs that drive inputs: read after every step, listed first
+        for c in self.connections:
+            (sc, sv), _ = c.split()
+            var = self.components[sc].info.variables[sv]
+            lst = reads[sc][exchange_type(var)]
+            if sv not in lst:
+                lst.append(sv)
+                coupling.add((sc, sv))
+        for r in self._recorders:
+            for n in r.names:
+                cname, vname, var, t = self._resolve(n, f"recorded variable {n!r}")
+                if (cname, vname) in self._inputs_src:
+                    continue
+                if vname not in reads[cname][t]:
+                    reads[cname][t].append(vname)
+        old_vectors, old_slots = self._vectors, self._slots
+        slots = {}
+        sizes = {t: 0 for t in EXCHANGE_TYPES}
+        for cname in self.components:
+            for t in EXCHANGE_TYPES:
+                for vname in reads[cname][t]:
+                    slots[cname, vname] = (t, sizes[t])
+                    sizes[t] += 1
+        vectors = {t: np.zeros(max(sizes[t], 1), dtype=_DTYPES[t]) for t in EXCHANGE_TYPES}
+        for key, (t, i) in slots.items():  # keep known values across a re-plan
+            if key in old_slots:
+                ot, oi = old_slots[key]
+                vectors[t][i] = old_vectors[ot][oi]
+        for cname, comp in self.components.items():
+            r_plan, w_plan = {}, {}
+            for t in EXCHANGE_TYPES:
+                names = reads[cname][t]
+                if names:
+                    vrs = [comp.info.variables[v].valueReference for v in names]
+                    n_min = sum(1 for v in names if (cname, v) in coupling)
+                    r_plan[t] = (vrs, slots[cname, names[0]][1], n_min)
+            for (tc, tv), (sc, sv) in self._inputs_src.items():
+                if tc != cname:
+                    continue
+                var = comp.info.variables[tv]
+                t = exchange_type(var)
+                vrs, src = w_plan.setdefault(t, ([], []))
+                vrs.append(var.valueReference)
+                src.append(slots[sc, sv][1])
+            comp.plan(r_plan, w_plan, vectors)
+        self._vectors, self._slots = vectors, slots
+        self._coupling = coupling
+        self._layout = object()  # identity token of this layout
+        for r in self._recorders:
+            self._bind(r)
+
+    def _slot_of(self, cname: str, vname: str):
+        key = self._inputs_src.get((cname, vname), (cname, vname))
+        return self._slots[key]
+
+    def _bind(self, r: Recorder) -> None:
+        parts = {}
+        for col, n in enumerate(r.names):
+            cname, vname, _, _ = self._resolve(n, f"recorded variable {n!r}")
+            t, i = self._slot_of(cname, vname)
+            idx, cols = parts.setdefault(t, ([], []))
+            idx.append(i)
+            cols.append(col)
+        r._bind([(self._vectors[t], idx, cols) for t, (idx, cols) in parts.items()])
+
+    def recorder(self, names, *, start_time: float | None = None, every: int = 1) -> Recorder:
+        """Record FMU-qualified variables (``"gear.u1"``) at the communication points.
+
+        Parameters
+        ----------
+        names : sequence of str
+        start_time : float or None
+            Skip samples before this time [s] (e.g. a transient).
+        every : int
+            Record every `every`-th grid point (``k % every == 0``).
+
+        Returns
+        -------
+        Recorder
+            Samples the current point at once if the system is initialised.
+        """
+        names = list(names)
+        for n in names:
+            self._resolve(n, f"recorded variable {n!r}")
+        r = Recorder(self, names, start_time=start_time, every=every)
+        self._recorders.append(r)
+        if self._initialized:
+            self._build_plan()
+            for c in self.components.values():
+                c.read(self.time)
+            r._sample(self.time, self._k, self._on_grid, self.grid.snap)
+        return r
+
+    def _detach(self, r: Recorder) -> None:
+        if r in self._recorders:
+            self._recorders.remove(r)
+
+    def _sample(self) -> None:
+        for r in self._recorders:
+            r._sample(self.time, self._k, self._on_grid, self.grid.snap)
+
+    def _due(self, t: float, k: int, on_grid: bool) -> bool:
+        """Whether a recorder samples the point (t, k): then its variables are read."""
+        snap = self.grid.snap
+        return any(r._wants(t, k, on_grid, snap) for r in self._recorders)
+
+    # ------------------------------------------------------------------ values
+    def _require_ready(self) -> None:
+        if self._closed:
+            raise CosimError("the system is closed")
+        if not self._initialized:
+            raise CosimError("the system is not initialised (use 'with System(...)' or "
+                             "initialize())")
+        if self._failed is not None:
+            raise CosimError(f"the system failed earlier and cannot continue: {self._failed}")
+
+    def get(self, qualified: str):
+        """Current value of a variable (``"gear.u1"``); connected inputs give the value of
+        the driving output at the current communication point."""
+        self._require_ready()
+        cname, vname = _split(qualified, f"variable {qualified!r}")
+        comp = self._component(cname, f"variable {qualified!r}")
+        var = comp.info.variable(vname, f"variable {qualified!r}")
+        key = self._inputs_src.get((cname, vname), (cname, vname))
+        if key in self._coupling:  # recorder-only slots may be stale between samples
+            t, i = self._slots[key]
+            v = self._vectors[t][i]
+            return bool(v) if var.type == "Boolean" else (float(v) if t == "Real" else int(v))
+        return comp.get_values([vname], self.time)[0]
+
+    def set_value(self, qualified: str, value) -> None:
+        """Change a tunable parameter or an unconnected input at the current time (e.g. for
+        a parameter sweep with continuation). Fixed parameters can change only before
+        initialisation (give them in :class:`ComponentSpec`)."""
+        self._require_ready()
+        where = f"set_value({qualified!r})"
+        cname, vname = _split(qualified, where)
+        comp = self._component(cname, where)
+        var = comp.info.variable(vname, where)
+        if (cname, vname) in self._inputs_src:
+            raise ConfigurationError(where, f"input is connected from "
+                                     f"{'.'.join(self._inputs_src[cname, vname])}")
+        ok = var.causality == "input" or (var.causality == "parameter"
+                                          and var.variability == "tunable")
+        if not ok:
+            raise ConfigurationError(where, f"only tunable parameters and inputs can change "
+                                     f"after initialisation (causality {var.causality!r}, "
+                                     f"variability {var.variability!r})")
+        comp.set_values({vname: comp.info.coerce(var, value, where)}, self.time)
+        comp.read(self.time)
+
+    # ------------------------------------------------------------------ stepping
+    def _exchange_step(self, a: float, h: float, nsp: bool, full: bool):
+        """One exchange step ``[a, a + h]``; returns the discarding component or None."""
+        comps = self.components
+        b = a + h
+        if self.options.algorithm == "gauss-seidel":
+            for name in self.order:
+                c = comps[name]
+                c.write(a)
+                if c.do_step(a, h, nsp):
+                    return c
+                c.read(b, full)
+        else:
+            for c in comps.values():
+                c.write(a)
+            for c in comps.values():
+                if c.do_step(a, h, nsp):
+                    return c
+            for c in comps.values():
+                c.read(b, full)
+        self.stats.substeps += 1
+        return None
+
+    def _snapshot(self, t):
+        comps = list(self.components.values())
+        handles = []
+        try:
+            for c in comps:
+                handles.append(c.get_state(t))
+        except BaseException:
+            for c, s in zip(comps, handles):
+                c.free_state(s)
+            raise
+        return handles, {k: v.copy() for k, v in self._vectors.items()}
+
+    def _restore(self, snap, t) -> None:
+        handles, vectors = snap
+        for c, s in zip(self.components.values(), handles):
+            c.set_state(s, t)
+        for k, v in vectors.items():
+            self._vectors[k][:] = v
+
+    def _free_snapshot(self, snap) -> None:
+        handles, _ = snap
+        for c, s in zip(self.components.values(), handles):
+            c.free_state(s)
+
+    def _advance(self, t_end: float, full: bool = True) -> None:
+        """Macro step from ``self.time`` to `t_end` with rollback and retry on Discard."""
+        t_start = self.time
+        H = t_end - t_start
+        max_rej = self.options.max_rejections
+        rollback = self.can_rollback and max_rej > 0
+        nsp = not self.can_rollback
+        snap = self._snapshot(t_start) if rollback else None
+        try:
+            n = 1
+            attempts = 0
+            while True:
+                attempts += 1
+                bad = None
+                for j in range(n):
+                    a = t_start if j == 0 else t_start + j * (H / n)
+                    b = t_end if j == n - 1 else t_start + (j + 1) * (H / n)
+                    bad = self._exchange_step(a, b - a, nsp, full and j == n - 1)
+                    if bad is not None:
+                        break
+                if bad is None:
+                    break
+                log = bad.recent_log()  # the messages of the rejected doStep
+                if snap is None:
+                    why = ("max_rejections = 0" if max_rej == 0 else "cannot roll back: "
+                           + ", ".join(f"{c.name!r}" for c in self.components.values()
+                                       if not c.info.can_get_set_state)
+                           + " do(es) not support fmi2GetFMUstate/fmi2SetFMUstate")
+                    err = StepRejectedError(bad.name, a, b - a, attempts, log, why)
+                    self._failed = err  # some FMUs have stepped: the system is inconsistent
+                    raise err
+                self._restore(snap, t_start)
+                if attempts > max_rej:
+                    raise StepRejectedError(bad.name, a, b - a, attempts, log,
+                                            f"max_rejections = {max_rej} reached; the system "
+                                            f"is back at t = {t_start:.12g} s")
+                self.stats.rejections += 1
+                n *= 2
+        finally:
+            if snap is not None:
+                self._free_snapshot(snap)
+        self.stats.steps += 1
+
+    def _run_until(self, t: float) -> float:
+        self._require_ready()
+        g = self.grid
+        if t < self.time - g.snap:
+            raise CosimError(f"cannot step back from t = {self.time!r} s to {t!r} s; "
+                             "use set_state() to return to a saved state")
+        w0 = _time.perf_counter()
+        try:
+            while True:
+                t_next = g.time(self._k + 1)
+                if t_next > t + g.snap:
+                    break
+                self._advance(t_next, self._due(t_next, self._k + 1, True))
+                self._k += 1
+                self.time = t_next
+                self._on_grid = True
+                self._sample()
+            if t - self.time > g.snap:
+                bad = [c.name for c in self.components.values() if not c.info.can_variable_step]
+                if bad:
+                    raise ConfigurationError(
+                        f"step_to({t!r})", f"{t!r} s is not on the grid t0 + k h and FMU(s) "
+                        f"{bad} cannot handle a variable communication step")
+                self._advance(t)
+                self.time = t
+                self._on_grid = False
+                self._sample()
+        except StepRejectedError:
+            raise  # the system is consistent at the start of the rejected step
+        except FMUError as e:
+            self._failed = e
+            raise
+        finally:
+            self.stats.wall_time += _time.perf_counter() - w0
+        return self.time
+
+    def step(self) -> float:
+        """One macro step to the next grid point; returns the new time [s]."""
+        self._require_ready()
+        return self._run_until(self.grid.time(self._k + 1))
+
+    def step_to(self, t: float) -> float:
+        """Advance along the grid ``t0 + k h`` to time `t` [s].
+
+        A `t` within ``1e-6 h`` of a grid point ends on that point; otherwise the last step
+        is shortened to end exactly at `t` (requires ``canHandleVariableCommunicationStepSize``)
+        and the following steps return to the grid. Returns the time reached.
+        """
+        return self._run_until(float(t))
+
+    def run(self, stop: float | None = None) -> float:
+        """:meth:`step_to` `stop` (default: ``options.stop``)."""
+        stop = self.options.stop if stop is None else stop
+        if stop is None:
+            raise ConfigurationError("run()", "no stop time (give it or MasterOptions.stop)")
+        return self.step_to(stop)
+
+    # ------------------------------------------------------------------ system state
+    def get_state(self) -> SystemState:
+        """Save the state of every FMU and of the master (time, grid index, buffers).
+
+        Raises
+        ------
+        StateError
+            If an FMU does not declare ``canGetAndSetFMUstate``.
+        """
+        self._require_ready()
+        bad = [c.name for c in self.components.values() if not c.info.can_get_set_state]
+        if bad:
+            raise StateError(f"FMU(s) {bad} do not support fmi2GetFMUstate "
+                             "(canGetAndSetFMUstate is false)")
+        handles, vectors = self._snapshot(self.time)
+        s = SystemState(self, self.time, self._k, self._on_grid, handles, self._layout, vectors)
+        self._states.append(s)
+        return s
+
+    def set_state(self, state: SystemState) -> None:
+        """Restore a state from :meth:`get_state` of this system: afterwards the system
+        continues bit-for-bit as it did from that state. Clears an earlier non-fatal FMU
+        failure."""
+        if self._closed:
+            raise CosimError("the system is closed")
+        if not isinstance(state, SystemState) or state._owner is not self:
+            raise StateError("the state does not belong to this system")
+        if state._freed:
+            raise StateError("the state has been freed")
+        fatal = [c.name for c in self.components.values() if c.fatal]
+        if fatal:
+            raise StateError(f"FMU(s) {fatal} reported fmi2Fatal; their state cannot be restored")
+        for c, s in zip(self.components.values(), state._handles):
+            c.set_state(s, state.time)
+        if state._layout is self._layout:
+            for k, v in state._vectors.items():
+                self._vectors[k][:] = v
+        else:  # a recorder was added since: re-read the outputs at the restored state
+            for c in self.components.values():
+                c.read(state.time)
+        self.time = state.time
+        self._k = state.step_index
+        self._on_grid = state.on_grid
+        self._failed = None
+
+    def free_state(self, state: SystemState) -> None:
+        """Release the FMU memory of a saved state (idempotent)."""
+        if state._owner is not self or state._freed:
+            return
+        for c, s in zip(self.components.values(), state._handles):
+            c.free_state(s)
+        state._freed = True
+        state._handles = ()
+        if state in self._states:
+            self._states.remove(state)
+
+    # ------------------------------------------------------------------ facts
+    def timing(self) -> dict:
+        """Per-FMU wall time: ``{name: {"do_step_s", "exchange_s", "do_step_calls"}}``."""
+        return {n: {"do_step_s": c.do_step_time, "exchange_s": c.exchange_time,
+                    "do_step_calls": c.do_step_calls} for n, c in self.components.items()}
+
+    def __repr__(self):
+        return (f"System({list(self.components)}, {len(self.connections)} connections, "
+                f"algorithm={self.options.algorithm!r}, h={self.options.step!r})")
+
+
+def simulate(components, connections=(), *, options: MasterOptions, record=(),
+             start_time: float | None = None, every: int = 1, unzip_dir=None) -> Recording:
+    """Build a :class:`System`, run it from ``options.start`` to ``options.stop`` and return
+    the recording of `record` (FMU-qualified names)."""
+    if options.stop is None:
+        raise ConfigurationError("MasterOptions.stop", "simulate() needs a stop time")
+    with System(components, connections, options=options, unzip_dir=unzip_dir) as system:
+        rec = system.recorder(record, start_time=start_time, every=every)
+        system.run()
+        return rec.recording()

@@ -1,0 +1,277 @@
+"""Scenario files (gearfmu.scenario): loading, validation messages, running, SSP export.
+
+Exactness (tight):
+* every scenario error class names the file, the dotted key and the reason;
+* ``run_scenario`` writes exactly what the master computes (CSV with 17 significant digits
+  round-trips float64), honours the transient and merges the analysis hook's figures;
+* the SSP archive validates against the SSP 1.0 schemas (``fmpy.ssp.ssd.read_ssd`` with
+  ``validate=True``, which also validates the referenced SSV), round-trips connections and
+  parameters, and fmpy's own fixed-step Jacobi ``simulate_ssp`` on it equals the master's
+  Jacobi run bit for bit - after undoing fmpy's one-step label shift (its row ``t_k`` holds
+  the values at ``t_{k+1}``).
+"""
+from __future__ import annotations
+
+import json
+import shutil
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import toyfmus
+from gearfmu.cosim import simulate
+from gearfmu.scenario import (CausalityError, MissingFMUError, MissingKeyError, Result,
+                              ScenarioError, ScenarioSyntaxError, ScenarioTypeError,
+                              ScenarioValueError, UnknownKeyError, UnknownVariableError,
+                              export_ssp, load_scenario, run_scenario, set_direct_runner)
+
+BASE = """\
+name = "osc2"
+description = "two coupled oscillators"
+main = "a"
+connections = ["a.x -> b.x_in", "b.x -> a.x_in"]
+
+[fmus.a]
+path = "ToyOscillator.fmu"
+[fmus.a.parameters]
+m = 1
+k = 1.0
+c = 0.1
+kc = 0.5
+v0 = 1.0
+
+[fmus.b]
+path = "ToyOscillator.fmu"
+parameters = { m = 2.0, k = 3.0, c = 0.05, kc = 0.5, F0 = 0.25 }
+
+[run]
+start = 0.0
+stop = 2.0
+step = 0.0625
+algorithm = "jacobi"
+transient = 0.5
+
+[analyses.poincare]
+section = "a.x"
+[analyses.orbit]
+
+[sweep]
+parameter = "b.F0"
+start = 0.0
+stop = 1.0
+num = 5
+direction = "both"
+continuation = true
+"""
+
+
+@pytest.fixture(scope="session")
+def fmus(tmp_path_factory):
+    return toyfmus.toy_fmus(tmp_path_factory)
+
+
+@pytest.fixture
+def fmu_dir(fmus):
+    return fmus["ToyOscillator"].parent
+
+
+def write(tmp_path, text, name="scn.toml"):
+    p = tmp_path / name
+    p.write_text(text)
+    return p
+
+
+def test_load_valid_scenario(tmp_path, fmu_dir):
+    sc = load_scenario(write(tmp_path, BASE), fmu_dir=fmu_dir)
+    assert sc.name == "osc2" and sc.mode == "cosim" and sc.main == "a"
+    assert [str(c) for c in sc.connections] == ["a.x -> b.x_in", "b.x -> a.x_in"]
+    assert sc.fmus["a"].parameters["m"] == 1.0 and isinstance(sc.fmus["a"].parameters["m"], float)
+    assert sc.fmus["a"].model == "ToyOscillator"
+    assert sc.fmus["a"].path == (fmu_dir / "ToyOscillator.fmu").resolve()
+    assert sc.run.record == ("a.x", "a.v")              # default: every output of main
+    assert (sc.run.stop, sc.run.step, sc.run.transient) == (2.0, 0.0625, 0.5)
+    assert sc.analyses == {"poincare": {"section": "a.x"}, "orbit": {}}
+    assert sc.sweep.values == (0.0, 0.25, 0.5, 0.75, 1.0)
+    assert sc.sweep.sequence() == (0.0, 0.25, 0.5, 0.75, 1.0, 0.75, 0.5, 0.25, 0.0)
+    opts = sc.master_options()
+    assert (opts.algorithm, opts.step, opts.stop, opts.max_rejections) == ("jacobi", 0.0625, 2.0, 4)
+
+
+def test_connection_tables_and_paths_relative_to_the_file(tmp_path, fmus):
+    shutil.copy(fmus["ToyOscillator"], tmp_path / "ToyOscillator.fmu")
+    text = BASE.replace('connections = ["a.x -> b.x_in", "b.x -> a.x_in"]\n', "") + """
+[[connections]]
+from = "a.x"
+to = "b.x_in"
+[[connections]]
+from = "b.x"
+to = "a.x_in"
+"""
+    sc = load_scenario(write(tmp_path, text))  # no fmu_dir: next to the scenario
+    assert [str(c) for c in sc.connections] == ["a.x -> b.x_in", "b.x -> a.x_in"]
+    assert sc.fmus["b"].path == (tmp_path / "ToyOscillator.fmu").resolve()
+
+
+# (replace old -> new in BASE, error class, key, fragment of the reason)
+ERROR_CASES = [
+    ('main = "a"', 'main = "a"\nrun = [', ScenarioSyntaxError, "line 5, column 1",
+     "invalid TOML: Invalid value"),
+    ('main = "a"', 'main = "a"\nnmae = "x"', UnknownKeyError, "nmae", "did you mean 'name'"),
+    ("step = 0.0625", "stepp = 0.0625", UnknownKeyError, "run.stepp", "did you mean 'step'"),
+    ("[analyses.orbit]", "[analyses.orbt]", UnknownKeyError, "analyses.orbt",
+     "did you mean 'orbit'"),
+    ("direction =", "directon =", UnknownKeyError, "sweep.directon", "did you mean 'direction'"),
+    ('path = "ToyOscillator.fmu"\n[fmus.a', 'path = "ToyOscillator.fmu"\nparams = {}\n[fmus.a',
+     UnknownKeyError, "fmus.a.params", "did you mean 'parameters'"),
+    ("step = 0.0625", "", MissingKeyError, "run.step", "required"),
+    ("step = 0.0625", 'step = "fast"', ScenarioTypeError, "run.step", "must be a number"),
+    ("k = 1.0", 'k = "stiff"', ScenarioTypeError, "fmus.a.parameters.k", "expects a Real"),
+    ("step = 0.0625", "step = -0.0625", ScenarioValueError, "run.step", "must be > 0"),
+    ('"jacobi"', '"jakobi"', ScenarioValueError, "run.algorithm", "did you mean 'jacobi'"),
+    ("transient = 0.5", "transient = 2.5", ScenarioValueError, "run.transient",
+     "shorter than the run"),
+    ('name = "osc2"', 'name = "osc 2/x"', ScenarioValueError, "name", "directory name"),
+    ("num = 5", "num = 5\nvalues = [1.0]", ScenarioValueError, "sweep", "either 'values'"),
+    ('"b.x -> a.x_in"', '"b.x -> a.x_in", "a.v -> b.x_in"', ScenarioValueError,
+     "connections[2]", "already connected"),
+    ("v0 = 1.0", "v0 = 1.0\nx_in = 0.5", ScenarioValueError, "fmus.a.parameters.x_in",
+     "would be overwritten"),
+    ('path = "ToyOscillator.fmu"\n[fmus.a', 'path = "Nope.fmu"\n[fmus.a', MissingFMUError,
+     "fmus.a.path", "'Nope.fmu' not found"),
+    ('"a.x -> b.x_in"', '"a.xx -> b.x_in"', UnknownVariableError, "connections[0]",
+     "no variable 'xx' (did you mean 'x'"),
+    ('"a.x -> b.x_in"', '"c.x -> b.x_in"', UnknownVariableError, "connections[0]",
+     "no FMU 'c'"),
+    ("k = 1.0", "kk = 1.0", UnknownVariableError, "fmus.a.parameters.kk", "no variable 'kk'"),
+    ('main = "a"', 'main = "a"\n[run2]', UnknownKeyError, "run2", "did you mean 'run'"),
+    ("algorithm =", 'record = ["a.x", "a.q"]\nalgorithm =', UnknownVariableError,
+     "run.record[1]", "no variable 'q'"),
+    ('"a.x -> b.x_in"', '"a.x_in -> b.x_in"', CausalityError, "connections[0]",
+     "must start at an output"),
+    ('"a.x -> b.x_in"', '"a.x -> b.v"', CausalityError, "connections[0]", "must end at an input"),
+    ("k = 1.0", "x = 1.0", CausalityError, "fmus.a.parameters.x", "cannot be set"),
+    ('parameter = "b.F0"', 'parameter = "b.k"', CausalityError, "sweep.continuation",
+     "not 'tunable'"),
+    ('parameter = "b.F0"', 'parameter = "b.x"', CausalityError, "sweep.parameter",
+     "only a parameter or an input"),
+]
+
+
+@pytest.mark.parametrize("old,new,cls,key,reason", ERROR_CASES,
+                         ids=[f"{c[2].__name__}-{c[3]}" for c in ERROR_CASES])
+def test_every_error_names_file_key_and_reason(tmp_path, fmu_dir, old, new, cls, key, reason):
+    assert old in BASE
+    path = write(tmp_path, BASE.replace(old, new, 1))
+    with pytest.raises(cls) as ei:
+        load_scenario(path, fmu_dir=fmu_dir)
+    e = ei.value
+    assert isinstance(e, ScenarioError) and type(e) is cls
+    assert e.file == path and e.key == key and reason in e.reason, (e.key, e.reason)
+    msg = str(e)
+    assert msg.startswith(f"{path}: {key}: ") and reason in msg
+
+
+def test_direct_mode_is_parsed_and_needs_a_runner(tmp_path):
+    text = """mode = "direct"
+main = "gear"
+[fmus.gear]
+model = "GearPair6"
+parameters = { k_g = 1.0e8 }
+[fmus.motor]
+path = "Motor.fmu"
+[run]
+stop = 0.01
+step = 1e-5
+"""
+    path = write(tmp_path, text, "direct.toml")
+    sc = load_scenario(path)       # FMU files not needed, not checked
+    assert sc.mode == "direct" and sc.fmus["gear"].model == "GearPair6"
+    assert sc.fmus["motor"].path is None and sc.fmus["motor"].model == "Motor"
+    assert sc.fmus["gear"].parameters == {"k_g": 1.0e8} and sc.run.record == ()
+    with pytest.raises(ScenarioError, match="direct runner") as ei:
+        run_scenario(sc, tmp_path / "out")
+    assert ei.value.key == "mode"
+
+    def fake(scenario, *, progress):
+        t = np.linspace(0.0, 0.01, 3)
+        return Result(scenario, t, {"gear.u1": 2 * t}, {"scenario": scenario.name, "steps": 2})
+
+    set_direct_runner(fake)
+    try:
+        res = run_scenario(sc, tmp_path / "out", progress=False)
+    finally:
+        set_direct_runner(None)
+    assert (tmp_path / "out" / "timeseries.csv").read_text().splitlines()[0] == "time,gear.u1"
+    assert json.loads((tmp_path / "out" / "summary.json").read_text())["steps"] == 2
+    assert res.out_dir == tmp_path / "out"
+
+
+def test_run_scenario_writes_what_the_master_computes(tmp_path, fmu_dir, monkeypatch, capsys):
+    path = write(tmp_path, BASE.replace("algorithm =", 'record = ["a.x", "b.x", "a.x_in"]\n'
+                                                       "algorithm =").replace(
+        "transient = 0.5", "transient = 0.5\nrecord_every = 2"))
+    sc = load_scenario(path, fmu_dir=fmu_dir)
+    calls = []
+
+    def peak(result, out_dir):
+        calls.append(out_dir)
+        assert (out_dir / "timeseries.csv").is_file()
+        return {"peak_a_x": float(np.max(result["a.x"]))}
+
+    monkeypatch.chdir(tmp_path)
+    res = run_scenario(path, fmu_dir=fmu_dir, progress=True, analyses=[peak])
+    out = tmp_path / "results" / "osc2"
+    assert res.out_dir == Path("results") / "osc2" and calls == [res.out_dir]
+    assert "gearfmu run osc2: done" in capsys.readouterr().err  # not a TTY: plain lines
+
+    ref = simulate(sc.component_specs(), sc.connections, options=sc.master_options(),
+                   record=["a.x", "b.x", "a.x_in"], start_time=0.5, every=2)
+    data = np.loadtxt(out / "timeseries.csv", delimiter=",", skiprows=1)
+    header = (out / "timeseries.csv").read_text().splitlines()[0]
+    assert header == "time,a.x,b.x,a.x_in"
+    assert np.array_equal(data[:, 0], ref.time) and np.array_equal(data[:, 1:], ref.values)
+    assert ref.time[0] == 0.5 and np.allclose(np.diff(ref.time), 0.125, rtol=0, atol=1e-15)
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["steps"] == 32 and summary["rejections"] == 0
+    assert summary["samples"] == len(ref) == 13
+    assert summary["peak_a_x"] == float(np.max(ref["a.x"]))
+    assert set(summary["fmus"]) == {"a", "b"} and summary["fmus"]["a"]["do_step_calls"] == 32
+    assert summary["order"] == ["a", "b"] and summary["order_note"] is None
+
+    with pytest.raises(ValueError, match="already has"):
+        run_scenario(path, tmp_path / "again", fmu_dir=fmu_dir, progress=False,
+                     analyses=[lambda r, d: {"steps": 1}])
+
+
+def test_export_ssp_round_trip_and_fmpy_simulation(tmp_path, fmu_dir):
+    from fmpy.ssp.ssd import read_ssd
+    from fmpy.ssp.simulation import simulate_ssp
+
+    # x(0) = 0 for both: fmpy's simulate_ssp starts every connector at 0.0, not at the
+    # FMUs' initial outputs, so only then do the first steps see the same inputs
+    path = write(tmp_path, BASE)
+    sc = load_scenario(path, fmu_dir=fmu_dir)
+    ssp = export_ssp(sc, tmp_path / "osc2.ssp")
+    ssd = read_ssd(ssp, validate=True)             # SSD and the referenced SSV validate
+    system = ssd.system
+    assert [e.name for e in system.elements] == ["a", "b"]
+    assert {(c.startElement, c.startConnector, c.endElement, c.endConnector)
+            for c in system.connections} == {("a", "x", "b", "x_in"), ("b", "x", "a", "x_in")}
+    pset = system.parameterBindings[0].parameterValues[0]
+    got = {p.name: (p.type, float(p.value)) for p in pset.parameters}
+    want = {f"{n}.{k}": ("Real", v) for n, e in sc.fmus.items() for k, v in e.parameters.items()}
+    assert got == want
+    with zipfile.ZipFile(ssp) as zf:
+        src = system.elements[0].source
+        assert zf.read(src) == (fmu_dir / "ToyOscillator.fmu").read_bytes()
+        ssd_xml = zf.read("SystemStructure.ssd").decode()
+    assert 'algorithm="jacobi"' in ssd_xml and 'step="0.0625"' in ssd_xml
+
+    fm = simulate_ssp(ssp, stop_time=2.0, step_size=0.0625, parameter_set=pset)
+    ours = simulate(sc.component_specs(), sc.connections, options=sc.master_options(),
+                    record=["a.x", "a.v", "b.x", "b.v"])
+    assert fm.shape == (32,) and np.array_equal(fm["time"], ours.time[:-1])
+    for name in ("a.x", "a.v", "b.x", "b.v"):
+        assert np.array_equal(fm[name], ours[name][1:]), name   # label shift, then equal

@@ -1,0 +1,85 @@
+"""Small pythonfmu FMUs for the co-simulation tests, built once per test session.
+
+pythonfmu 0.7.0 writes no output ``dependencies`` (which by FMI 2.0 means "depends on every
+input") and defaults ``canGetAndSetFMUstate``/``canSerializeFMUstate`` to false. After
+building, this module rewrites each FMU's ``modelDescription.xml`` with the dependencies
+stated here and the capability flags the scripts actually support.
+
+FMUs (file name -> script, class):
+
+``ToyOscillator.fmu``
+    :mod:`cosim_toy_oscillator` - mass-spring-damper, exact for held inputs, numpy state,
+    Discard when ``step_size > h_max``; outputs depend on no input.
+``ToyGain.fmu``
+    :mod:`cosim_toy_gain` - ``y = k u + b``; ``y`` depends on ``u`` (declared).
+``ToyGainNoDeps.fmu``
+    the same binary without a ``dependencies`` attribute (FMI default: depends on all).
+``ToyClock.fmu``
+    :mod:`cosim_toy_clock` - reports the communication points it is stepped with.
+"""
+from __future__ import annotations
+
+import shutil
+import xml.etree.ElementTree as ET
+import zipfile
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+
+#: script stem -> {output name: list of input names it depends on}
+DEPENDENCIES = {
+    "cosim_toy_oscillator": {"x": [], "v": []},
+    "cosim_toy_gain": {"y": ["u"]},
+    "cosim_toy_clock": {"t_last": [], "h_last": [], "t_end": [], "n": [], "tick": []},
+}
+
+_BUILT: dict[str, Path] | None = None
+
+
+def _patch(fmu: Path, out: Path, deps: dict[str, list[str]] | None) -> None:
+    """Copy ``fmu`` to ``out`` with dependencies and capability flags written in."""
+    with zipfile.ZipFile(fmu) as zin:
+        root = ET.fromstring(zin.read("modelDescription.xml"))
+        cs = root.find("CoSimulation")
+        cs.set("needsExecutionTool", "false")
+        cs.set("canGetAndSetFMUstate", "true")
+        cs.set("canSerializeFMUstate", "true")
+        svs = root.find("ModelVariables").findall("ScalarVariable")
+        index = {sv.get("name"): i + 1 for i, sv in enumerate(svs)}
+        if deps is not None:
+            for unknown in root.find("ModelStructure/Outputs").findall("Unknown"):
+                name = svs[int(unknown.get("index")) - 1].get("name")
+                unknown.set("dependencies", " ".join(str(index[d]) for d in deps[name]))
+        xml = ET.tostring(root, encoding="UTF-8", xml_declaration=True)
+        with zipfile.ZipFile(out, "w", zipfile.ZIP_DEFLATED) as zout:
+            for item in zin.infolist():
+                data = xml if item.filename == "modelDescription.xml" else zin.read(item)
+                zout.writestr(item, data)
+
+
+def build_all(dest: Path) -> dict[str, Path]:
+    """Build every toy FMU into ``dest``; returns {model name: path}."""
+    from pythonfmu.builder import FmuBuilder
+
+    dest = Path(dest)
+    raw = dest / "raw"
+    raw.mkdir(parents=True, exist_ok=True)
+    out = {}
+    for stem, deps in DEPENDENCIES.items():
+        built = FmuBuilder.build_FMU(HERE / f"{stem}.py", dest=raw)
+        model = Path(built).stem
+        _patch(built, dest / f"{model}.fmu", deps)
+        out[model] = dest / f"{model}.fmu"
+        if stem == "cosim_toy_gain":
+            _patch(built, dest / "ToyGainNoDeps.fmu", None)
+            out["ToyGainNoDeps"] = dest / "ToyGainNoDeps.fmu"
+    shutil.rmtree(raw, ignore_errors=True)
+    return out
+
+
+def toy_fmus(tmp_path_factory) -> dict[str, Path]:
+    """The toy FMUs, built on first use in this process (shared by all test modules)."""
+    global _BUILT
+    if _BUILT is None:
+        _BUILT = build_all(tmp_path_factory.mktemp("toyfmus"))
+    return _BUILT
