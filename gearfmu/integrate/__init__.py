@@ -93,8 +93,6 @@ class Integrator:
         n = y0.shape[0]
         self.rtol = np.broadcast_to(np.asarray(rtol, dtype=float), (n,)).copy()
         self.atol = np.broadcast_to(np.asarray(atol, dtype=float), (n,)).copy()
-        if np.any(self.atol <= 0) and np.any(self.rtol <= 0):
-            pass
         if np.any(self.atol < 0) or np.any(self.rtol < 0) or np.any(self.atol + self.rtol <= 0):
             raise ValueError("tolerances must be >= 0 and atol + rtol > 0 per component")
         self.hmax = float(hmax)

@@ -296,7 +296,8 @@ class GearPairModel:
         return _port_outputs(self.model_id == GEARPAIR6, tau, y, self.p, out)
 
     def static_tooth_force(self) -> float:
-        """Static tooth load F = M1/R1 [N] of the constant part of the driving torque."""
+        """Static tooth load F = M1/R1 [N] of the constant part of the driving torque (the
+        mean mesh force of the free-rotation model in steady state: torque balance of gear 1)."""
         return self.params.M1.M0 / self.params.R1
 
     def bearing_equilibria(self, omega1: float, tooth_force: float | None = None):
@@ -388,6 +389,16 @@ class GearPair5(GearPairModel):
 
     def _pack(self):
         return pack(self.params, omega1=self.omega1, linear_bearings=self.linear_bearings)
+
+    def static_tooth_force(self) -> float:
+        """Mean mesh force F = m (R1 M1/I1 + R2 M2/I2) [N] of eq. (15) with the torques' constant
+        parts (and the speed terms at the prescribed speed); equals M1/R1 when M1/R1 = M2/R2."""
+        P = self.params
+        om1 = self.omega1
+        om2 = om1 / P.gear_ratio
+        M1 = P.M1(0.0, 0.0, om1) - P.M1.A_t - P.M1.A_phi
+        M2 = P.M2(0.0, 0.0, om2) - P.M2.A_t - P.M2.A_phi
+        return P.m * (P.R1 * M1 / P.I1 + P.R2 * M2 / P.I2)
 
     @property
     def mesh_period(self) -> float:

@@ -1,0 +1,332 @@
+r"""Periodic orbits of the five-DOF model by shooting, monodromy matrices, Floquet multipliers.
+
+A periodic orbit of eq. (18) with period ``T = n T_M`` (``T_M = 2 pi / (n1 Omega1)`` in
+tau, eq. 13) is a fixed point of the flow map ``phi_T`` started at the forcing phase
+``tau = 0 (mod T_M)``:
+
+.. math:: G(y_0) = \varphi_T(y_0) - y_0 = 0 .
+
+Newton's method, ``(M - I)\,\Delta y = -G``, uses the monodromy matrix
+``M = \partial\varphi_T / \partial y_0``. The kernels have no variational equations, so ``M``
+is computed by central differences of the flow map, column j from ``phi_T(y0 +/- h e_j)``
+with a stated step ``h`` (:attr:`ShootingOptions.fd_step`, in the normalised units of the
+state: Cr for displacements, Cr omega0 for rates). Its truncation error is O(h^2); the
+integration error enters as ``tol / h``, but it is strongly correlated between the
+perturbed runs because the step-size controller is a continuous function of the state (all
+runs start with the same step and the same tolerances), so ``h = 1e-6`` with tolerances
+1e-11 gives the monodromy of a linear system to 1e-9 (closed form,
+``tests/test_analysis_floquet.py``). On the nominal gear pair the leading multiplier scatters
+by 1e-9 over ``h = 1e-7 ... 1e-5`` at Omega1 = 0.045 and 0.1 (truncation shows above 1e-5);
+on the rattling orbit at Omega1 = 0.03 the scatter is ~1e-6 whatever h (the flow map is
+only piecewise smooth at that level there), which bounds how well a bifurcation parameter
+can be located on such orbits (~1e-6 relative). The backlash switching surfaces are located by the
+integrator, so ``phi_T`` is smooth wherever the orbit crosses them transversally (the
+saltation is contained in the finite differences); at a grazing orbit it is not, and
+Newton may stall there.
+
+The Floquet multipliers are the eigenvalues of ``M``: the orbit is asymptotically stable
+when all lie inside the unit circle. A multiplier leaving through +1 is a saddle-node (or
+branch point), through -1 a flip (period doubling), and a complex pair a Neimark-Sacker
+("Hopf" in the paper) bifurcation.
+
+A variational-equation kernel (the 10 x 10 sensitivity integrated with the state, with the
+saltation matrix applied at each backlash switch) would make ``M`` exact and cost one
+integration of 110 equations instead of 20 of 10; it belongs in :mod:`gearfmu.models`
+(a model id in :mod:`gearfmu.models.rhs`), not here.
+
+References
+----------
+R. Seydel, *Practical Bifurcation and Stability Analysis*, Springer (2010), ch. 7
+(shooting, monodromy matrix, Floquet multipliers). Theodossiades & Natsiavas (2001),
+section 5.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .._jit import jit
+from ..errors import GearfmuError
+from ..integrate import Integrator
+from ..models import kernels as K
+
+__all__ = ["ShootingOptions", "ShootingError", "PeriodicOrbit", "FlowMap", "shoot",
+           "orbit_measures", "OrbitMeasures"]
+
+
+class ShootingError(GearfmuError):
+    """Shooting or continuation failed (integration stopped, Newton did not converge).
+
+    Attributes
+    ----------
+    residuals : list of float
+        Newton residual norms reached.
+    """
+
+    def __init__(self, message: str, residuals=None):
+        self.residuals = list(residuals or [])
+        super().__init__(message)
+
+
+@dataclass(frozen=True)
+class ShootingOptions:
+    """Numerical settings of shooting and monodromy (all in normalised units, eq. 13).
+
+    Attributes
+    ----------
+    rtol, atol : float
+        Integrator tolerances of the flow map.
+    fd_step : float
+        Central-difference step h of the monodromy columns.
+    tol : float
+        Newton converges when ``||G||_inf < tol`` (G = phi_T(y) - y).
+    step_tol : float
+        ... or when the Newton update ``||dy||_inf < step_tol`` after at least one update
+        with ``||G||_inf < 100 tol`` (the integration noise floor).
+    max_iter : int
+        Newton iterations before giving up.
+    max_steps : int
+        Integrator steps per flow-map evaluation.
+    """
+
+    rtol: float = 1e-11
+    atol: float = 1e-11
+    fd_step: float = 1e-6
+    tol: float = 1e-9
+    step_tol: float = 1e-10
+    max_iter: int = 12
+    max_steps: int = 2_000_000
+
+
+class FlowMap:
+    """Flow map ``phi_T`` of a kernel model over ``[0, T]`` (normalised), on the kernel
+    :class:`~gearfmu.integrate.Integrator`.
+
+    Parameters
+    ----------
+    model_id : int
+        Model id of :mod:`gearfmu.models.rhs`.
+    p : ndarray
+        Kernel parameter array (copied).
+    T : float
+        Integration time (tau).
+    options : ShootingOptions
+    """
+
+    def __init__(self, model_id: int, p, T: float, options: ShootingOptions | None = None):
+        self.model_id = int(model_id)
+        self.p = np.array(p, dtype=float)
+        self.T = float(T)
+        self.options = options or ShootingOptions()
+        self.n_evaluations = 0
+
+    def _integrator(self, y0):
+        o = self.options
+        return Integrator(self.model_id, self.p, np.array(y0, dtype=float), 0.0, rtol=o.rtol,
+                          atol=o.atol, max_steps=o.max_steps)
+
+    def __call__(self, y0) -> np.ndarray:
+        """phi_T(y0)."""
+        it = self._integrator(y0)
+        r = it.advance(self.T)
+        self.n_evaluations += 1
+        if not r.ok:
+            raise ShootingError(f"flow map: integration stopped at tau = {r.t:.6g} of "
+                                f"{self.T:.6g}: {r.message}")
+        return it.y.copy()
+
+    def trajectory(self, y0, tau) -> np.ndarray:
+        """States at the times ``tau`` (increasing, within [0, T])."""
+        it = self._integrator(y0)
+        r = it.advance(self.T, np.asarray(tau, dtype=float))
+        self.n_evaluations += 1
+        if not r.ok:
+            raise ShootingError(f"trajectory: integration stopped at tau = {r.t:.6g}: {r.message}")
+        return r.y_out
+
+    def monodromy(self, y0, step: float | None = None):
+        """(phi_T(y0), M) with M by central differences, step ``step`` (default
+        ``options.fd_step``) on each component: ``M[:, j] = (phi(y0 + h e_j) - phi(y0 - h e_j)) / 2h``."""
+        h = self.options.fd_step if step is None else float(step)
+        y0 = np.asarray(y0, dtype=float)
+        n = y0.shape[0]
+        M = np.empty((n, n))
+        for j in range(n):
+            yp = y0.copy()
+            ym = y0.copy()
+            yp[j] += h
+            ym[j] -= h
+            M[:, j] = (self(yp) - self(ym)) / (2.0 * h)
+        return self(y0), M
+
+
+def sort_multipliers(mu) -> np.ndarray:
+    """Floquet multipliers by decreasing modulus (ties: by |argument|, then Im > 0 first)."""
+    mu = np.asarray(mu, dtype=complex)
+    # keys rounded so that a conjugate pair (equal moduli up to rounding) stays together,
+    # the member with Im > 0 first
+    return mu[np.lexsort((-mu.imag, -np.round(np.abs(np.angle(mu)), 12),
+                          -np.round(np.abs(mu), 12)))]
+
+
+@dataclass
+class PeriodicOrbit:
+    """A periodic orbit of eq. (18) (normalised units).
+
+    Attributes
+    ----------
+    lam : float
+        Family parameter value.
+    Omega1 : float
+        Normalised speed.
+    period_multiple : int
+        n: the period is n T_M.
+    T : float
+        Period in tau.
+    y0 : (10,) array
+        State at tau = 0 (mod T_M), normalised.
+    monodromy : (10, 10) array
+    multipliers : (10,) complex array
+        Eigenvalues of the monodromy, by decreasing modulus.
+    residuals : list of float
+        Newton residual norms ||phi_T(y) - y||_inf, one per iteration (the last is at the
+        returned state).
+    """
+
+    lam: float
+    Omega1: float
+    period_multiple: int
+    T: float
+    y0: np.ndarray
+    monodromy: np.ndarray
+    multipliers: np.ndarray
+    residuals: list = field(default_factory=list)
+
+    @property
+    def max_abs_multiplier(self) -> float:
+        return float(np.max(np.abs(self.multipliers)))
+
+    @property
+    def stable(self) -> bool:
+        """All Floquet multipliers strictly inside the unit circle."""
+        return self.max_abs_multiplier < 1.0
+
+
+def newton(flow: FlowMap, y0, options: ShootingOptions | None = None):
+    """Newton's method on ``G(y) = phi_T(y) - y``; returns (y, M, residuals).
+
+    Raises
+    ------
+    ShootingError
+        If it does not converge in ``options.max_iter`` iterations.
+    """
+    o = options or flow.options
+    y = np.array(y0, dtype=float)
+    n = y.shape[0]
+    res = []
+    eye = np.eye(n)
+    for _ in range(o.max_iter + 1):
+        fy, M = flow.monodromy(y)
+        G = fy - y
+        r = float(np.max(np.abs(G)))
+        res.append(r)
+        if not np.isfinite(r):
+            raise ShootingError("shooting: non-finite residual", res)
+        if r < o.tol:
+            return y, M, res
+        dy = np.linalg.solve(M - eye, -G)
+        y = y + dy
+        if np.max(np.abs(dy)) < o.step_tol and r < 100 * o.tol:
+            fy, M = flow.monodromy(y)
+            res.append(float(np.max(np.abs(fy - y))))
+            return y, M, res
+    raise ShootingError(f"shooting: Newton did not converge in {o.max_iter} iterations "
+                        f"(residuals {', '.join(f'{x:.2e}' for x in res)})", res)
+
+
+def shoot(family, lam: float, y0=None, *, period_multiple: int = 1,
+          options: ShootingOptions | None = None, transient: int = 0) -> PeriodicOrbit:
+    """Periodic orbit of period ``n T_M`` at parameter ``lam`` by Newton shooting.
+
+    Parameters
+    ----------
+    family : ParameterFamily
+        The model family (:class:`gearfmu.analysis.family.ParameterFamily`).
+    lam : float
+        Parameter value.
+    y0 : array, optional
+        Normalised initial guess at tau = 0; default: the static state.
+    period_multiple : int
+        n (the orbit repeats after n mesh periods; multiplied by the forcing multiple of
+        unbalanced systems).
+    transient : int
+        Integrate this many periods from ``y0`` first (a better guess for a stable orbit).
+    options : ShootingOptions
+
+    Returns
+    -------
+    PeriodicOrbit
+        With the monodromy at the converged state and the Newton residual history.
+    """
+    o = options or ShootingOptions()
+    n = int(period_multiple) * family.forcing_multiple
+    T = n * family.mesh_period(lam)
+    flow = FlowMap(family.model_id, family.kernel(lam), T, o)
+    y = family.static_state(lam) if y0 is None else np.array(y0, dtype=float)
+    for _ in range(int(transient)):
+        y = flow(y)
+    y, M, res = newton(flow, y, o)
+    return PeriodicOrbit(float(lam), family.Omega1_at(lam), n, T, y, M,
+                         sort_multipliers(np.linalg.eigvals(M)), res)
+
+
+@jit
+def _mesh_force_series(tau, Y, p, out):
+    tmp = np.empty(10)
+    for k in range(tau.shape[0]):
+        K.aux5(tau[k], Y[k], p, tmp)
+        out[k] = tmp[3]
+
+
+@dataclass(frozen=True)
+class OrbitMeasures:
+    """Amplitudes of a periodic orbit (normalised: lengths / Cr, forces / (M1/R1)).
+
+    Attributes
+    ----------
+    U1_amp, V1_amp : float
+        max |U1|, max |V1| over the period: the overall displacement of the driving-gear
+        centre from the bearing centre (the paper's Figs. 3, 4, 10(a): U1 -> 0 as
+        Omega1 -> 0, the static journal position).
+    U1_pp, V1_pp : float
+        max - min over the period (the dynamic part, Fig. 10(b)).
+    F_mesh_max : float
+        max of the mesh force c_g w' + k_g f_g(w) (eq. 9) over the period divided by its
+        static value M10/R1 (Fig. 9); NaN without driving torque.
+    """
+
+    U1_amp: float
+    V1_amp: float
+    U1_pp: float
+    V1_pp: float
+    F_mesh_max: float
+
+
+def orbit_measures(family, orbit: PeriodicOrbit, *, samples_per_mesh_period: int = 256,
+                   options: ShootingOptions | None = None):
+    """Sample ``orbit`` over its period and return (:class:`OrbitMeasures`, tau, Y, f_g)."""
+    o = options or ShootingOptions()
+    p = family.kernel(orbit.lam)
+    m = int(orbit.T / family.mesh_period(orbit.lam) + 0.5)
+    tau = np.linspace(0.0, orbit.T, m * samples_per_mesh_period + 1)
+    flow = FlowMap(family.model_id, p, orbit.T, o)
+    Y = np.ascontiguousarray(flow.trajectory(orbit.y0, tau))
+    fg = np.empty(tau.shape[0])
+    _mesh_force_series(tau, Y, p, fg)
+    Fs = family.static_tooth_force(orbit.lam)
+    U, V = Y[:, 0], Y[:, 1]
+    meas = OrbitMeasures(float(np.max(np.abs(U))), float(np.max(np.abs(V))),
+                         float(np.ptp(U)), float(np.ptp(V)),
+                         float(np.max(fg) / Fs) if Fs != 0 else float("nan"))
+    return meas, tau, Y, fg
