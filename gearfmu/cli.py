@@ -1,113 +1,112 @@
-"""Command line: ``gearfmu run``, ``gearfmu build``.
+"""Command line of gearfmu.
 
-``gearfmu run`` is the project's main job. Until the co-simulation master lands it integrates
-the nominal six-DOF gear pair directly with the package's kernels and writes
-``results/<name>/timeseries.csv``, ``summary.json`` and ``orbit.png``.
+``gearfmu build``                 build the FMUs into ``fmus/``
+``gearfmu run [SCENARIO]``        run a scenario (co-simulation or direct); default
+                                  ``scenarios/nominal.toml``; writes ``results/<name>/``
+``gearfmu export-ssp SCENARIO``   write the scenario's system as an SSP 1.0 archive
+``gearfmu campbell [SCENARIO]``   linearised eigenvalues vs speed, onset (Figs. 5, 7)
+``gearfmu frequency-response [SCENARIO]``  periodic branches, Floquet stability (Figs. 4, 8, 9)
+``gearfmu train-modes [SCENARIO]``  reduced vs complete natural frequencies (paper Table 1)
+
+Every command ends the process through :func:`gearfmu.fmi.process.run_and_exit`, so a
+process that loaded pythonfmu FMUs exits with its own status (no interpreter-exit abort).
+Errors the user can fix (scenario, parameter, FMU errors) are printed as one message and
+give status 2; failures of a run give status 1.
 """
 from __future__ import annotations
 
 import argparse
-import json
-import math
 import sys
-import time
 from pathlib import Path
 
-import numpy as np
+DEFAULT_SCENARIO = "scenarios/nominal.toml"
 
 
-def _direct_nominal(out: Path, Omega1: float, n_periods: int, transient: int) -> dict:
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    from .models import GearPair6
-    from .params import GearPairParams
-
-    P = GearPairParams()
-    model = GearPair6(P)
-    omega1 = Omega1 * P.omega0
-    T_M = 2 * math.pi / (P.n1 * omega1)
-    x0 = model.static_state(omega1)
-    t_end = n_periods * T_M
-    t_eval = np.linspace(0.0, t_end, n_periods * 64 + 1)
-    t0 = time.perf_counter()
-    print(f"gearfmu run: six-DOF nominal gear pair, Omega1 = {Omega1} ({omega1:.1f} rad/s), "
-          f"{n_periods} mesh periods ...", flush=True)
-    sol = model.simulate(x0, (0.0, t_end), t_eval=t_eval, event=model.mesh_section_event())
-    wall = time.perf_counter() - t0
-    outs = sol.outputs()
-    out.mkdir(parents=True, exist_ok=True)
-    cols = {"time": sol.t}
-    for i, name in enumerate(model.state_names):
-        cols[f"gear.{name}"] = sol.x[:, i]
-    for name in ("w", "F_mesh", "Fb1x", "Fb1y", "Fb2x", "Fb2y"):
-        cols[f"gear.{name}"] = outs[name]
-    header = ",".join(cols)
-    np.savetxt(out / "timeseries.csv", np.column_stack(list(cols.values())), delimiter=",",
-               header=header, comments="")
-    keep = sol.t >= transient * T_M
-    Cr = P.clearance
-    ev_keep = sol.t_events >= transient * T_M
-    pts = sol.x_events[ev_keep][:, [0, 1]] / Cr
-    np.savetxt(out / "poincare.csv", np.column_stack([sol.t_events[ev_keep], pts]), delimiter=",",
-               header="time,U1,V1", comments="")
-    F_static = P.M1.M0 / P.R1
-    summary = {
-        "model": "GearPair6 (direct)", "Omega1": Omega1, "omega1_rad_s": omega1,
-        "mesh_periods": n_periods, "transient_periods": transient, "wall_time_s": wall,
-        "U1_range": [float(sol.x[keep, 0].min() / Cr), float(sol.x[keep, 0].max() / Cr)],
-        "V1_range": [float(sol.x[keep, 1].min() / Cr), float(sol.x[keep, 1].max() / Cr)],
-        "F_mesh_max_over_static": float(outs["F_mesh"][keep].max() / F_static),
-        "poincare_points": int(pts.shape[0]),
-        "integrator": sol.stats,
-    }
-    (out / "summary.json").write_text(json.dumps(summary, indent=2))
-    fig, ax = plt.subplots(1, 2, figsize=(10, 4.5))
-    ax[0].plot(sol.x[keep, 0] / Cr, sol.x[keep, 1] / Cr, lw=0.6)
-    ax[0].plot(pts[:, 0], pts[:, 1], "r.", ms=3, label="Poincare (n1 phi1 = 0 mod 2 pi)")
-    ax[0].set_xlabel("U1 = u1/Cr")
-    ax[0].set_ylabel("V1 = v1/Cr")
-    ax[0].set_title(f"driving-gear orbit, Omega1 = {Omega1}")
-    ax[0].set_aspect("equal", "datalim")
-    ax[0].legend(fontsize=8)
-    ax[1].plot(sol.t[keep] / T_M, outs["F_mesh"][keep] / F_static, lw=0.6)
-    ax[1].set_xlabel("t / T_M")
-    ax[1].set_ylabel("F_mesh / (M1/R1)")
-    ax[1].set_title("mesh force over its static value")
-    fig.tight_layout()
-    fig.savefig(out / "orbit.png", dpi=120)
-    plt.close(fig)
-    print(f"wrote {out}/timeseries.csv, poincare.csv, summary.json, orbit.png "
-          f"({wall:.2f} s integration)")
-    return summary
+def _parser():
+    ap = argparse.ArgumentParser(prog="gearfmu", description="Geared rotor-bearing FMUs, "
+                                 "co-simulation master and analyses")
+    sub = ap.add_subparsers(dest="cmd", required=True)
+    b = sub.add_parser("build", help="build the FMUs (GearPair6, GearPair5, Motor, Load)")
+    b.add_argument("--out", default="fmus", help="output directory (default fmus/)")
+    r = sub.add_parser("run", help="run a scenario and write results/<name>/")
+    r.add_argument("scenario", nargs="?", default=DEFAULT_SCENARIO,
+                   help=f"scenario TOML (default {DEFAULT_SCENARIO})")
+    r.add_argument("--out", default=None, help="output directory (default results/<name>/)")
+    r.add_argument("--fmu-dir", default=None, help="extra directory for relative FMU paths")
+    r.add_argument("--no-progress", action="store_true", help="no progress display")
+    s = sub.add_parser("export-ssp", help="write the scenario's system as an SSP 1.0 archive")
+    s.add_argument("scenario")
+    s.add_argument("-o", "--output", required=True, help="the .ssp file to write")
+    s.add_argument("--fmu-dir", default=None)
+    c = sub.add_parser("campbell", help="eigenvalues of the linearised model vs speed, onset of "
+                       "instability (paper Figs. 5, 7)")
+    c.add_argument("scenario", nargs="?", default=None, help="scenario TOML (default: nominal set)")
+    c.add_argument("--out", default=None, help="output directory (default results/campbell/)")
+    f = sub.add_parser("frequency-response", help="periodic branches with Floquet stability and "
+                       "bifurcations (paper Figs. 4, 8, 9)")
+    f.add_argument("scenario", nargs="?", default=None, help="scenario TOML (default: nominal set)")
+    f.add_argument("--out", default=None, help="output directory (default results/frequency-response/)")
+    t = sub.add_parser("train-modes", help="natural frequencies of the reduced and complete "
+                       "flexible train (paper Table 1)")
+    t.add_argument("scenario", nargs="?", default=None)
+    t.add_argument("--out", default=None, help="output directory (default results/train-modes/)")
+    return ap
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(prog="gearfmu", description=__doc__.splitlines()[0])
-    sub = ap.add_subparsers(dest="cmd", required=True)
-    r = sub.add_parser("run", help="run the main job (default: nominal gear pair)")
-    r.add_argument("scenario", nargs="?", default=None, help="scenario TOML (not yet supported)")
-    r.add_argument("--out", default=None, help="output directory (default results/<name>)")
-    r.add_argument("--Omega1", type=float, default=0.15, help="normalised spin speed of gear 1")
-    r.add_argument("--periods", type=int, default=600, help="mesh periods to integrate")
-    r.add_argument("--transient", type=int, default=400, help="mesh periods discarded as transient")
-    b = sub.add_parser("build", help="build the FMUs into fmus/")
-    b.add_argument("--out", default="fmus", help="output directory")
-    a = ap.parse_args(argv)
-    if a.cmd == "run":
-        if a.scenario is not None:
-            ap.error("scenario files are not supported yet; run without arguments")
-        out = Path(a.out or "results/nominal-direct")
-        _direct_nominal(out, a.Omega1, a.periods, a.transient)
-        return 0
-    if a.cmd == "build":
-        from .fmi.build import build_all
-        for path in build_all(a.out):
-            print(f"built {path}")
-        return 0
+    a = _parser().parse_args(argv)
+    from .cosim.errors import CosimError
+    from .errors import GearfmuError, ParameterError
+    from .scenario import ScenarioError
+    try:
+        if a.cmd == "build":
+            from .fmi.build import build_all
+            for path in build_all(a.out):
+                print(f"built {path}")
+            return 0
+        if a.cmd == "run":
+            from . import direct
+            from .scenario_analyses import scenario_analyses
+            from .scenario import load_scenario, run_scenario
+            direct.install()
+            sc = load_scenario(a.scenario, fmu_dir=a.fmu_dir)
+            out = Path(a.out) if a.out else Path("results") / sc.name
+            res = run_scenario(sc, out, progress=not a.no_progress,
+                               analyses=scenario_analyses(sc))
+            print(f"wrote {out}/: " + ", ".join(sorted(p.name for p in out.iterdir())))
+            return 0
+        if a.cmd == "export-ssp":
+            from .scenario import export_ssp
+            export_ssp(a.scenario, a.output, fmu_dir=a.fmu_dir)
+            print(f"wrote {a.output}")
+            return 0
+        if a.cmd == "campbell":
+            from .analysis.commands import campbell_command
+            out = campbell_command(a.scenario, a.out or "results/campbell")
+            print(f"onset_Omega1 = {out.get('onset_Omega1')}; wrote {a.out or 'results/campbell'}/")
+            return 0
+        if a.cmd == "frequency-response":
+            from .analysis.commands import response_command
+            out = response_command(a.scenario, a.out or "results/frequency-response")
+            print(f"wrote {a.out or 'results/frequency-response'}/")
+            return 0
+        if a.cmd == "train-modes":
+            from .train import train_modes_command
+            return train_modes_command(a.scenario, a.out)
+    except (ScenarioError, ParameterError, FileNotFoundError) as e:
+        print(f"gearfmu {a.cmd}: {e}", file=sys.stderr)
+        return 2
+    except (CosimError, GearfmuError) as e:
+        print(f"gearfmu {a.cmd}: {e}", file=sys.stderr)
+        return 1
     return 2
 
 
+def entry() -> None:
+    """Console-script entry point."""
+    from .fmi.process import run_and_exit
+    run_and_exit(main)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    entry()

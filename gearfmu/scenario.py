@@ -86,7 +86,7 @@ __all__ = [
 ]
 
 MODES = ("cosim", "direct")
-ANALYSES = ("poincare", "spectrum", "orbit")
+ANALYSES = ("poincare", "spectrum", "orbit", "mesh_force", "campbell", "frequency_response")
 SWEEP_DIRECTIONS = ("up", "down", "both")
 
 _TOP_KEYS = ("name", "description", "mode", "main", "fmus", "connections", "run", "analyses",

@@ -103,6 +103,33 @@ def parameter_table(defaults: GearPairParams | None = None) -> tuple:
     return tuple(out)
 
 
+def params_from_values(values: dict) -> GearPairParams:
+    """GearPairParams from FMU parameter values by name (the inverse of
+    :func:`parameter_table`; names missing from ``values`` keep their nominal value)."""
+    nominal = GearPairParams()
+    kw = {}
+    for f in dataclasses.fields(GearPairParams):
+        if f.name in _SPEC:
+            if f.name in values:
+                kw[f.name] = values[f.name]
+        elif f.name in _HARMONIC_SPEC:
+            default = getattr(nominal, f.name)
+            vals = [values.get(f"{f.name}{k + 1}", default[k] if k < len(default) else 0.0)
+                    for k in range(N_HARMONICS)]
+            while vals and vals[-1] == 0.0:
+                vals.pop()
+            kw[f.name] = tuple(vals)
+    if "n1" in kw:
+        kw["n1"] = int(kw["n1"])
+    if "bearing_model" in values:
+        kw["bearing_model"] = BEARING_MODELS.get(int(values["bearing_model"]), values["bearing_model"])
+    if "mesh_damping" in values:
+        kw["mesh_damping"] = MESH_DAMPING.get(int(values["mesh_damping"]), values["mesh_damping"])
+    if "gravity" in values:
+        kw["gravity"] = bool(values["gravity"])
+    return GearPairParams(**kw)
+
+
 def torque_inputs(P: GearPairParams | None = None) -> tuple:
     P = P or GearPairParams()
     return (input_("M1", "Torque", start=P.M1.M0,
@@ -160,20 +187,8 @@ class GearPairSlave(FmuSlave):
 
     # parameters -> GearPairParams (validated there: ParameterError names the field)
     def gearpair_params(self) -> GearPairParams:
-        kw = {}
-        for f in dataclasses.fields(GearPairParams):
-            if f.name in _SPEC:
-                kw[f.name] = getattr(self, f.name)
-            elif f.name in _HARMONIC_SPEC:
-                vals = [getattr(self, f"{f.name}{k + 1}") for k in range(N_HARMONICS)]
-                while vals and vals[-1] == 0.0:
-                    vals.pop()
-                kw[f.name] = tuple(vals)
-        kw["n1"] = int(self.n1)
-        kw["bearing_model"] = BEARING_MODELS[int(self.bearing_model)]
-        kw["mesh_damping"] = MESH_DAMPING[int(self.mesh_damping)]
-        kw["gravity"] = bool(self.gravity)
-        return GearPairParams(**kw)
+        return params_from_values({v.name: getattr(self, v.attr) for v in self.table
+                                   if v.causality == "parameter"})
 
     def make_model(self, P):
         raise NotImplementedError

@@ -1,0 +1,113 @@
+"""``mode = "direct"`` scenarios: the co-simulated drivetrain integrated monolithically.
+
+A scenario of one gear-pair component (model ``GearPair6`` or ``GearPair5``) whose torque
+inputs are connected to a ``Motor`` and a ``Load`` component (or left at their values) is
+the same physical system as one :class:`~gearfmu.models.GearPair6` with the motor and load
+laws as :class:`~gearfmu.params.TorqueLaw` s: integrated by the package's kernels with no
+FMU boundary and no zero-order hold of the torques. Comparing the two runs measures the
+coupling error of the co-simulation.
+
+Supported: Motor laws 1 (constant) and 2 (linear DC characteristic), Load ``M20 + a w^2``.
+The Kloss law is not a TorqueLaw: such a scenario is rejected with a ScenarioError.
+"""
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from .fmi.gearpair import params_from_values
+from .models.gearpair import PORTS, GearPair5, GearPair6
+from .params import TorqueLaw
+
+__all__ = ["run_direct", "install"]
+
+
+def _defaults(model: str) -> dict:
+    from .fmi.build import load_definition
+    cls = load_definition(model)
+    return {v.name: v.start for v in cls.table if v.causality in ("parameter", "input")}
+
+
+def _torque_law(scenario, entry, values):
+    from .scenario import ScenarioValueError
+    if entry.model == "Motor":
+        law = int(values["law"])
+        if law == 1:
+            return TorqueLaw(M0=values["M0"])
+        if law == 2:
+            return TorqueLaw(M0=values["M_stall"], c1=-values["M_stall"] / values["omega_noload"])
+        raise ScenarioValueError(scenario.file, f"fmus.{entry.name}.parameters.law",
+                                 "direct mode supports motor laws 1 (constant) and 2 (linear); "
+                                 "the Kloss curve (3) needs mode = 'cosim'")
+    if entry.model == "Load":
+        return TorqueLaw(M0=values["M20"], c2=values["a"])
+    raise ScenarioValueError(scenario.file, f"fmus.{entry.name}",
+                             f"direct mode: model {entry.model!r} cannot drive a gear input "
+                             "(Motor or Load expected)")
+
+
+def run_direct(scenario, *, progress: bool = True):
+    """Integrate a scenario's drivetrain with the kernels; returns a :class:`Result` with the
+    same FMU-qualified names and time grid as the co-simulation would record."""
+    from .scenario import Result, ScenarioValueError
+    gears = [e for e in scenario.fmus.values() if e.model in ("GearPair6", "GearPair5")]
+    if len(gears) != 1:
+        raise ScenarioValueError(scenario.file, "fmus", "direct mode needs exactly one "
+                                 "GearPair6 or GearPair5 component")
+    gear = gears[0]
+    gvals = {**_defaults(gear.model), **gear.parameters}
+    laws = {}
+    for c in scenario.connections:
+        src, dst = str(c.source), str(c.target)
+        if dst.startswith(gear.name + ".") and dst.split(".", 1)[1] in ("M1", "M2"):
+            comp = scenario.fmus[src.split(".", 1)[0]]
+            vals = {**_defaults(comp.model), **comp.parameters}
+            laws[dst.split(".", 1)[1]] = _torque_law(scenario, comp, vals)
+    P = params_from_values(gvals)
+    P = P.replace(M1=laws.get("M1", TorqueLaw(M0=gvals["M1"])),
+                  M2=laws.get("M2", TorqueLaw(M0=gvals["M2"])))
+    r = scenario.run
+    if gear.model == "GearPair6":
+        model = GearPair6(P, rtol=gvals["rtol"], atol=gvals["atol"])
+        x0 = model.static_state(gvals["omega1_start"], gvals["phi1_start"])
+    else:
+        model = GearPair5(P, omega1=gvals["omega1"], rtol=gvals["rtol"], atol=gvals["atol"])
+        x0 = model.static_state()
+    n = int(round((r.stop - r.start) / r.step))
+    grid = r.start + np.arange(n + 1) * r.step
+    keep = grid >= r.start + r.transient - 1e-12 * r.step
+    t_eval = grid[keep][:: r.record_every]
+    t0 = time.perf_counter()
+    sol = model.simulate(x0, (r.start, grid[-1]), t_eval=t_eval)
+    wall = time.perf_counter() - t0
+    Y = model.to_kernel(sol.x)
+    tau = model.norm.time(sol.t)
+    out = np.empty(len(PORTS))
+    scales = model.output_scales()
+    cols = np.empty((len(sol.t), len(PORTS)))
+    for k in range(len(sol.t)):
+        model.port_outputs(tau[k], Y[k], out)
+        cols[k] = out * scales
+    record = r.record or tuple(f"{gear.name}.{p}" for p in PORTS
+                               if gear.model == "GearPair6" or p not in ("phi1", "phi2", "omega1", "omega2"))
+    values = {}
+    for name in record:
+        comp, var = name.split(".", 1)
+        if comp != gear.name or var not in PORTS:
+            raise ScenarioValueError(scenario.file, "run.record",
+                                     f"direct mode records the gear's outputs only, not {name!r}")
+        values[name] = cols[:, PORTS.index(var)]
+    summary = {"scenario": scenario.name, "file": str(scenario.file), "mode": "direct",
+               "description": scenario.description, "start": r.start, "stop": float(grid[-1]),
+               "transient": r.transient, "wall_time_s": wall, "integrator": sol.stats,
+               "recorded": list(values), "samples": len(sol.t)}
+    if progress:
+        print(f"gearfmu run {scenario.name} (direct): {len(sol.t)} samples, {wall:.2f} s", flush=True)
+    return Result(scenario, sol.t, values, summary)
+
+
+def install():
+    """Register :func:`run_direct` as the scenario module's direct runner."""
+    from .scenario import set_direct_runner
+    set_direct_runner(run_direct)
