@@ -71,11 +71,15 @@ def test_cosim_equals_direct_for_constant_torques(tmp_path, fmu_dir):
     from gearfmu.scenario import run_scenario
     from gearfmu.scenario_analyses import scenario_analyses
     from gearfmu.scenario import load_scenario
+    from gearfmu.scenario import set_direct_runner
     direct.install()
     res = {}
-    for mode in ("cosim", "direct"):
-        sc = load_scenario(_scenario(tmp_path, fmu_dir, mode))
-        res[mode] = run_scenario(sc, tmp_path / mode, progress=False, analyses=scenario_analyses(sc))
+    try:
+        for mode in ("cosim", "direct"):
+            sc = load_scenario(_scenario(tmp_path, fmu_dir, mode))
+            res[mode] = run_scenario(sc, tmp_path / mode, progress=False, analyses=scenario_analyses(sc))
+    finally:
+        set_direct_runner(None)       # other tests check the unregistered case
     a, b = res["cosim"], res["direct"]
     assert np.array_equal(a.time, b.time)
     Cr = 76.2e-6
