@@ -1,8 +1,11 @@
 """Command line of gearfmu.
 
+``gearfmu demo``                  build the FMUs if needed and run ``scenarios/nominal.toml``
 ``gearfmu build``                 build the FMUs into ``fmus/``
 ``gearfmu run [SCENARIO]``        run a scenario (co-simulation or direct); default
-                                  ``scenarios/nominal.toml``; writes ``results/<name>/``
+                                  ``scenarios/nominal.toml``; writes ``results/<name>/``;
+                                  a ``[sweep]`` section also runs the sweep on dask
+                                  (``--scheduler ADDRESS``) into ``results/<name>/sweep/``
 ``gearfmu export-ssp SCENARIO``   write the scenario's system as an SSP 1.0 archive
 ``gearfmu campbell [SCENARIO]``   linearised eigenvalues vs speed, onset (Figs. 5, 7)
 ``gearfmu frequency-response [SCENARIO]``  periodic branches, Floquet stability (Figs. 4, 8, 9)
@@ -34,6 +37,10 @@ def _parser():
     r.add_argument("--out", default=None, help="output directory (default results/<name>/)")
     r.add_argument("--fmu-dir", default=None, help="extra directory for relative FMU paths")
     r.add_argument("--no-progress", action="store_true", help="no progress display")
+    r.add_argument("--scheduler", default=None, help="dask scheduler address for a [sweep] "
+                   "(default: a local cluster of 2 workers)")
+    d = sub.add_parser("demo", help="build the FMUs if needed and run scenarios/nominal.toml")
+    d.add_argument("--out", default=None, help="output directory (default results/nominal/)")
     s = sub.add_parser("export-ssp", help="write the scenario's system as an SSP 1.0 archive")
     s.add_argument("scenario")
     s.add_argument("-o", "--output", required=True, help="the .ssp file to write")
@@ -53,6 +60,25 @@ def _parser():
     return ap
 
 
+def _run(scenario, out, fmu_dir, progress, scheduler) -> int:
+    from . import direct
+    from .scenario import load_scenario, run_scenario
+    from .scenario_analyses import scenario_analyses
+    direct.install()
+    sc = load_scenario(scenario, fmu_dir=fmu_dir)
+    out = Path(out) if out else Path("results") / sc.name
+    run_scenario(sc, out, progress=progress, analyses=scenario_analyses(sc))
+    print(f"wrote {out}/: " + ", ".join(sorted(p.name for p in out.iterdir() if p.is_file())))
+    if sc.sweep is not None:
+        from .scenario_sweep import run_scenario_sweep
+        res = run_scenario_sweep(sc, out / "sweep", scheduler=scheduler, progress=progress)
+        print(f"sweep of {sc.sweep.parameter}: {len(res.records)} points "
+              f"({res.n_computed} computed, {res.n_reused} reused, {res.n_failed} failed); "
+              f"wrote {out / 'sweep'}/")
+        return 0 if res.complete else 1
+    return 0
+
+
 def main(argv=None) -> int:
     a = _parser().parse_args(argv)
     from .cosim.errors import CosimError
@@ -64,17 +90,14 @@ def main(argv=None) -> int:
             for path in build_all(a.out):
                 print(f"built {path}")
             return 0
+        if a.cmd == "demo":
+            from .fmi.build import REGISTERED_FMUS, build_all
+            if not all((Path("fmus") / f"{n}.fmu").is_file() for n in REGISTERED_FMUS):
+                for path in build_all("fmus"):
+                    print(f"built {path}")
+            return _run(DEFAULT_SCENARIO, a.out, None, True, None)
         if a.cmd == "run":
-            from . import direct
-            from .scenario_analyses import scenario_analyses
-            from .scenario import load_scenario, run_scenario
-            direct.install()
-            sc = load_scenario(a.scenario, fmu_dir=a.fmu_dir)
-            out = Path(a.out) if a.out else Path("results") / sc.name
-            res = run_scenario(sc, out, progress=not a.no_progress,
-                               analyses=scenario_analyses(sc))
-            print(f"wrote {out}/: " + ", ".join(sorted(p.name for p in out.iterdir())))
-            return 0
+            return _run(a.scenario, a.out, a.fmu_dir, not a.no_progress, a.scheduler)
         if a.cmd == "export-ssp":
             from .scenario import export_ssp
             export_ssp(a.scenario, a.output, fmu_dir=a.fmu_dir)

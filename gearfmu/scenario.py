@@ -94,7 +94,8 @@ _TOP_KEYS = ("name", "description", "mode", "main", "fmus", "connections", "run"
 _FMU_KEYS = ("path", "model", "parameters")
 _RUN_KEYS = ("start", "stop", "step", "algorithm", "record", "transient", "max_rejections",
              "record_every")
-_SWEEP_KEYS = ("parameter", "values", "start", "stop", "num", "direction", "continuation")
+_SWEEP_KEYS = ("parameter", "values", "start", "stop", "num", "direction", "continuation",
+               "transient", "points")
 _CONNECTION_KEYS = ("from", "to")
 _NAME_RE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]*$")
 _COMPONENT_RE = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
@@ -217,6 +218,8 @@ class SweepConfig:
     values: tuple
     direction: str = "both"
     continuation: bool = True
+    transient: int = 300        #: forcing periods simulated and discarded at each value
+    points: int = 100           #: Poincare points kept at each value
 
     def sequence(self) -> tuple:
         """The values in execution order: ascending (up), descending (down), or ascending
@@ -347,7 +350,8 @@ def _resolve_fmu(declared: str, scenario_dir: Path, fmu_dir: Path | None) -> tup
     if p.is_absolute():
         cands = [p]
     else:
-        cands = ([fmu_dir / p] if fmu_dir is not None else []) + [scenario_dir / p]
+        # with --fmu-dir the file is looked up there (as written, then by its name), first
+        cands = ([fmu_dir / p, fmu_dir / p.name] if fmu_dir is not None else []) + [scenario_dir / p]
     for c in cands:
         if c.is_file():
             return c.resolve(), cands
@@ -662,8 +666,11 @@ def _sweep(ck, t, fmus, infos) -> SweepConfig:
         ck.fail(MissingKeyError, "sweep.values", "give 'values' or start/stop/num")
     if var is not None:
         out = [_coerce(ck, infos[cname], var, v, "sweep.values") for v in out]
+    transient = ck.integer(t, "transient", "sweep", default=300, minimum=0)
+    points = ck.integer(t, "points", "sweep", default=100, minimum=1)
     return SweepConfig(parameter=f"{cname}.{vname}", values=tuple(sorted(out)),
-                       direction=direction, continuation=continuation)
+                       direction=direction, continuation=continuation,
+                       transient=transient, points=points)
 
 
 # ---------------------------------------------------------------------- running

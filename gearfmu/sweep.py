@@ -187,6 +187,7 @@ class Sweep:
     classify_options: dict = field(default_factory=dict)
     coordinate: int = 0
     name: str = ""
+    coordinate_label: str | None = None
 
     def __post_init__(self):
         object.__setattr__(self, "values", sweep_values(self.values))
@@ -698,7 +699,8 @@ def _write_outputs(plan: _Plan, n_computed: int, complete: bool) -> SweepResult:
             branches[name] = ([r.value for r in br], [r.points if r.ok else None for r in br])
             failed[name] = [r.value for r in br if not r.ok]
         coord = sw.coordinate if dmax == 0 or sw.coordinate < dmax else 0
-        plot_bifurcation(branches, coord=coord, path=fig_path, xlabel=sw.parameter, failed=failed)
+        plot_bifurcation(branches, coord=coord, path=fig_path, xlabel=sw.parameter,
+                         ylabel=sw.coordinate_label, failed=failed)
     except Exception as exc:  # noqa: BLE001 - a plotting problem must not lose the sweep
         logging.getLogger(__name__).warning("bifurcation diagram not written: %s", exc)
         fig_path = None
@@ -808,7 +810,8 @@ def run_sweeps(sweeps: Sequence[Sweep], *, scheduler=None, resume: bool = True, 
 
 def run_sweep(point: Callable, values, *, out_dir, directions=DIRECTIONS, initial_state=None,
               continuation: bool = True, on_failure: str = "last_good", parameter: str = "value",
-              classify_options: Mapping | None = None, coordinate: int = 0, scheduler=None,
+              classify_options: Mapping | None = None, coordinate: int = 0,
+              coordinate_label: str | None = None, scheduler=None,
               resume: bool = True, retry_failed: bool = False, progress: bool = True,
               cluster_options: Mapping | None = None) -> SweepResult:
     """Sweep a parameter with continuation and build its bifurcation diagram.
@@ -838,6 +841,8 @@ def run_sweep(point: Callable, values, *, out_dir, directions=DIRECTIONS, initia
         Keywords of :func:`gearfmu.response.classify`.
     coordinate : int
         Column of the Poincare points drawn in the diagram.
+    coordinate_label : str, optional
+        Its axis label.
     scheduler : None, "synchronous", str, distributed.Client or cluster
         See :func:`run_sweeps`.
     resume, retry_failed, progress, cluster_options :
@@ -865,7 +870,8 @@ def run_sweep(point: Callable, values, *, out_dir, directions=DIRECTIONS, initia
     ['period-1', 'period-2', 'period-4']
     """
     sw = Sweep(point, values, Path(out_dir), initial_state, directions, continuation, on_failure,
-               parameter, dict(classify_options or {}), coordinate)
+               parameter, dict(classify_options or {}), coordinate,
+               coordinate_label=coordinate_label)
     return run_sweeps([sw], scheduler=scheduler, resume=resume, retry_failed=retry_failed,
                       progress=progress, cluster_options=cluster_options)[0]
 

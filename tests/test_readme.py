@@ -14,7 +14,7 @@ def _commands():
 def test_readme_has_two_quickstart_commands():
     cmds = _commands()
     assert len(cmds) == 2
-    assert "gearfmu run" in cmds[0]
+    assert "gearfmu demo" in cmds[0]
     assert "pytest" in cmds[1]
 
 

@@ -1,0 +1,83 @@
+"""Each shipped scenario runs and its summary holds the physics it claims (validation on
+this parameter set; the regimes are located independently by gearfmu.analysis: linear onset
+0.0729, flips at 0.02999 and 0.0337).
+
+* nominal.toml / whirl.toml (co-simulation, GearPair6 above the onset): forward whirl with
+  frequency close to and below half the spin frequency (the film force depends on the
+  velocity relative to a frame turning at half the spin speed, so a self-excited whirl sits at
+  or just below 0.5), amplitude a large fraction of the clearance, mesh force well above static.
+* period-doubling.toml (direct, sweep over the cascade): period 2 at Omega1 = 0.032; the sweep
+  shows period-1 below the first flip, period-2 after it, period-4 after the second.
+* frequency-response.toml: period-1 orbit at Omega1 = 0.02.
+* speed-sweep.toml parses and its sweep section is valid (run in the benchmark / by users).
+"""
+import json
+from pathlib import Path
+
+import pytest
+
+from gearfmu import direct
+from gearfmu.scenario import load_scenario, run_scenario, set_direct_runner
+from gearfmu.scenario_analyses import scenario_analyses
+
+ROOT = Path(__file__).resolve().parents[1]
+SC = ROOT / "scenarios"
+
+
+@pytest.fixture(scope="module")
+def fmu_dir(fmu_path):
+    for name in ("GearPair6", "GearPair5", "Motor", "Load"):
+        path = fmu_path(name)
+    return path.parent
+
+
+@pytest.fixture
+def runner():
+    direct.install()
+    yield
+    set_direct_runner(None)
+
+
+def _run(name, out, fmu_dir):
+    sc = load_scenario(SC / f"{name}.toml", fmu_dir=fmu_dir)
+    run_scenario(sc, out, progress=False, analyses=scenario_analyses(sc))
+    return sc, json.loads((out / "summary.json").read_text())
+
+
+@pytest.mark.parametrize("name", ["nominal", "whirl"])
+def test_whirl_scenarios(name, tmp_path, fmu_dir, runner):
+    sc, s = _run(name, tmp_path, fmu_dir)
+    assert s["mode"] == "cosim" and s["rejections"] == 0
+    assert s["spectrum"]["direction"] == "forward"
+    assert 0.47 < s["spectrum"]["whirl_ratio"] <= 0.502
+    assert s["spectrum"]["whirl_amplitude_Cr"] > 0.85
+    assert s["orbit"]["eps1_max"] > 0.9
+    assert s["mesh_force"]["max_over_static"] > 2.5
+    assert s["poincare"]["kind"] == "quasi-periodic"      # whirl incommensurate with the mesh
+    for f in ("timeseries.csv", "poincare.csv", "orbit.png", "spectrum.png", "poincare.png"):
+        assert (tmp_path / f).is_file()
+
+
+def test_period_doubling_scenario(tmp_path, fmu_dir, runner):
+    from gearfmu.scenario_sweep import run_scenario_sweep
+    sc, s = _run("period-doubling", tmp_path, fmu_dir)
+    assert s["poincare"]["kind"] == "periodic" and s["poincare"]["period"] == 2
+    res = run_scenario_sweep(sc, tmp_path / "sweep", scheduler="synchronous", progress=False)
+    assert res.complete and res.n_failed == 0
+    w0 = 4176.36358875631
+    labels = {round(r.value / w0, 4): r.label for r in res.branch("up")}
+    assert labels[0.026] == labels[0.029] == "period-1"
+    assert labels[0.0305] == labels[0.033] == "period-2"
+    assert labels[0.0345] == "period-4"
+    assert (tmp_path / "sweep" / "bifurcation.png").is_file()
+
+
+def test_frequency_response_scenario_runs(tmp_path, fmu_dir, runner):
+    sc, s = _run("frequency-response", tmp_path, fmu_dir)
+    assert s["poincare"]["period"] == 1
+
+
+def test_speed_sweep_scenario_is_valid(fmu_dir):
+    sc = load_scenario(SC / "speed-sweep.toml", fmu_dir=fmu_dir)
+    assert sc.sweep.parameter == "gear.omega1" and len(sc.sweep.values) == 38
+    assert sc.sweep.direction == "both" and sc.sweep.continuation
