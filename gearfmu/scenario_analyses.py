@@ -55,8 +55,9 @@ def _orbit(result, out_dir, ctx):
 
 def _speed(result, entry, vals):
     pre = entry.name + "."
-    if pre + "omega1" in result.values:
-        return _col(result, pre, "omega1")
+    for name in ("omega1", "omega_motor"):      # GearPair6 / FlexibleTrain (pinion = motor shaft)
+        if pre + name in result.values:
+            return _col(result, pre, name)
     return np.full(result.time.shape, float(vals["omega1"]))
 
 

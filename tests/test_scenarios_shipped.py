@@ -10,6 +10,7 @@ this parameter set; the regimes are located independently by gearfmu.analysis: l
   shows period-1 below the first flip, period-2 after it, period-4 after the second.
 * frequency-response.toml: period-1 orbit at Omega1 = 0.02.
 * speed-sweep.toml parses and its sweep section is valid (run in the benchmark / by users).
+* flexible-train.toml (Motor + FlexibleTrain FMU + Load) runs and whirls like the rigid pair.
 """
 import json
 from pathlib import Path
@@ -81,3 +82,15 @@ def test_speed_sweep_scenario_is_valid(fmu_dir):
     sc = load_scenario(SC / "speed-sweep.toml", fmu_dir=fmu_dir)
     assert sc.sweep.parameter == "gear.omega1" and len(sc.sweep.values) == 38
     assert sc.sweep.direction == "both" and sc.sweep.continuation
+
+
+def test_flexible_train_scenario(tmp_path, fmu_path, runner):
+    """Motor + FlexibleTrain + Load co-simulated: runs without rejections; the pinion journal
+    whirls forward below half the spin frequency (the train is above its onset at this
+    torque, like the rigid pair)."""
+    for name in ("FlexibleTrain", "Motor", "Load"):
+        path = fmu_path(name)
+    sc, s = _run("flexible-train", tmp_path, path.parent)
+    assert s["rejections"] == 0
+    assert s["spectrum"]["direction"] == "forward" and 0.4 < s["spectrum"]["whirl_ratio"] <= 0.502
+    assert s["mesh_force"]["max_over_static"] > 1.5

@@ -1,0 +1,23 @@
+"""FlexibleTrain FMU: the flexible geared train of paper section 4 (Fig. 2), motor and driving
+shaft (component A) and driven shaft and load (component C) reduced by component mode
+synthesis (Craig-Chang: 3 rigid-body + n_modes elastic + 5 boundary coordinates each), joined
+by the gear-pair super-element (backlash mesh, two finite-length journal bearings).
+
+Inputs M1 (motor torque at the motor end) and M2 (load torque at the load end) [N m].
+"""
+import math
+
+from gearfmu.fmi.gearpair import torque_inputs
+from gearfmu.fmi.train import TrainSlave, train_outputs, train_parameter_table
+from pythonfmu.default_experiment import DefaultExperiment
+
+_TM = 2 * math.pi / (32 * 0.15 * 4176.36358875631)
+
+
+class FlexibleTrain(TrainSlave):
+    """Flexible geared train reduced by component mode synthesis (26 DOF by default)."""
+
+    description = ("Flexible geared rotor-bearing train reduced by component mode synthesis "
+                   "(Theodossiades & Natsiavas 2001, section 4)")
+    default_experiment = DefaultExperiment(start_time=0.0, stop_time=20 * _TM, step_size=_TM / 16)
+    variables = torque_inputs() + train_outputs() + train_parameter_table()
