@@ -182,3 +182,32 @@ def test_c_host_run_has_no_memory_errors(run_host, fmu_path):
                        wrapper=(shutil.which("valgrind"), "-q", "--error-exitcode=99"))
     assert rc == 0, out
     assert "Invalid read" not in out and "Invalid write" not in out, out
+
+
+def test_gearpair6_in_c_host_equals_direct(run_host, fmu_path):
+    """The numba gear-pair FMU in a plain C host under env -i: 64 communication steps of
+    T_M/16 (the input M1 held at its nominal value by the host) give the same u1 as the
+    package's direct simulation, to the integrator tolerance."""
+    import math
+
+    import numpy as np
+    from fmpy import read_model_description
+
+    from gearfmu.models import GearPair6
+    from gearfmu.params import GearPairParams
+
+    path = fmu_path("GearPair6")
+    vr = {v.name: v.valueReference for v in read_model_description(str(path)).modelVariables}
+    P = GearPairParams()
+    om = round(0.15 * P.omega0, 6)
+    h = 2 * math.pi / (P.n1 * om) / 16
+    rc, out = run_host(path, "inst:g6", "setup:0", "enter", "exit",
+                       f"ramp:64:{h!r}:{vr['M1']}:{vr['u1']}:{P.M1.M0!r}:0", "term", "free")
+    assert rc == 0, out
+    rows = ramp_rows(out)
+    assert len(rows) == 64
+    m = GearPair6(P)
+    t = np.array([r[0] for r in rows])
+    s = m.simulate(m.static_state(om), (0, t[-1]), t_eval=t)
+    got = np.array([r[2] for r in rows])
+    assert np.abs(got - s["u1"]).max() < 1e-7 * P.clearance
