@@ -2,12 +2,17 @@
 
 Parameter omega1 (prescribed speed of gear 1); inputs M1, M2 [N m] enter the mesh forcing
 F = m (R1 M1/I1 + R2 M2/I2 - e''), eq. (15). Outputs: gear-centre displacements, w, the mesh
-force and the film forces on both journals. The initial state is the static equilibrium.
+force and the film forces on both journals, and the state rates. The initial state is the
+static equilibrium; a rising edge of the input ``reset_state`` injects the state ``x0_*``
+(the interface :mod:`gearfmu.analysis.fmi_shooting` uses to find periodic orbits and their
+Floquet multipliers through FMI).
 """
 import math
 
-from gearfmu.fmi.gearpair import GearPairSlave, output_table, parameter_table, torque_inputs
+from gearfmu.fmi.gearpair import (GearPairSlave, injection_table, output_table, parameter_table,
+                                  torque_inputs)
 from gearfmu.fmi.variables import parameter
+from gearfmu.models.gearpair import STATE5
 from gearfmu.models.gearpair import GearPair5 as _Model
 from gearfmu.params import GearPairParams
 from pythonfmu.default_experiment import DefaultExperiment
@@ -24,10 +29,11 @@ class GearPair5(GearPairSlave):
                    "speed (Theodossiades & Natsiavas 2001, eq. 18)")
     default_experiment = DefaultExperiment(start_time=0.0, stop_time=200 * _TM, step_size=_TM / 16)
     ports = _PORTS
+    injectable = True            # x0_* / reset_state: shooting through FMI (gearfmu.analysis.fmi_shooting)
     variables = (torque_inputs(_P) + output_table(_PORTS) + parameter_table(_P) + (
         parameter("omega1", "AngularVelocity", start=round(0.15 * _P.omega0, 6), min=0.0,
                   max=1e5, min_open=True, description="prescribed mean speed of gear 1"),
-    ))
+    ) + injection_table(STATE5))
 
     def make_model(self, P):
         return _Model(P, omega1=self.omega1, rtol=self.rtol, atol=self.atol)

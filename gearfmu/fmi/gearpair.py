@@ -162,22 +162,45 @@ def output_table(names) -> tuple:
                  for n in names)
 
 
+def injection_table(state_names) -> tuple:
+    """The state-injection interface (:mod:`gearfmu.analysis.fmi_shooting`): tunable
+    parameters ``x0_<state>`` (SI) and a Boolean input ``reset_state`` whose rising edge at a
+    doStep makes ``x0`` the state at that communication point; plus the rate outputs."""
+    out = []
+    for s in state_names:
+        rate = s.endswith("_dot")
+        out.append(parameter(f"x0_{s}", "Velocity" if rate else "Displacement", start=0.0,
+                             min=-1e3 if rate else -1.0, max=1e3 if rate else 1.0, tunable=True,
+                             description=f"state to inject at the next rising edge of reset_state: {s}"))
+    out.append(input_("reset_state", "Boolean", start=False,
+                      description="rising edge: the state becomes x0_* at the start of the next "
+                                  "doStep (the integrator restarts there)"))
+    out += [output(s, "Velocity", depends_on=(), description=f"rate {s} of the state")
+            for s in state_names if s.endswith("_dot")]
+    return tuple(out)
+
+
 class GearPairSlave(FmuSlave):
     """Adapter over :class:`gearfmu.models.GearPair6` / ``GearPair5`` (set ``model_class``).
 
     Hidden state: kernel state ``y``, kernel time ``tau`` and the integrator's next step
-    size ``h``; the parameters and inputs are registered variables.
+    size ``h``, and the last seen ``reset_state`` flag (state injection happens once per rising
+    edge, also when a discarded step is retried); the parameters and inputs are registered
+    variables. ``injectable = True`` (with :func:`injection_table` in the variables) enables
+    state injection and the rate outputs.
     """
 
     uses_numba = True
-    hidden_state = ("y", "tau", "h")
+    hidden_state = ("y", "tau", "h", "reset_seen")
     discard_on = (StepDiscard, BearingContactError)
     ports: tuple = ()
+    injectable = False
 
     def setup(self):
         self.y = np.zeros(0)
         self.tau = 0.0
         self.h = 0.0
+        self.reset_seen = False
         self._model = None
         self._integ = None
         self._scales = None
@@ -210,6 +233,7 @@ class GearPairSlave(FmuSlave):
         self._integ = m.integrator(x0, self.start_time, max_steps=int(self.max_steps))
         self._scales = m.output_scales()
         self._out = np.empty(len(self._scales))
+        self.reset_seen = bool(getattr(self, "reset_state", False))
         self._update_outputs()
 
     def _update_outputs(self):
@@ -219,9 +243,22 @@ class GearPairSlave(FmuSlave):
         vals = self._out * self._scales
         for name, idx in self._port_index:
             setattr(self, name, float(vals[idx]))
+        if self.injectable:
+            x = self._model.from_kernel(self.y)
+            for i, s in enumerate(self._model.state_names):
+                if s.endswith("_dot"):
+                    setattr(self, s, float(x[i]))
 
     def step(self, t, h):
         m = self._model
+        if self.injectable:
+            flag = bool(self.reset_state)
+            if flag and not self.reset_seen:
+                x0 = np.array([getattr(self, f"x0_{s}") for s in m.state_names], dtype=float)
+                self.y = m.to_kernel(x0)
+                self.tau = m.norm.time(t)
+                self.h = 0.0
+            self.reset_seen = flag
         if not (math.isfinite(self.M1) and math.isfinite(self.M2)):
             raise StepDiscard(f"non-finite torque input M1 = {self.M1!r}, M2 = {self.M2!r}")
         m.set_torques(self.M1, self.M2)
