@@ -316,3 +316,18 @@ def test_dead_worker_is_a_failed_point(cluster, tmp_path):
     assert [r.status for r in recs] == ["ok", "failed", "ok"] and res.complete
     assert recs[1].error.startswith("KilledWorker")
     assert recs[2].result["state_in"] == recs[0].state and recs[2].label == "period-2"
+
+
+def test_cluster_sweep_equals_serial_sweep(cluster, tmp_path):
+    """Two dask workers give the same Poincare points as a serial (synchronous) run, bit for
+    bit (same kernels, same state chain), including a branch pair up and down."""
+    point = GearPair5Point(n_points=40, transient=200)
+    vals = (0.02, 0.032, 0.045)
+    par = run_sweep(point, vals, out_dir=tmp_path / "par", parameter="Omega1",
+                    scheduler=cluster.scheduler_address, progress=False)
+    ser = run_sweep(point, vals, out_dir=tmp_path / "ser", parameter="Omega1",
+                    scheduler="synchronous", progress=False)
+    key = lambda r: (r.branch, r.value)
+    for a, b in zip(sorted(par.records, key=key), sorted(ser.records, key=key)):
+        assert key(a) == key(b) and a.label == b.label
+        assert np.array_equal(a.points, b.points)
