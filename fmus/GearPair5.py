@@ -39,4 +39,6 @@ class GearPair5(GearPairSlave):
         return _Model(P, omega1=self.omega1, rtol=self.rtol, atol=self.atol)
 
     def initial_state(self):
-        return self._model.static_state()
+        # static equilibrium under the torque inputs present at initialisation
+        m = self._model
+        return m.static_state(m.tooth_force_of(self.M1, self.M2))

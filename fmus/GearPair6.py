@@ -39,4 +39,6 @@ class GearPair6(GearPairSlave):
         return _Model(P, rtol=self.rtol, atol=self.atol)
 
     def initial_state(self):
-        return self._model.static_state(self.omega1_start, self.phi1_start)
+        # static equilibrium under the torque inputs present at initialisation
+        m = self._model
+        return m.static_state(self.omega1_start, self.phi1_start, m.tooth_force_of(self.M1, self.M2))

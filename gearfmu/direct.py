@@ -68,12 +68,19 @@ def run_direct(scenario, *, progress: bool = True):
     P = P.replace(M1=laws.get("M1", TorqueLaw(M0=gvals["M1"])),
                   M2=laws.get("M2", TorqueLaw(M0=gvals["M2"])))
     r = scenario.run
+    # the start state is the static equilibrium under the torques at the start speed, as the
+    # FMUs compute it from the torques the master hands them during initialisation
     if gear.model == "GearPair6":
         model = GearPair6(P, rtol=gvals["rtol"], atol=gvals["atol"])
-        x0 = model.static_state(gvals["omega1_start"], gvals["phi1_start"])
+        om1, ph1 = gvals["omega1_start"], gvals["phi1_start"]
     else:
         model = GearPair5(P, omega1=gvals["omega1"], rtol=gvals["rtol"], atol=gvals["atol"])
-        x0 = model.static_state()
+        om1, ph1 = gvals["omega1"], 0.0
+    om2 = om1 / P.gear_ratio
+    M1s = P.M1(r.start, ph1, om1)
+    M2s = P.M2(r.start, (P.R1 * ph1) / P.R2, om2)
+    F = model.tooth_force_of(M1s, M2s)
+    x0 = model.static_state(om1, ph1, F) if gear.model == "GearPair6" else model.static_state(F)
     n = int(round((r.stop - r.start) / r.step))
     grid = r.start + np.arange(n + 1) * r.step
     keep = grid >= r.start + r.transient - 1e-12 * r.step

@@ -449,6 +449,10 @@ class System:
         self._build_plan()
         for c in comps:
             c.enter_initialization_mode(t0)
+        # twice: values that an FMU publishes in initialisation mode (e.g. a start speed)
+        # reach the FMUs that depend on it, and their outputs come back before the FMUs
+        # compute their initial states at exitInitializationMode
+        self._propagate(t0, read_first=True)
         self._propagate(t0, read_first=True)
         for c in comps:
             c.exit_initialization_mode(t0)

@@ -213,6 +213,19 @@ class GearPairSlave(FmuSlave):
         return params_from_values({v.name: getattr(self, v.attr) for v in self.table
                                    if v.causality == "parameter"})
 
+    def enter_initialization_mode(self):
+        """Also publish the start speeds as outputs, so that a master can propagate them to a
+        motor / load during initialisation (and hand back their torques at that speed, which
+        set the static equilibrium the state starts in)."""
+        super().enter_initialization_mode()
+        om = getattr(self, "omega1_start", None)
+        if om is None:
+            om = getattr(self, "omega1", None)
+        if om is not None and "omega1" in self.ports:
+            self.omega1 = float(om)
+            self.omega2 = float(om) * self.R1 / self.R2
+            self.phi1 = float(getattr(self, "phi1_start", 0.0))
+
     def make_model(self, P):
         raise NotImplementedError
 

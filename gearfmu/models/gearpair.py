@@ -284,6 +284,14 @@ class GearPairModel:
         self.p[K.P_T1] = n.torque(M1, 1)
         self.p[K.P_T2] = n.torque(M2, 2)
 
+    def tooth_force_of(self, M1: float, M2: float) -> float:
+        """Static tooth load [N] under constant torques M1, M2 [N m]: M1/R1 for free rotation
+        (torque balance of gear 1); eq. (15)'s m (R1 M1/I1 + R2 M2/I2) at prescribed speed."""
+        P = self.params
+        if self.model_id == GEARPAIR6:
+            return M1 / P.R1
+        return P.m * (P.R1 * M1 / P.I1 + P.R2 * M2 / P.I2)
+
     def output_scales(self) -> np.ndarray:
         """SI scale of each entry of :func:`port_outputs` (kernel units -> SI)."""
         Cr, F, w0 = self.params.clearance, self.norm.force, self.norm.omega0
@@ -352,12 +360,13 @@ class GearPair6(GearPairModel):
         x[..., 11] = (P.R1 * y[..., 8] * w0 - Cr * w0 * y[..., 11]) / P.R2
         return x
 
-    def static_state(self, omega1: float, phi1: float = 0.0) -> np.ndarray:
+    def static_state(self, omega1: float, phi1: float = 0.0, tooth_force: float | None = None) -> np.ndarray:
         """SI state at speed omega1 [rad/s] with both journals at their static equilibria and
-        the mesh deflected by the static tooth load (a good start for a long-time run)."""
+        the mesh deflected by the static tooth load ``tooth_force`` [N] (default
+        :meth:`static_tooth_force`); a good start for a long-time run."""
         P = self.params
-        (x1, y1), (x2, y2) = self.bearing_equilibria(omega1)
-        F = self.static_tooth_force()
+        F = self.static_tooth_force() if tooth_force is None else float(tooth_force)
+        (x1, y1), (x2, y2) = self.bearing_equilibria(omega1, F)
         w0 = (P.backlash + F / P.k0) if F >= 0 else (-P.backlash + F / P.k0)
         e = P.e0 + sum(c * math.cos((k + 1) * P.n1 * phi1) for k, c in enumerate(P.e_cos)) \
             + sum(s * math.sin((k + 1) * P.n1 * phi1) for k, s in enumerate(P.e_sin))
@@ -421,11 +430,12 @@ class GearPair5(GearPairModel):
         x[..., 5:] = y[..., 5:] * Cr * w0
         return x
 
-    def static_state(self) -> np.ndarray:
-        """SI state with both journals at static equilibrium and the static mesh deflection."""
+    def static_state(self, tooth_force: float | None = None) -> np.ndarray:
+        """SI state with both journals at static equilibrium and the static mesh deflection
+        under ``tooth_force`` [N] (default :meth:`static_tooth_force`)."""
         P = self.params
-        (x1, y1), (x2, y2) = self.bearing_equilibria(self.omega1)
-        F = self.static_tooth_force()
+        F = self.static_tooth_force() if tooth_force is None else float(tooth_force)
+        (x1, y1), (x2, y2) = self.bearing_equilibria(self.omega1, F)
         w0 = (P.backlash + F / P.k0) if F >= 0 else (-P.backlash + F / P.k0)
         return np.array([x1, y1, w0, x2, y2, 0, 0, 0, 0, 0], dtype=float)
 
