@@ -71,7 +71,8 @@ def _run(scenario, out, fmu_dir, progress, scheduler) -> int:
     print(f"wrote {out}/: " + ", ".join(sorted(p.name for p in out.iterdir() if p.is_file())))
     if sc.sweep is not None:
         from .scenario_sweep import run_scenario_sweep
-        res = run_scenario_sweep(sc, out / "sweep", scheduler=scheduler, progress=progress)
+        res = run_scenario_sweep(sc, out / "sweep", scheduler=scheduler, progress=progress,
+                                 fmu_dir=fmu_dir)
         print(f"sweep of {sc.sweep.parameter}: {len(res.records)} points "
               f"({res.n_computed} computed, {res.n_reused} reused, {res.n_failed} failed); "
               f"wrote {out / 'sweep'}/")

@@ -844,6 +844,41 @@ class System:
         self._on_grid = state.on_grid
         self._failed = None
 
+    def serialize_state(self, state: SystemState) -> dict:
+        """A picklable copy of a saved state (``fmi2SerializeFMUstate`` of every FMU plus the
+        master's time, grid index and buffers): it restores into another instance of the same
+        system, e.g. in another process (:meth:`deserialize_state`)."""
+        if state._owner is not self or state._freed:
+            raise StateError("the state does not belong to this system or has been freed")
+        bad = [c.name for c in self.components.values() if not c.info.can_serialize_state]
+        if bad:
+            raise StateError(f"FMU(s) {bad} do not support fmi2SerializeFMUstate")
+        blobs = [bytes(c.serialize_state(h, state.time))
+                 for c, h in zip(self.components.values(), state._handles)]
+        return {"format": "gearfmu-system-state-1", "components": list(self.components),
+                "time": state.time, "step_index": state.step_index, "on_grid": state.on_grid,
+                "fmu_states": blobs, "vectors": {k: v.copy() for k, v in state._vectors.items()}}
+
+    def deserialize_state(self, data: dict) -> SystemState:
+        """A :class:`SystemState` of this system from :meth:`serialize_state` output (of this
+        system or of another instance with the same components); restore it with
+        :meth:`set_state`."""
+        self._require_ready()
+        if not isinstance(data, dict) or data.get("format") != "gearfmu-system-state-1":
+            raise StateError("not a serialized gearfmu system state")
+        if data["components"] != list(self.components):
+            raise StateError(f"serialized state of components {data['components']}, "
+                             f"this system has {list(self.components)}")
+        handles = [c.deserialize_state(b, data["time"])
+                   for c, b in zip(self.components.values(), data["fmu_states"])]
+        vectors = {k: np.array(v) for k, v in data["vectors"].items()}
+        layout = self._layout if set(vectors) == set(self._vectors) and all(
+            vectors[k].shape == self._vectors[k].shape for k in vectors) else None
+        s = SystemState(self, data["time"], data["step_index"], data["on_grid"], handles,
+                        layout, vectors)
+        self._states.append(s)
+        return s
+
     def free_state(self, state: SystemState) -> None:
         """Release the FMU memory of a saved state (idempotent)."""
         if state._owner is not self or state._freed:
