@@ -10,6 +10,7 @@
 ``gearfmu campbell [SCENARIO]``   linearised eigenvalues vs speed, onset (Figs. 5, 7)
 ``gearfmu frequency-response [SCENARIO]``  periodic branches, Floquet stability (Figs. 4, 8, 9)
 ``gearfmu train-modes [SCENARIO]``  reduced vs complete natural frequencies (paper Table 1)
+``gearfmu reproduce [--out DIR] [--only NAME ...] [--quick]``  every figure and table of the study
 
 Every command ends the process through :func:`gearfmu.fmi.process.run_and_exit`, so a
 process that loaded pythonfmu FMUs exits with its own status (no interpreter-exit abort).
@@ -53,6 +54,12 @@ def _parser():
                        "bifurcations (paper Figs. 4, 8, 9)")
     f.add_argument("scenario", nargs="?", default=None, help="scenario TOML (default: nominal set)")
     f.add_argument("--out", default=None, help="output directory (default results/frequency-response/)")
+    rp = sub.add_parser("reproduce", help="regenerate the study's figures and tables into one "
+                        "report (scenarios/paper/)")
+    rp.add_argument("--out", default="docs/report", help="report directory (default docs/report/)")
+    rp.add_argument("--only", nargs="+", default=None, metavar="NAME",
+                    help="only these scenarios (names or globs, e.g. fig4*)")
+    rp.add_argument("--quick", action="store_true", help="coarse ranges (minutes, for checks)")
     t = sub.add_parser("train-modes", help="natural frequencies of the reduced and complete "
                        "flexible train (paper Table 1)")
     t.add_argument("scenario", nargs="?", default=None)
@@ -114,6 +121,9 @@ def main(argv=None) -> int:
             out = response_command(a.scenario, a.out or "results/frequency-response")
             print(f"wrote {a.out or 'results/frequency-response'}/")
             return 0
+        if a.cmd == "reproduce":
+            from .reproduce import reproduce_command
+            return reproduce_command(a.out, a.only, a.quick)
         if a.cmd == "train-modes":
             from .train import train_modes_command
             return train_modes_command(a.scenario, a.out)
