@@ -936,12 +936,11 @@ def _execute(plans: dict, scheduler, progress: bool, workdir: Path):
             futures = {}
 
             def report(fut, label):
+                # runs in a callback thread: only the status, never the result (the client may
+                # be closing); outcomes and times are gathered below
                 done["n"] += 1
-                try:
-                    st, _, sec = fut.result()
-                    _say(f"  [{done['n']}/{len(unique)}] {label}: {st} ({sec:.1f} s)", progress)
-                except Exception as e:  # noqa: BLE001
-                    _say(f"  [{done['n']}/{len(unique)}] {label}: failed ({e})", progress)
+                _say(f"  [{done['n']}/{len(unique)}] {label}: "
+                     f"{'done' if fut.status == 'finished' else fut.status}", progress)
 
             for h, job in unique.items():
                 f = client.submit(_run_job, job.fn, job.args, key=f"job-{h[:12]}", pure=False)
@@ -970,6 +969,9 @@ def _execute(plans: dict, scheduler, progress: bool, workdir: Path):
         if cluster is not None:
             client.close()
             cluster.close()
+    for h, job in unique.items():
+        if results[h][0] != "ok":
+            _say(f"  {job.label}: failed: {results[h][1]}", progress)
     total = sum(results[h][2] for h in unique) + sum(
         p.elapsed for r in sweep_out.values() if not isinstance(r, JobFailure) for p in r.records)
     job_values, sweep_values, seconds = {}, {}, {"": total}
@@ -1328,7 +1330,7 @@ class Branches(_Kind):
             nums[c.label] = {"bifurcations": d["bifurcations"], "onset": d["onset"],
                              "half_speed": d["half_speed"], "covered": d["covered"],
                              "hopf": _hopf(d), "peak_mesh_force": _peak_force(d)}
-            res.findings.append(self._curve_text(c, d))
+            res.findings.append(self._curve_text(c, d, "F_mesh_max" in keys))
         if main is None:                     # only reference curves: the first of them
             main = next(((c, jobs[f"curve{i}"]) for i, c in enumerate(sc.curves)
                          if isinstance(jobs.get(f"curve{i}"), dict)), None)
@@ -1359,9 +1361,10 @@ class Branches(_Kind):
         self._headline(sc, res, main, whirl)
 
     @staticmethod
-    def _curve_text(c, d):
+    def _curve_text(c, d, mesh_force=False):
         n1 = [b for b in d["bifurcations"] if b["period_multiple"] == 1]
-        txt = f"**{c.label}**: n = 1 branch: {_bifs_text(n1)}"
+        name = "" if c.label == "this set" else f"**{c.label}**: "
+        txt = f"{name}n = 1 branch: {_bifs_text(n1)}"
         h = _hopf(d)
         if h is not None and h.get("frequency_over_Omega1") is not None:
             txt += f" (emerging frequency {_g(h['frequency_over_Omega1'], 3)} Omega1)"
@@ -1379,6 +1382,14 @@ class Branches(_Kind):
         win = _stable_window(d)
         if win is not None:
             txt += f"; stable n = 1 window between the last flip and the Hopf: [{_g(win[0])}, {_g(win[1])}]"
+        if mesh_force:
+            pk = _peak_force(d)
+            lo = min((float(np.nanmin(x["rows"]["F_mesh_max"])) for x in d["branches"]
+                      if x["period_multiple"] == 1), default=float("nan"))
+            if pk is not None:
+                txt += (f"; peak mesh force on the stable n = 1 motions {_g(pk[0], 3)} M10/R1 (at "
+                        f"{_g(pk[1])}), {_g(h['F_mesh_max'], 3) if h else 'n/a'} at the Hopf point, "
+                        f"never below {_g(lo, 3)} on the n = 1 branch")
         if d["errors"]:
             txt += " (" + "; ".join(d["errors"]) + ")"
         return txt + "."
@@ -1672,10 +1683,12 @@ class Campbell(_Kind):
             if wsum["ratios"]:
                 r = wsum["ratios"]
                 lo = min(r, key=lambda t: t[1])
+                mid = (f", falling to {_g(lo[1], 3)} Omega1 at {_g(lo[0])}, then"
+                       if r[0] != lo != r[-1] else ",")
                 res.findings.append(
                     f"Frequency of the periodic (whirl) motions, by integration (thick curve): "
-                    f"{_g(r[0][1], 3)} Omega1 at {_g(r[0][0])}, falling to {_g(lo[1], 3)} Omega1 at "
-                    f"{_g(lo[0])}, then {_g(r[-1][1], 3)} Omega1 at {_g(r[-1][0])}.")
+                    f"{_g(r[0][1], 3)} Omega1 at {_g(r[0][0])}{mid} {_g(r[-1][1], 3)} Omega1 at "
+                    f"{_g(r[-1][0])}.")
         elif whirl is not None:
             res.fail(f"whirl sweep: {whirl}")
         self._headline(sc, res, d, tq if isinstance(tq, dict) else None, wsum)
