@@ -18,6 +18,7 @@ from fmpy.fmi1 import FMICallException
 from fmpy.validation import validate_fmu
 
 from gearfmu.models import GearPair5, GearPair6
+from test_fmu_motor_load import start          # setupExperiment .. exitInitializationMode
 from gearfmu.params import GearPairParams
 
 P = GearPairParams()
@@ -31,16 +32,6 @@ ERROR, DISCARD = 3, 2
 def vrs(path):
     md = read_model_description(str(path))
     return {v.name: v.valueReference for v in md.modelVariables}
-
-
-def start(slave, reals=(), integers=()):
-    slave.setupExperiment(startTime=0.0)
-    slave.enterInitializationMode()
-    for vr, value in reals:
-        slave.setReal([vr], [value])
-    for vr, value in integers:
-        slave.setInteger([vr], [value])
-    slave.exitInitializationMode()
 
 
 @pytest.mark.parametrize("name", ["GearPair6", "GearPair5"])
