@@ -22,11 +22,16 @@ independent and form one branch, ``"independent"``.
 *across* chains: the up and down branches of a sweep run concurrently, and
 :func:`run_sweeps` runs the branches of several sweeps (other parameter sets, or sub-ranges
 of one range each with its own initial state) concurrently on one cluster. Each chain keeps
-exactly one task in flight: the client submits point i+1 when point i has returned and has
-been written to disk. This costs one scheduler round trip per point (milliseconds, against
-seconds per gear-pair point) and makes recovery exact: a failure, an interruption or a dead
-worker never invalidates queued work, and every finished point is on disk before its
-successor starts. Independent points (no continuation) are submitted all at once.
+exactly one task in flight: a task runs the next few points of its chain (as many as take
+about ``task_seconds``, 1 s by default, by the chain's mean time per point; the first point
+runs alone to be timed) and returns them all; the client writes them to disk and submits the
+next task from the last state. Per point this costs a scheduler round trip divided by the
+points per task (tens of milliseconds per task on a 2-core machine, where the client and the
+scheduler share the cores with the workers), and recovery stays exact: a failure, an
+interruption or a dead worker never invalidates queued work, an interruption loses at most
+one task per chain, and a task lost with its worker is rerun one point per task so that the
+point that killed it is the one recorded as failed. Independent points (no continuation) are
+submitted all at once, one per task.
 
 **Failures.** An exception in the point function is recorded (status ``"failed"``, the
 exception type, message and traceback) and the branch goes on from the last good state
@@ -416,6 +421,23 @@ def _execute(point, value, state_in, fallback, classify_options) -> dict:
             "state": state_out, "elapsed": elapsed}
 
 
+def _execute_chain(point, tasks, state_in, initial_state, on_failure, classify_options) -> list:
+    """Run consecutive points ``tasks = [(index, value), ...]`` of one branch in this task,
+    each continuing from the previous one (after a failure from the last good state or the
+    initial state, as the client would do); stops after an "interrupted" point. Returns
+    ``[(index, value, fallback, outcome), ...]``."""
+    out = []
+    state = state_in
+    for i, v in tasks:
+        fb = state if on_failure == "last_good" else initial_state
+        o = _execute(point, v, state, fb, classify_options)
+        out.append((i, v, fb, o))
+        if o["status"] == "interrupted":
+            break
+        state = o["state"]
+    return out
+
+
 # ------------------------------------------------------------------------------------------
 # executors: dask or in-process
 # ------------------------------------------------------------------------------------------
@@ -526,6 +548,8 @@ class _Plan:
         self.branches = sweep.branches()
         self.records: dict[tuple[str, int], PointRecord] = {}
         self.pending: dict[str, list[tuple[int, float]]] = {}
+        self.busy: dict[str, list[float]] = {}   # per branch: (sum of point times, count)
+        self.solo: set[str] = set()              # branches back to one point per task
         self.state: dict[str, Any] = {}
         self.n_reused = 0
         for name, chain in self.branches.items():
@@ -548,20 +572,29 @@ class _Plan:
     def _fallback(self, branch):
         return self.state[branch] if self.sweep.on_failure == "last_good" else self.sweep.initial_state
 
-    def first_tasks(self):
-        """(branch, index, value, state_in, fallback) to submit now."""
+    def segment(self, branch: str, task_seconds: float) -> int:
+        """How many points of `branch` the next task runs: one until a point has been timed,
+        then as many as fit in `task_seconds` by the branch's mean time per point."""
+        todo = len(self.pending[branch])
+        tot, cnt = self.busy.get(branch, (0.0, 0))
+        if branch in self.solo or cnt == 0 or task_seconds <= 0:
+            return min(1, todo)
+        per = tot / cnt
+        return max(1, min(todo, int(task_seconds / per) if per > 0 else todo))
+
+    def first_tasks(self, task_seconds: float = 0.0):
+        """(branch, [(index, value), ...], state_in, fallback) to submit now."""
         out = []
         for name, todo in self.pending.items():
             if not todo:
                 continue
             if self.sweep.continuation:
-                i, v = todo.pop(0)
-                out.append((name, i, v, self.state[name], self._fallback(name)))
+                out.append(self.next_task(name, task_seconds))
             else:
                 while todo:
                     i, v = todo.pop(0)
                     s0 = self.sweep.initial_state
-                    out.append((name, i, v, s0, s0))
+                    out.append((name, [(i, v)], s0, s0))
         return out
 
     def finish(self, branch, index, value, outcome) -> PointRecord:
@@ -573,14 +606,24 @@ class _Plan:
         self.records[(branch, index)] = rec
         if self.sweep.continuation:
             self.state[branch] = rec.state
+        tot, cnt = self.busy.get(branch, (0.0, 0))
+        self.busy[branch] = (tot + rec.elapsed, cnt + 1)
         return rec
 
-    def next_task(self, branch):
+    def next_task(self, branch, task_seconds: float = 0.0):
         todo = self.pending[branch]
         if not (self.sweep.continuation and todo):
             return None
-        i, v = todo.pop(0)
-        return (branch, i, v, self.state[branch], self._fallback(branch))
+        n = self.segment(branch, task_seconds)
+        tasks, self.pending[branch] = todo[:n], todo[n:]
+        return (branch, tasks, self.state[branch], self._fallback(branch))
+
+    def give_back(self, branch, tasks) -> None:
+        """Return the points of a lost multi-point task to the front of its chain; the
+        branch then runs one point per task (so that the point that killed a worker is the
+        one recorded as failed)."""
+        self.pending[branch] = list(tasks) + self.pending[branch]
+        self.solo.add(branch)
 
     @property
     def n_total(self) -> int:
@@ -713,7 +756,8 @@ def _write_outputs(plan: _Plan, n_computed: int, complete: bool) -> SweepResult:
 
 
 def run_sweeps(sweeps: Sequence[Sweep], *, scheduler=None, resume: bool = True, retry_failed: bool = False,
-               progress: bool = True, cluster_options: Mapping | None = None) -> list[SweepResult]:
+               progress: bool = True, cluster_options: Mapping | None = None,
+               task_seconds: float = 1.0) -> list[SweepResult]:
     """Run several sweeps concurrently on one scheduler (their branches are the parallel
     chains; see the module docstring).
 
@@ -731,6 +775,12 @@ def run_sweeps(sweeps: Sequence[Sweep], *, scheduler=None, resume: bool = True, 
         Show a tqdm progress bar over completed points (stderr).
     cluster_options : mapping, optional
         Extra ``LocalCluster`` keywords when ``scheduler`` is None.
+    task_seconds : float
+        With continuation, one task runs as many consecutive points of a branch as take
+        about this long (by the branch's mean time per point so far; the first point of a
+        branch runs alone to be timed). Fewer, longer tasks cost less scheduling (tens of
+        milliseconds per task on a 2-core machine); the price is that an interruption
+        loses at most one task's points per branch. 0: one point per task.
 
     Returns
     -------
@@ -761,32 +811,43 @@ def run_sweeps(sweeps: Sequence[Sweep], *, scheduler=None, resume: bool = True, 
             ac = ex.as_completed()
 
             def submit(j, task):
-                branch, i, v, s_in, fb = task
-                key = f"sweep-{plans[j].sweep.name}-{branch}-{i:05d}-{uuid.uuid4().hex[:8]}"
-                f = ex.submit(_execute, plans[j].sweep.point, v, s_in, fb,
-                              dict(plans[j].sweep.classify_options), key=key)
-                inflight[f] = (j, branch, i, v, fb)
+                branch, tasks, s_in, fb = task
+                sw = plans[j].sweep
+                key = (f"sweep-{sw.name}-{branch}-{tasks[0][0]:05d}-{len(tasks)}-"
+                       f"{uuid.uuid4().hex[:8]}")
+                f = ex.submit(_execute_chain, sw.point, tasks, s_in, sw.initial_state,
+                              sw.on_failure, dict(sw.classify_options), key=key)
+                inflight[f] = (j, branch, tasks, fb)
                 ac.add(f)
 
             for j, plan in enumerate(plans):
-                for task in plan.first_tasks():
+                for task in plan.first_tasks(task_seconds):
                     submit(j, task)
             n_failed = 0
             for fut in ac:
-                j, branch, i, v, fb = inflight.pop(fut)
+                j, branch, tasks, fb = inflight.pop(fut)
                 try:
-                    outcome = fut.result()
+                    outcomes = fut.result()
                 except Exception as exc:  # noqa: BLE001 - e.g. KilledWorker: the point failed
-                    outcome = {"status": "failed", "error": f"{type(exc).__name__}: {exc}", "state": fb}
-                if outcome["status"] == "interrupted":
-                    raise KeyboardInterrupt(f"point {branch}[{i}] = {v!r}: {outcome.get('error', '')}")
-                rec = plans[j].finish(branch, i, v, outcome)
-                computed[j] += 1
-                n_failed += not rec.ok
-                bar.update(1)
+                    if len(tasks) > 1:     # which one? run them again one per task
+                        plans[j].give_back(branch, tasks)
+                        submit(j, plans[j].next_task(branch, task_seconds))
+                        continue
+                    i, v = tasks[0]
+                    outcomes = [(i, v, fb, {"status": "failed",
+                                            "error": f"{type(exc).__name__}: {exc}",
+                                            "state": fb})]
+                for i, v, _, outcome in outcomes:
+                    if outcome["status"] == "interrupted":
+                        raise KeyboardInterrupt(f"point {branch}[{i}] = {v!r}: "
+                                                f"{outcome.get('error', '')}")
+                    rec = plans[j].finish(branch, i, v, outcome)
+                    computed[j] += 1
+                    n_failed += not rec.ok
+                    bar.update(1)
                 if n_failed:
                     bar.set_postfix(failed=n_failed, refresh=False)
-                nxt = plans[j].next_task(branch)
+                nxt = plans[j].next_task(branch, task_seconds)
                 if nxt is not None:
                     submit(j, nxt)
     except KeyboardInterrupt:
@@ -813,7 +874,7 @@ def run_sweep(point: Callable, values, *, out_dir, directions=DIRECTIONS, initia
               classify_options: Mapping | None = None, coordinate: int = 0,
               coordinate_label: str | None = None, scheduler=None,
               resume: bool = True, retry_failed: bool = False, progress: bool = True,
-              cluster_options: Mapping | None = None) -> SweepResult:
+              cluster_options: Mapping | None = None, task_seconds: float = 1.0) -> SweepResult:
     """Sweep a parameter with continuation and build its bifurcation diagram.
 
     Parameters
@@ -845,7 +906,7 @@ def run_sweep(point: Callable, values, *, out_dir, directions=DIRECTIONS, initia
         Its axis label.
     scheduler : None, "synchronous", str, distributed.Client or cluster
         See :func:`run_sweeps`.
-    resume, retry_failed, progress, cluster_options :
+    resume, retry_failed, progress, cluster_options, task_seconds :
         See :func:`run_sweeps`.
 
     Returns
@@ -873,7 +934,8 @@ def run_sweep(point: Callable, values, *, out_dir, directions=DIRECTIONS, initia
                parameter, dict(classify_options or {}), coordinate,
                coordinate_label=coordinate_label)
     return run_sweeps([sw], scheduler=scheduler, resume=resume, retry_failed=retry_failed,
-                      progress=progress, cluster_options=cluster_options)[0]
+                      progress=progress, cluster_options=cluster_options,
+                      task_seconds=task_seconds)[0]
 
 
 # ------------------------------------------------------------------------------------------

@@ -187,6 +187,52 @@ def test_rollback_retry_equals_small_step_run(fmus, algorithm, h_max, retries):
     assert np.array_equal(big.values, small.values[::stride])  # bit for bit
 
 
+@pytest.mark.parametrize("algorithm", ["jacobi", "gauss-seidel"])
+def test_rollback_to_an_older_checkpoint_replays_bit_for_bit(fmus, algorithm):
+    # b rejects steps > 0.25 s from t = 3.3 s on: the first rejection (macro step 7, from
+    # 3.5 s) comes after 7 accepted steps since the checkpoint at t = 0 (interval 32), so the
+    # master restores t = 0, replays 7 steps, and from then on replays 1 step per rejection:
+    # 7 + 8 = 15 replayed steps for the 9 rejected ones (3.5, 4.0, ..., 7.5 s). Interval 1
+    # saves before every step and replays nothing. All runs must agree bit for bit.
+    H, T = 0.5, 8.0
+    runs = {}
+    for interval in (1, 4, 32):
+        opts = MasterOptions(step=H, algorithm=algorithm, checkpoint_interval=interval)
+        with System(oscillators(fmus, h_max=0.25, h_max_from=3.3), COUPLED, options=opts) as s:
+            rec = s.recorder(RECORD)
+            s.step_to(T)
+            runs[interval] = (rec.recording(), s.stats)
+    ref, st1 = runs[1]
+    for interval, (r, st) in runs.items():
+        assert np.array_equal(r.time, ref.time)
+        assert np.array_equal(r.values, ref.values), interval
+        assert (st.steps, st.rejections, st.substeps) == (16, 9, 16 + 9)
+    assert st1.replayed == 0 and st1.checkpoints == 16
+    # interval 4: checkpoint at 2.0 s, 3 steps replayed at the first rejection, then 1 each
+    assert runs[4][1].replayed == 3 + 8
+    assert runs[32][1].replayed == 7 + 8
+    assert runs[32][1].checkpoints == 1 + 9
+
+
+def test_a_step_discarded_on_replay_is_reported_as_non_deterministic(fmus):
+    # flaky_after: b discards every call after its 10th, whatever its state (the counter is
+    # not part of the FMU state). Macro step 11 is discarded; the replay of the steps since
+    # the checkpoint at t = 0 is discarded too: the master says the FMU is not deterministic.
+    opts = MasterOptions(step=0.5, checkpoint_interval=32)
+    with System(oscillators(fmus, flaky_after=10), COUPLED, options=opts) as s:
+        with pytest.raises(StepRejectedError, match="not deterministic") as ei:
+            s.step_to(8.0)
+        assert ei.value.component == "b" and ei.value.time == 0.0
+        with pytest.raises(CosimError, match="failed earlier"):
+            s.step()
+    # saving before every step (no replay) meets the discard as an ordinary rejection
+    opts = MasterOptions(step=0.5, checkpoint_interval=1, max_rejections=2)
+    with System(oscillators(fmus, flaky_after=10), COUPLED, options=opts) as s:
+        with pytest.raises(StepRejectedError, match="max_rejections = 2 reached"):
+            s.step_to(8.0)
+        assert s.time == 5.0
+
+
 def test_rejection_exhausted_names_fmu_time_and_log(fmus):
     with System(oscillators(fmus, h_max=0.1), COUPLED,
                 options=MasterOptions(step=0.5, max_rejections=1)) as s:
@@ -329,6 +375,7 @@ def test_one_get_and_one_set_per_fmu_per_step(fmus):
         def wrapped(*args):
             counts[name] = counts.get(name, 0) + 1
             return fn(*args)
+        wrapped.restype = fn.restype  # the master calls fmpy's ctypes functions directly
         return wrapped
 
     for alg in ("jacobi", "gauss-seidel"):
@@ -336,8 +383,9 @@ def test_one_get_and_one_set_per_fmu_per_step(fmus):
         with System(oscillators(fmus), COUPLED, options=MasterOptions(step=0.1,
                                                                        algorithm=alg)) as s:
             for n, c in s.components.items():
-                c.fmu.fmi2GetReal = counting(f"{n}.get", c.fmu.fmi2GetReal)
-                c.fmu.fmi2SetReal = counting(f"{n}.set", c.fmu.fmi2SetReal)
+                fns = c.fmu._functions
+                fns["fmi2GetReal"] = counting(f"{n}.get", fns["fmi2GetReal"])
+                fns["fmi2SetReal"] = counting(f"{n}.set", fns["fmi2SetReal"])
             s.recorder(["a.v"])  # re-plans with the counting functions (and reads once)
             counts.clear()
             s.step_to(5.0)

@@ -331,3 +331,40 @@ def test_cluster_sweep_equals_serial_sweep(cluster, tmp_path):
     for a, b in zip(sorted(par.records, key=key), sorted(ser.records, key=key)):
         assert key(a) == key(b) and a.label == b.label
         assert np.array_equal(a.points, b.points)
+
+
+def test_multi_point_tasks_equal_one_point_tasks(cluster, tmp_path):
+    """Running several points of a chain per task (task_seconds) changes nothing in the
+    results: same states, labels and Poincare points as one point per task, bit for bit."""
+    vals = tuple(np.round(np.linspace(2.9, 3.5, 9), 4))
+    runs = {ts: run_sweep(Logistic(n=60), vals, out_dir=tmp_path / f"t{ts}", initial_state=0.3,
+                          scheduler=cluster.scheduler_address, progress=False, task_seconds=ts)
+            for ts in (0.0, 1e9)}
+    a, b = runs[0.0], runs[1e9]
+    assert [(r.branch, r.value, r.state, r.label) for r in a.records] == \
+           [(r.branch, r.value, r.state, r.label) for r in b.records]
+    for ra, rb in zip(a.records, b.records):
+        np.testing.assert_array_equal(ra.points, rb.points)
+    # one point runs alone to be timed, then the rest of each branch in one task: one worker
+    # process computed all of it
+    for name in ("up", "down"):
+        assert len({r.result["pid"] for r in b.branch(name)[1:]}) == 1
+
+
+def test_points_per_task_follow_the_measured_point_time(tmp_path):
+    """_Plan.segment: one point until a point is timed, then task_seconds / mean point time
+    (at least 1, at most what is left); a branch that lost a multi-point task goes back to
+    one point per task."""
+    from gearfmu.sweep import _Plan
+
+    sw = Sweep(Logistic(n=10), tuple(np.linspace(3.0, 3.5, 40)), tmp_path, 0.3, ("up",))
+    plan = _Plan(sw, resume=False, retry_failed=False)
+    assert plan.segment("up", 1.0) == 1
+    plan.busy["up"] = (0.3, 3)                    # 0.1 s per point
+    assert plan.segment("up", 1.0) == 10
+    assert plan.segment("up", 0.05) == 1 and plan.segment("up", 0.0) == 1
+    assert plan.segment("up", 1e9) == 40
+    branch, tasks, s_in, fb = plan.next_task("up", 1.0)
+    assert len(tasks) == 10 and len(plan.pending["up"]) == 30 and s_in == 0.3
+    plan.give_back("up", tasks)
+    assert len(plan.pending["up"]) == 40 and plan.segment("up", 1.0) == 1

@@ -44,6 +44,16 @@ def exchange_type(var) -> str:
     return "Integer" if var.type == "Enumeration" else var.type
 
 
+def _c_function(fmu, name: str):
+    """The ctypes function behind fmpy's ``fmu.<name>`` (argument and result types set by
+    fmpy), called directly on the hot path: it returns the fmi2Status instead of raising,
+    and skips fmpy's per-call Python wrapper (about 0.4 us a call). Falls back to fmpy's
+    method (which raises :class:`FMICallException`) if fmpy keeps its functions elsewhere."""
+    fn = getattr(fmu, "_functions", {}).get(name)
+    return fn if fn is not None and getattr(fn, "restype", None) is ctypes.c_int \
+        else getattr(fmu, name)
+
+
 class LogMessage(tuple):
     """``(status, category, message)`` as logged by the FMU."""
 
@@ -159,6 +169,7 @@ class Component:
         except Exception:  # noqa: BLE001 - unformatted messages are still messages
             pass
         self._callbacks = cb  # keep alive as long as the instance
+        self._do_step_fn = _c_function(self.fmu, "fmi2DoStep")
         try:
             self.fmu.instantiate(callbacks=cb, loggingOn=logging_on)
         except Exception as e:  # noqa: BLE001
@@ -289,12 +300,12 @@ class Component:
             ct, _, getter, _ = _CTYPES[t_name]
             vec = vectors[t_name]
             buf = (ct * n).from_buffer(vec[offset:offset + n])
-            full = (getattr(f, getter), getter, (ctypes.c_uint * n)(*vrs), n, buf)
+            full = (_c_function(f, getter), getter, (ctypes.c_uint * n)(*vrs), n, buf)
             self._reads_full.append(full)
             if n_min == n:
                 self._reads_min.append(full)
             elif n_min > 0:
-                self._reads_min.append((getattr(f, getter), getter,
+                self._reads_min.append((_c_function(f, getter), getter,
                                         (ctypes.c_uint * n_min)(*vrs[:n_min]), n_min,
                                         (ct * n_min).from_buffer(vec[offset:offset + n_min])))
         self._writes = []
@@ -305,7 +316,7 @@ class Component:
             ct, dt, _, setter = _CTYPES[t_name]
             view = np.zeros(n, dtype=dt)
             buf = (ct * n).from_buffer(view)
-            self._writes.append((getattr(f, setter), setter, (ctypes.c_uint * n)(*vrs), n, buf,
+            self._writes.append((_c_function(f, setter), setter, (ctypes.c_uint * n)(*vrs), n, buf,
                                  view, np.asarray(src, dtype=np.intp), vectors[t_name]))
 
     def read(self, t, full: bool = True) -> None:
@@ -315,7 +326,9 @@ class Component:
         t1 = _time.perf_counter()
         try:
             for fn, name, vr, n, buf in (self._reads_full if full else self._reads_min):
-                fn(c, vr, n, buf)
+                status = fn(c, vr, n, buf)
+                if status > 1:
+                    raise FMICallException(name, status)
         except FMICallException as e:
             raise self.error(name, e.status, t) from None
         self.exchange_time += _time.perf_counter() - t1
@@ -327,7 +340,9 @@ class Component:
         try:
             for fn, name, vr, n, buf, view, src, vec in self._writes:
                 np.take(vec, src, out=view)
-                fn(c, vr, n, buf)
+                status = fn(c, vr, n, buf)
+                if status > 1:
+                    raise FMICallException(name, status)
         except FMICallException as e:
             raise self.error(name, e.status, t) from None
         self.exchange_time += _time.perf_counter() - t1
@@ -337,7 +352,9 @@ class Component:
         self._mark = self.n_log
         t1 = _time.perf_counter()
         try:
-            self.fmu.fmi2DoStep(self.fmu.component, t, h, 1 if no_set_prior else 0)
+            status = self._do_step_fn(self.fmu.component, t, h, 1 if no_set_prior else 0)
+            if status > 1:
+                raise FMICallException("fmi2DoStep", status)
         except FMICallException as e:
             self.do_step_time += _time.perf_counter() - t1
             self.do_step_calls += 1

@@ -70,7 +70,16 @@ class MasterOptions:
         :meth:`System.run`); None: not defined.
     max_rejections : int
         How many times a macro step may be rolled back and retried with halved sub-steps
-        after an ``fmi2Discard``; 0 disables rollback (and the per-step state saving).
+        after an ``fmi2Discard``; 0 disables rollback (and the state saving it needs).
+    checkpoint_interval : int
+        Macro steps between the FMU states the master saves for rollback (>= 1; 1 saves
+        before every macro step). On a discard the master restores the last saved state,
+        replays the macro steps taken since then (same steps, same inputs: a deterministic
+        FMU repeats them bit for bit) and retries the rejected step from there. Saving the
+        states of three pythonfmu FMUs costs about as much as a macro step, so the default
+        32 makes rollback support nearly free while a rejection costs at most 31 replayed
+        steps. An FMU that discards a replayed step it had accepted is not deterministic:
+        the run stops with an error that says so (use 1 for such FMUs).
     tolerance : float or None
         Relative tolerance passed to ``fmi2SetupExperiment``.
     logging_on : bool
@@ -86,6 +95,7 @@ class MasterOptions:
     start: float = 0.0
     stop: float | None = None
     max_rejections: int = 4
+    checkpoint_interval: int = 32
     tolerance: float | None = None
     logging_on: bool = True
     order: tuple | None = None
@@ -109,6 +119,10 @@ class MasterOptions:
         if isinstance(self.max_rejections, bool) or not isinstance(self.max_rejections, int) \
                 or self.max_rejections < 0:
             bad("max_rejections", f"must be an integer >= 0, got {self.max_rejections!r}")
+        if isinstance(self.checkpoint_interval, bool) or not isinstance(
+                self.checkpoint_interval, int) or self.checkpoint_interval < 1:
+            bad("checkpoint_interval", f"must be an integer >= 1, got "
+                f"{self.checkpoint_interval!r}")
         if self.tolerance is not None and not (isinstance(self.tolerance, (int, float))
                                                and self.tolerance > 0):
             bad("tolerance", f"must be > 0 or None, got {self.tolerance!r}")
@@ -173,6 +187,11 @@ class RunStats:
         Exchange steps actually taken (``steps`` plus the extra sub-steps of retries).
     rejections : int
         Rollbacks after an ``fmi2Discard``.
+    replayed : int
+        Macro steps repeated after a rollback to an earlier checkpoint
+        (:attr:`MasterOptions.checkpoint_interval`).
+    checkpoints : int
+        FMU states saved for rollback.
     wall_time : float
         Wall time [s] spent stepping (excluding initialisation).
     """
@@ -180,6 +199,8 @@ class RunStats:
     steps: int = 0
     substeps: int = 0
     rejections: int = 0
+    replayed: int = 0
+    checkpoints: int = 0
     wall_time: float = 0.0
 
 
@@ -315,6 +336,8 @@ class System:
         self._initialized = False
         self._closed = False
         self._failed: Exception | None = None
+        # rollback checkpoint: [snapshot, time, macro steps since as (t_a, t_b, substeps)]
+        self._ckpt = None
         self.can_rollback = all(c.info.can_get_set_state for c in self.components.values())
 
     # ------------------------------------------------------------------ construction helpers
@@ -477,6 +500,7 @@ class System:
         Idempotent; never raises for FMU failures."""
         if self._closed:
             return
+        self._drop_checkpoint()
         for s in list(self._states):
             self.free_state(s)
         for c in self.components.values():
@@ -516,6 +540,7 @@ class System:
                     continue
                 if vname not in reads[cname][t]:
                     reads[cname][t].append(vname)
+        self._drop_checkpoint()  # its buffers have the old layout
         old_vectors, old_slots = self._vectors, self._slots
         slots = {}
         sizes = {t: 0 for t in EXCHANGE_TYPES}
@@ -649,6 +674,7 @@ class System:
             raise ConfigurationError(where, f"only tunable parameters and inputs can change "
                                      f"after initialisation (causality {var.causality!r}, "
                                      f"variability {var.variability!r})")
+        self._drop_checkpoint()  # replaying from it would undo the change
         comp.set_values({vname: comp.info.coerce(var, value, where)}, self.time)
         comp.read(self.time)
 
@@ -699,47 +725,89 @@ class System:
         for c, s in zip(self.components.values(), handles):
             c.free_state(s)
 
+    def _drop_checkpoint(self) -> None:
+        if self._ckpt is not None:
+            snap, self._ckpt = self._ckpt[0], None
+            self._free_snapshot(snap)
+
+    def _checkpoint(self, t) -> None:
+        """Save the states of all FMUs at `t` as the rollback point (freeing the last one)."""
+        snap = self._snapshot(t)
+        self._drop_checkpoint()
+        self._ckpt = [snap, t, []]
+        self.stats.checkpoints += 1
+
+    def _substeps(self, t_start, t_end, n, nsp, full):
+        """``n`` equal exchange steps over ``[t_start, t_end]``; the discarding component
+        and its step ``(a, b)``, or None."""
+        H = t_end - t_start
+        for j in range(n):
+            a = t_start if j == 0 else t_start + j * (H / n)
+            b = t_end if j == n - 1 else t_start + (j + 1) * (H / n)
+            bad = self._exchange_step(a, b - a, nsp, full and j == n - 1)
+            if bad is not None:
+                return bad, a, b
+        return None
+
+    def _rewind(self, t_start) -> None:
+        """Back to the start `t_start` of the current macro step: restore the checkpoint and
+        replay the macro steps logged since; then make `t_start` the checkpoint."""
+        snap, t_ck, log = self._ckpt
+        self._restore(snap, t_ck)
+        if not log:
+            return
+        nsp = not self.can_rollback
+        substeps = self.stats.substeps  # replays are counted in stats.replayed
+        for a0, b0, n0 in log:
+            bad = self._substeps(a0, b0, n0, nsp, True)
+            self.stats.substeps = substeps
+            if bad is not None:
+                c, a, b = bad
+                err = StepRejectedError(
+                    c.name, a, b - a, 1, c.recent_log(),
+                    "the FMU discarded, on replay after a rollback, a step it had accepted "
+                    "before: it is not deterministic (set MasterOptions.checkpoint_interval "
+                    "= 1 to save its state before every step)")
+                self._failed = err
+                raise err
+            self.stats.replayed += 1
+        self._checkpoint(t_start)
+
     def _advance(self, t_end: float, full: bool = True) -> None:
         """Macro step from ``self.time`` to `t_end` with rollback and retry on Discard."""
         t_start = self.time
-        H = t_end - t_start
         max_rej = self.options.max_rejections
         rollback = self.can_rollback and max_rej > 0
         nsp = not self.can_rollback
-        snap = self._snapshot(t_start) if rollback else None
-        try:
-            n = 1
-            attempts = 0
-            while True:
-                attempts += 1
-                bad = None
-                for j in range(n):
-                    a = t_start if j == 0 else t_start + j * (H / n)
-                    b = t_end if j == n - 1 else t_start + (j + 1) * (H / n)
-                    bad = self._exchange_step(a, b - a, nsp, full and j == n - 1)
-                    if bad is not None:
-                        break
-                if bad is None:
-                    break
-                log = bad.recent_log()  # the messages of the rejected doStep
-                if snap is None:
-                    why = ("max_rejections = 0" if max_rej == 0 else "cannot roll back: "
-                           + ", ".join(f"{c.name!r}" for c in self.components.values()
-                                       if not c.info.can_get_set_state)
-                           + " do(es) not support fmi2GetFMUstate/fmi2SetFMUstate")
-                    err = StepRejectedError(bad.name, a, b - a, attempts, log, why)
-                    self._failed = err  # some FMUs have stepped: the system is inconsistent
-                    raise err
-                self._restore(snap, t_start)
-                if attempts > max_rej:
-                    raise StepRejectedError(bad.name, a, b - a, attempts, log,
-                                            f"max_rejections = {max_rej} reached; the system "
-                                            f"is back at t = {t_start:.12g} s")
-                self.stats.rejections += 1
-                n *= 2
-        finally:
-            if snap is not None:
-                self._free_snapshot(snap)
+        if rollback and (self._ckpt is None
+                         or len(self._ckpt[2]) >= self.options.checkpoint_interval):
+            self._checkpoint(t_start)
+        n = 1
+        attempts = 0
+        while True:
+            attempts += 1
+            bad = self._substeps(t_start, t_end, n, nsp, full)
+            if bad is None:
+                break
+            bad, a, b = bad
+            log = bad.recent_log()  # the messages of the rejected doStep
+            if not rollback:
+                why = ("max_rejections = 0" if max_rej == 0 else "cannot roll back: "
+                       + ", ".join(f"{c.name!r}" for c in self.components.values()
+                                   if not c.info.can_get_set_state)
+                       + " do(es) not support fmi2GetFMUstate/fmi2SetFMUstate")
+                err = StepRejectedError(bad.name, a, b - a, attempts, log, why)
+                self._failed = err  # some FMUs have stepped: the system is inconsistent
+                raise err
+            self._rewind(t_start)
+            if attempts > max_rej:
+                raise StepRejectedError(bad.name, a, b - a, attempts, log,
+                                        f"max_rejections = {max_rej} reached; the system "
+                                        f"is back at t = {t_start:.12g} s")
+            self.stats.rejections += 1
+            n *= 2
+        if rollback:
+            self._ckpt[2].append((t_start, t_end, n))
         self.stats.steps += 1
 
     def _run_until(self, t: float) -> float:
@@ -831,6 +899,7 @@ class System:
         fatal = [c.name for c in self.components.values() if c.fatal]
         if fatal:
             raise StateError(f"FMU(s) {fatal} reported fmi2Fatal; their state cannot be restored")
+        self._drop_checkpoint()
         for c, s in zip(self.components.values(), state._handles):
             c.set_state(s, state.time)
         if state._layout is self._layout:

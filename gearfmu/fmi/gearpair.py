@@ -16,7 +16,7 @@ import math
 import numpy as np
 
 from ..errors import BearingContactError, ParameterError
-from ..integrate import IntegratorState
+from ..integrate import STATUS_TEXT
 from ..integrate import dop853
 from ..params import GearPairParams
 from .slave import FmuSlave, StepDiscard
@@ -253,9 +253,9 @@ class GearPairSlave(FmuSlave):
         st = self._model.port_outputs(self.tau, self.y, self._out)
         if st != 0:
             raise BearingContactError(1.0, {"tau": self.tau}, where=f"bearing {st}")
-        vals = self._out * self._scales
+        vals = (self._out * self._scales).tolist()
         for name, idx in self._port_index:
-            setattr(self, name, float(vals[idx]))
+            setattr(self, name, vals[idx])
         if self.injectable:
             x = self._model.from_kernel(self.y)
             for i, s in enumerate(self._model.state_names):
@@ -276,16 +276,19 @@ class GearPairSlave(FmuSlave):
             raise StepDiscard(f"non-finite torque input M1 = {self.M1!r}, M2 = {self.M2!r}")
         m.set_torques(self.M1, self.M2)
         integ = self._integ
-        integ.set_state(IntegratorState(self.tau, self.y, self.h))
-        r = integ.advance(m.norm.time(t + h))
-        if not r.ok:
-            if r.status in (dop853.CONTACT1, dop853.CONTACT2):
-                i = r.status
+        # the integrator continues from this instance's state (which a fmi2SetFMUstate may
+        # have replaced); advance_to never writes into self.y, it makes a new array
+        integ.t, integ.y, integ.h = self.tau, self.y, self.h
+        status = integ.advance_to(m.norm.time(t + h))
+        if status != dop853.OK:
+            if status in (dop853.CONTACT1, dop853.CONTACT2):
+                i = status
                 x = m.from_kernel(integ.y[None, :])[0]
                 ui, vi = x[m.state_names.index(f"u{i}")], x[m.state_names.index(f"v{i}")]
                 raise BearingContactError(math.hypot(ui, vi) / m.params.clearance,
-                                          {"t": m.norm.time_si(r.t), "x": ui, "y": vi},
+                                          {"t": m.norm.time_si(integ.t), "x": ui, "y": vi},
                                           where=f"bearing {i}", limit=m.params.eps_contact)
-            raise StepDiscard(f"integration stopped at t = {m.norm.time_si(r.t):.9g} s: {r.message}")
-        self.y, self.tau, self.h = integ.y.copy(), integ.t, integ.h
+            raise StepDiscard(f"integration stopped at t = {m.norm.time_si(integ.t):.9g} s: "
+                              f"{STATUS_TEXT.get(status, f'status {status}')}")
+        self.y, self.tau, self.h = integ.y, integ.t, integ.h
         self._update_outputs()

@@ -69,6 +69,7 @@ from __future__ import annotations
 import copy
 import enum
 import math
+import operator
 import pickle
 import sys
 import traceback
@@ -107,6 +108,16 @@ class Mode(enum.Enum):
     STEP = "step mode"
     TERMINATED = "terminated"
     ERROR = "error state"
+
+
+def _getter(attrs):
+    """``obj -> tuple of the attributes`` (one C-level call; also for 0 or 1 names)."""
+    if not attrs:
+        return lambda obj: ()
+    if len(attrs) == 1:
+        one = operator.attrgetter(attrs[0])
+        return lambda obj: (one(obj),)
+    return operator.attrgetter(*attrs)
 
 
 def _copy_value(value):
@@ -213,6 +224,13 @@ class FmuSlave(Fmi2Slave):
                             for m in Mode}
         cls._real_outputs = tuple(v.attr for v in cls.table
                                   if v.causality == "output" and v.type == "Real")
+        # what a step can change: every stored value except parameters and inputs (only
+        # fmi2Set* changes those, never between the start and the end of a doStep)
+        cls._step_stored = tuple(v.attr for v in cls.table if v.attr not in derived
+                                 and v.causality not in ("parameter", "input"))
+        cls._get_stored = staticmethod(_getter(cls._stored))
+        cls._get_step_stored = staticmethod(_getter(cls._step_stored))
+        cls._get_real_outputs = staticmethod(_getter(cls._real_outputs))
 
     # ------------------------------------------------------------------ construction
     def __init__(self, **kwargs):
@@ -352,22 +370,22 @@ class FmuSlave(Fmi2Slave):
             self.log_error(f"fmi2DoStep: currentCommunicationPoint = {current_time!r} s but "
                            f"the FMU is at t = {self.time!r} s (set an FMU state to go back)")
             return True
-        before = self._snapshot()
+        before = self._step_snapshot()
         try:
             self.step(current_time, step_size)
         except self.discard_on as e:
-            self._restore(before)
+            self._step_restore(before)
             self.log(f"{type(self).__name__}: step t = {current_time!r} s, h = {step_size!r}"
                      f" s discarded, state kept at t = {current_time!r} s: {e}",
                      Fmi2Status.discard)
             return False
         except Exception as e:  # noqa: BLE001
-            self._restore(before)
+            self._step_restore(before)
             self._unexpected(f"step at t = {current_time!r} s", e)
             return True
         bad = self._nonfinite_outputs()
         if bad:
-            self._restore(before)
+            self._step_restore(before)
             self.log(f"{type(self).__name__}: step t = {current_time!r} s, h = {step_size!r}"
                      f" s discarded: non-finite outputs {bad}", Fmi2Status.discard)
             return False
@@ -379,6 +397,11 @@ class FmuSlave(Fmi2Slave):
         self.mode = Mode.TERMINATED
 
     def _nonfinite_outputs(self) -> dict:
+        try:  # fast path: a finite sum means finite terms (an overflow only takes the slow one)
+            if math.isfinite(sum(self._get_real_outputs(self), 0.0)):
+                return {}
+        except Exception:  # noqa: BLE001 - find out which one below
+            pass
         bad = {}
         for attr in self._real_outputs:
             try:
@@ -477,9 +500,21 @@ class FmuSlave(Fmi2Slave):
             "time": self.time,
             "mode": self.mode.name,
             "experiment": (self.start_time, self.stop_time, self.tolerance),
-            "values": {a: getattr(self, a) for a in self._stored},
+            "values": dict(zip(self._stored, self._get_stored(self))),
             "hidden": {a: _copy_value(getattr(self, a)) for a in self.hidden_state},
         }
+
+    def _step_snapshot(self) -> tuple:
+        """What :meth:`step` may change (outputs, locals, hidden state), for a discard."""
+        return (self._get_step_stored(self),
+                tuple(_copy_value(getattr(self, a)) for a in self.hidden_state))
+
+    def _step_restore(self, snap: tuple) -> None:
+        values, hidden = snap
+        for a, value in zip(self._step_stored, values):
+            setattr(self, a, value)
+        for a, value in zip(self.hidden_state, hidden):
+            setattr(self, a, value)  # a private copy: this snapshot is restored only once
 
     def _restore(self, snap: dict) -> None:
         self.time = snap["time"]

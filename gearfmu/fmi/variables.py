@@ -24,6 +24,7 @@ Examples
 """
 from __future__ import annotations
 
+import functools
 import hashlib
 import keyword
 import math
@@ -369,7 +370,7 @@ class VariableTable(Sequence):
         """The variables with the given causality, in table order."""
         return tuple(v for v in self._vars if v.causality == causality)
 
-    @property
+    @functools.cached_property
     def signature(self) -> str:
         """Hash of the table's names, types and causalities (guards saved FMU states)."""
         text = ";".join(f"{v.name}:{v.type}:{v.causality}:{v.variability}" for v in self._vars)

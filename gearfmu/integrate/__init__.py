@@ -103,6 +103,7 @@ class Integrator:
         self.n_accepted = 0
         self.n_rejected = 0
         self.n_fev = 0
+        self._empty = None  # advance_to's zero-size output and event arrays
 
     @property
     def n(self) -> int:
@@ -146,6 +147,27 @@ class Integrator:
         kept = min(nev, t_ev.shape[0])
         return StepResult(st, t, t_out[:nout], y_out[:nout], t_ev[:kept].copy(), y_ev[:kept].copy(),
                           nev, nacc, nrej, nfev)
+
+    def advance_to(self, t_end: float) -> int:
+        """:meth:`advance` to ``t_end`` without outputs or events, for callers that step
+        often (an FMU's doStep): no result object and no per-call arrays. Returns the
+        :mod:`~gearfmu.integrate.dop853` status (``OK`` = 0); on failure the integrator
+        stays at the last accepted time ``self.t``. ``self.y`` becomes a new array (the
+        previous one is not modified), so callers may keep references to it."""
+        empty = self._empty
+        if empty is None or empty[1].shape[1] != self.n:
+            n = self.n
+            empty = self._empty = (np.zeros(0), np.empty((0, n)), np.zeros(n))
+        t0, y2, a = empty
+        y = self.y.copy()
+        st, t, h, nacc, nrej, nfev, _, _ = dop853.integrate(
+            self.model, self.p, self.t, y, float(t_end), self.h, self.atol, self.rtol,
+            self.hmax, self.max_steps, t0, y2, a, 0.0, 0.0, 0, t0, y2)
+        self.t, self.y, self.h = t, y, h
+        self.n_accepted += nacc
+        self.n_rejected += nrej
+        self.n_fev += nfev
+        return st
 
     def advance_or_raise(self, t_end, t_out=None, event=None) -> StepResult:
         r = self.advance(t_end, t_out, event)

@@ -13,7 +13,14 @@ these is the coupling error of the master.
 Test hooks
 ----------
 h_max [s] (tunable)
-    ``do_step`` returns False (fmi2Discard) and logs why when ``step_size > h_max``.
+    ``do_step`` returns False (fmi2Discard) and logs why when ``step_size > h_max``
+    and ``current_time >= h_max_from``.
+h_max_from [s] (tunable, default 0)
+    From when on ``h_max`` applies (a discard after many accepted steps).
+flaky_after (tunable, default 1e300)
+    Discard every step after this many ``do_step`` calls of the instance. The call counter
+    is not part of the FMU state, so a restored state does not step as it did: the FMU is
+    *not deterministic* (a test of the master's replay check).
 fail_at [s] (tunable)
     ``do_step`` raises (fmi2Error) once ``current_time >= fail_at``.
 
@@ -40,6 +47,9 @@ class ToyOscillator(Fmi2Slave):
         self.v0 = 0.0
         self.F0 = 0.0
         self.h_max = 1e300
+        self.h_max_from = 0.0
+        self.flaky_after = 1e300
+        self._calls = 0
         self.fail_at = 1e300
         self.x_in = 0.0
         self.F = 0.0
@@ -51,7 +61,7 @@ class ToyOscillator(Fmi2Slave):
         tunable = dict(causality=Fmi2Causality.parameter, variability=Fmi2Variability.tunable)
         for name in ("m", "c", "k", "kc", "x0", "v0"):
             self.register_variable(Real(name, **fixed))
-        for name in ("F0", "h_max", "fail_at"):
+        for name in ("F0", "h_max", "h_max_from", "flaky_after", "fail_at"):
             self.register_variable(Real(name, **tunable))
         self.register_variable(Real("x_in", causality=Fmi2Causality.input))
         self.register_variable(Real("F", causality=Fmi2Causality.input))
@@ -82,7 +92,12 @@ class ToyOscillator(Fmi2Slave):
         return P
 
     def do_step(self, current_time, step_size):
-        if step_size > self.h_max:
+        self._calls += 1
+        if self._calls > self.flaky_after:
+            self.log(f"call {self._calls} > flaky_after = {self.flaky_after!r}",
+                     Fmi2Status.discard)
+            return False
+        if step_size > self.h_max and current_time >= self.h_max_from:
             self.log(f"step size {step_size!r} s > h_max = {self.h_max!r} s at t = "
                      f"{current_time!r} s", Fmi2Status.discard)
             return False
