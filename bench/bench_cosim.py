@@ -8,15 +8,16 @@ Run from the repository root::
 
 Part 1. Motor (law 1, constant M0) + GearPair6 + Load (constant M20) as in
 ``scenarios/nominal.toml`` (Omega1 = 0.15, Gauss-Seidel), but ``--periods`` mesh periods
-(default 1000) and the last 200 recorded (like the nominal scenario), at its default
-communication step T_M/16: ``run_scenario`` of the co-simulation against ``run_scenario`` of
-the same file with ``mode = "direct"``, in the same process, warm (numba kernels loaded, FMUs
-extracted once into a stable directory). Target: co-simulation stepping at most 2x the
-direct integration. Also at T_M/16 without rollback support (``max_rejections = 0``: no
-``fmi2GetFMUstate`` per macro step) and at longer steps T_M/4 and T_M (with constant torques
-the zero-order hold is exact, so these give the same motion), and where the time goes:
-``summary["fmus"]`` (per-FMU doStep and get/set times) plus the integration the gear's
-doStep contains (``Integrator.advance`` to the same stop points, measured separately).
+(default 1000) and the last 200 recorded (like the nominal scenario), at its communication
+step (the project's default, one mesh period T_M): ``run_scenario`` of the co-simulation
+against ``run_scenario`` of the same file with ``mode = "direct"`` (which computes the same
+outputs: ports, section crossings, mesh-force extremes), in the same process, warm (numba
+kernels loaded, FMUs extracted once into a stable directory). Target: co-simulation stepping
+at most 2x the direct integration. Also without rollback support (``max_rejections = 0``),
+with Jacobi, and at shorter steps T_M/2, T_M/4, T_M/16 (with constant torques the
+zero-order hold is exact, so these give the same motion), and where the time goes:
+``summary["fmus"]`` (per-FMU doStep and get/set times) plus the gear's doStep body run
+in-process on the same steps (integration, section events, mesh-force samples).
 
 Part 2. ``run_sweep`` with :class:`gearfmu.sweep.GearPair5Point` over ``--sweep-values``
 Omega1 values from 0.05 to 0.3, directions up and down (two continuation chains),
@@ -45,6 +46,21 @@ COSIM_TARGET = 2.0
 SWEEP_TARGET = 1.7
 _M10 = 10.571394630814554      # 0.0185 k0 Cr R1 [N m], scenarios/nominal.toml
 _M20 = 21.142789261629108      # 0.0185 k0 Cr R2 [N m]
+
+
+def _default_fraction(TM) -> int:
+    """T_M / (the communication step of scenarios/nominal.toml), an integer."""
+    import tomllib
+    path = pathlib.Path(__file__).resolve().parents[1] / "scenarios" / "nominal.toml"
+    step = tomllib.loads(path.read_text())["run"]["step"]
+    frac = round(TM / step)
+    if abs(frac * step - TM) > 1e-9 * TM:
+        raise SystemExit(f"{path}: run.step = {step!r} s is not T_M / n (T_M = {TM!r} s)")
+    return frac
+
+
+def _label(frac: int) -> str:
+    return "T_M" if frac == 1 else f"T_M/{frac}"
 
 
 def _scenario_text(mode, fmus, TM, periods, frac, algorithm="gauss-seidel", max_rej=4,
@@ -115,11 +131,12 @@ def bench_cosim(args, tmp):
         r = run_scenario(sc, tmp / out, progress=False, unzip_dir=unzip)
         return time.perf_counter() - t0, r
 
+    F = _default_fraction(TM)
     direct.install()
     try:
-        sd = scen("direct", mode="direct", frac=16)
+        sd = scen("direct", mode="direct", frac=F)
         warm = tmp / "warm.toml"           # extract the FMUs, load the kernels: 20 periods
-        warm.write_text(_scenario_text("cosim", fmus, TM, 20, 16))
+        warm.write_text(_scenario_text("cosim", fmus, TM, 20, F))
         run(load_scenario(warm), "warm-cosim")
         run(sd, "warm-direct")
         best_d = None
@@ -127,11 +144,10 @@ def bench_cosim(args, tmp):
             w, r = run(sd, "direct")
             if best_d is None or r.summary["wall_time_s"] < best_d[1].summary["wall_time_s"]:
                 best_d = (w, r)
-        cases = [("T_M/16 (default)", dict(frac=16)),
-                 ("T_M/16, max_rejections = 0", dict(frac=16, max_rej=0)),
-                 ("T_M/16, Jacobi", dict(frac=16, algorithm="jacobi")),
-                 ("T_M/4", dict(frac=4)),
-                 ("T_M", dict(frac=1))]
+        cases = [(f"{_label(F)} (default)", dict(frac=F)),
+                 (f"{_label(F)}, max_rejections = 0", dict(frac=F, max_rej=0)),
+                 (f"{_label(F)}, Jacobi", dict(frac=F, algorithm="jacobi"))]
+        cases += [(_label(f), dict(frac=f)) for f in (2 * F, 4 * F, 16 * F)]
         rows = []
         for label, kw in cases:
             sc = scen(f"cosim-{kw['frac']}-{kw.get('max_rej', 4)}-{kw.get('algorithm', 'gs')}",
@@ -145,26 +161,32 @@ def bench_cosim(args, tmp):
     finally:
         set_direct_runner(None)
 
-    # the integration inside the gear's doStep: advance to the same stop points, no FMU
-    g = load_scenario(tmp / "cosim-16-4-gs.toml").fmus["gear"]
-    model = GearPair6(P)
-    x0 = model.static_state(float(g.parameters["omega1_start"]))
-    h = TM / 16
-    n = Np * 16
+    # the body of the gear's doStep (integration, section events, mesh-force samples) on the
+    # same steps, in this process: the FMU definition's class stepped directly, no FMU
+    from gearfmu.fmi.build import load_definition
+    cls = load_definition("GearPair6")
+    g = load_scenario(tmp / f"cosim-{F}-4-gs.toml").fmus["gear"]
+    h = TM / F
+    n = Np * F
     best_adv = math.inf
     for _ in range(2):
-        integ = model.integrator(x0, 0.0, max_steps=200_000)
+        slave = cls(instance_name="bench")
+        slave.setup_experiment(0.0)
+        slave.enter_initialization_mode()
+        slave.omega1_start = float(g.parameters["omega1_start"])
+        slave.M1, slave.M2 = _M10, _M20
+        slave.exit_initialization_mode()
         t = 0.0
         t0 = time.perf_counter()
-        for _ in range(n):
-            t_next = t + h
-            integ.advance(model.norm.time(t_next))
+        for k in range(n):
+            t_next = (k + 1) * h
+            slave.step(t, t_next - t)
             t = t_next
         best_adv = min(best_adv, time.perf_counter() - t0)
 
     # what the master does before every macro step when rollback is possible: save the state
     # of every FMU (and free it after the step), timed directly on the running system
-    sc = load_scenario(tmp / "cosim-16-4-gs.toml")
+    sc = load_scenario(tmp / f"cosim-{F}-4-gs.toml")
     best_state = math.inf
     with sc.system(unzip_dir=unzip) as system:
         system.step_to(20 * TM)
@@ -184,7 +206,7 @@ def bench_cosim(args, tmp):
         dev = max(float(np.max(np.abs(rc[f"gear.{k}"] - rd[f"gear.{k}"])))
                   for k in ("u1", "v1", "u2", "v2")) / Cr
     return dict(TM=TM, Np=Np, direct=best_d, rows=rows, advance=best_adv, dev=dev,
-                same_grid=same_grid, state=best_state)
+                same_grid=same_grid, state=best_state, label=_label(F))
 
 
 def report_cosim(res, repeat):
@@ -216,7 +238,7 @@ def report_cosim(res, repeat):
     print(f"target: co-simulation at the default step <= {COSIM_TARGET:.0f}x direct: "
           f"{'MET' if ok else 'NOT MET'} ({ratio:.1f}x)")
     if res["same_grid"]:
-        print(f"check: max |u, v (cosim T_M/16) - u, v (direct)| over the recorded samples = "
+        print(f"check: max |u, v (cosim {res['label']}) - u, v (direct)| over the recorded samples = "
               f"{res['dev']:.1e} Cr (constant torques: the zero-order hold is exact; what is left "
               "is integration error, grown over the whirl orbit)")
 
@@ -245,21 +267,23 @@ def report_cosim(res, repeat):
         cells = " ".join(f"{v / n * 1e6:7.1f}" if v is not None else f"{'':7s}" for v in vals)
         print(f"{name:34s} {cells} {total / n * 1e6:7.1f} {100 * total / st:5.0f}% "
               f"{total0 / n * 1e6:10.1f}")
-    line("doStep: DOP853 integration", [adv, None, None], adv, adv)
+    line("doStep body (in-process)", [adv, None, None], adv, adv)
     line("doStep: FMU wrapper + fmpy call", [do["gear"] - adv, do["motor"], do["load"]],
          sum(do.values()) - adv, sum(do0.values()) - adv)
     line("get/set (batched exchange)", [ex["gear"], ex["motor"], ex["load"]], sum(ex.values()),
          sum(ex0.values()))
-    sv = res["state"] * n
-    line("FMU states saved + freed (rollback)", [None, None, None], sv, 0.0)
+    sv = res["state"] * s["checkpoints"]
+    line("rollback checkpoints saved + freed", [None, None, None], sv, 0.0)
     line("master: loop, recording", [None, None, None], rest - sv, rest0)
     line("total", [None, None, None], st, st0)
-    print(f"(state save + free: System.get_state() + free_state() of the 3 FMUs timed directly, "
-          f"{res['state'] * 1e6:.1f} us; the master does this before every macro step when "
-          f"max_rejections > 0. Direct integration of the same span: "
-          f"{res['direct'][1].summary['wall_time_s'] / n * 1e6:.1f} us per macro-step interval; "
-          "the DOP853 row is larger because every macro step ends an internal step there "
-          "and each Integrator.advance call adds its own call overhead)")
+    print(f"(checkpoint: System.get_state() + free_state() of the 3 FMUs timed directly, "
+          f"{res['state'] * 1e6:.1f} us, made {s['checkpoints']} times (every "
+          f"checkpoint_interval macro steps when max_rejections > 0). 'doStep body': the "
+          "GearPair6 definition's step() run in this process on the same steps: DOP853 "
+          "integration, section events, mesh-force samples. Direct integration of the same "
+          f"span: {res['direct'][1].summary['wall_time_s'] / n * 1e6:.1f} us per macro-step "
+          "interval; the body costs more because every macro step ends an internal step "
+          "there and each call adds its own overhead)")
     return ok
 
 

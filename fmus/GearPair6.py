@@ -8,7 +8,8 @@ nominal start value; the initial state is the static equilibrium at ``omega1_sta
 """
 import math
 
-from gearfmu.fmi.gearpair import GearPairSlave, output_table, parameter_table, torque_inputs
+from gearfmu.fmi.gearpair import (GearPairSlave, output_table, parameter_table, section_table,
+                                  step_statistics_table, torque_inputs)
 from gearfmu.fmi.variables import parameter
 from gearfmu.models.gearpair import GearPair6 as _Model
 from gearfmu.params import GearPairParams
@@ -25,9 +26,14 @@ class GearPair6(GearPairSlave):
 
     description = ("Spur gear pair on oil journal bearings, six DOF with free rotation "
                    "(Theodossiades & Natsiavas 2001, eq. 12)")
-    default_experiment = DefaultExperiment(start_time=0.0, stop_time=200 * _TM, step_size=_TM / 16)
+    # one communication step per mesh period at Omega1 = 0.15: the mesh dynamics are resolved
+    # inside doStep, the section and mesh-force statistics outputs do not depend on the step
+    default_experiment = DefaultExperiment(start_time=0.0, stop_time=200 * _TM, step_size=_TM)
     ports = _PORTS
-    variables = (torque_inputs(_P) + output_table(_PORTS) + parameter_table(_P) + (
+    step_statistics = True       # F_mesh_max, F_mesh_min, contact_loss over each step
+    section_outputs = True       # exact Poincare section on the mesh angle, any step
+    variables = (torque_inputs(_P) + output_table(_PORTS) + step_statistics_table()
+                 + section_table() + parameter_table(_P) + (
         parameter("omega1_start", "AngularVelocity", start=round(0.15 * _P.omega0, 6), min=0.0,
                   max=1e5, min_open=True,
                   description="initial speed of gear 1 (state starts at the static equilibrium)"),

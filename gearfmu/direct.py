@@ -85,22 +85,83 @@ def run_direct(scenario, *, progress: bool = True):
     grid = r.start + np.arange(n + 1) * r.step
     keep = grid >= r.start + r.transient - 1e-12 * r.step
     t_eval = grid[keep][:: r.record_every]
+    six = gear.model == "GearPair6"
+    # what the GearPair6 FMU reports besides its ports: mesh-force statistics over the last
+    # communication step [t_k - h, t_k] (samples at its ends and round(mesh_samples h / T_M)
+    # points; direct mode takes T_M at the start speed, the FMU at the speed at the start of
+    # each step: the same count while the speed stays within 3 %) and the Poincare section
+    # n1 phi1 = 0 (mod 2 pi) from the integrator's event location
+    stats = six
+    h = r.step
+    T_M0 = 2 * np.pi / (P.n1 * om1)
+    m = max(1, int(round(int(gvals.get("mesh_samples", 16)) * h / T_M0))) if stats else 1
+    starts = t_eval - h
+    samples = (starts[:, None] + h * np.arange(m + 1)[None, :] / m) if stats else t_eval[:, None]
+    if stats:
+        samples[:, -1] = t_eval
+        samples = samples[starts >= r.start - 1e-12 * h]
+    t_all = np.unique(np.concatenate([t_eval, samples.ravel()]))
+    event = None
+    if six:
+        cap = int(1.5 * (grid[-1] - r.start) / T_M0) + 100
+        event = model.mesh_section_event(capacity=cap)
     t0 = time.perf_counter()
-    sol = model.simulate(x0, (r.start, grid[-1]), t_eval=t_eval)
+    sol = model.simulate(x0, (r.start, grid[-1]), t_eval=t_all, event=event)
     wall = time.perf_counter() - t0
     Y = model.to_kernel(sol.x)
     tau = model.norm.time(sol.t)
     out = np.empty(len(PORTS))
     scales = model.output_scales()
-    cols = np.empty((len(sol.t), len(PORTS)))
+    cols_all = np.empty((len(sol.t), len(PORTS)))
     for k in range(len(sol.t)):
         model.port_outputs(tau[k], Y[k], out)
-        cols[k] = out * scales
-    record = r.record or tuple(f"{gear.name}.{p}" for p in PORTS
-                               if gear.model == "GearPair6" or p not in ("phi1", "phi2", "omega1", "omega2"))
+        cols_all[k] = out * scales
+    at = np.searchsorted(sol.t, t_eval)
+    cols = cols_all[at]
+    extra = {}
+    if stats:
+        F_all = cols_all[:, PORTS.index("F_mesh")]
+        F_max, F_min, loss = (cols[:, PORTS.index("F_mesh")].copy() for _ in range(3))
+        loss = (loss <= 0.0).astype(float)
+        first = len(t_eval) - samples.shape[0]          # record points without a full step
+        idx = np.searchsorted(sol.t, samples)
+        Fs = F_all[idx]
+        F_max[first:], F_min[first:] = Fs.max(axis=1), Fs.min(axis=1)
+        loss[first:] = np.mean(Fs <= 0.0, axis=1)
+        extra.update(F_mesh_max=F_max, F_mesh_min=F_min, contact_loss=loss)
+    if six:
+        from .fmi.gearpair import SECTION_STATES
+        te, xe = sol.t_events, sol.x_events
+        cnt = np.searchsorted(te, t_eval, side="right")
+        extra["n_section"] = cnt.astype(float)
+        for suffix, back in (("", 1), ("_prev", 2)):
+            j = cnt - back
+            has = j >= 0
+            jj = np.maximum(j, 0)
+            extra[f"t_section{suffix}"] = np.where(has, te[jj] if len(te) else r.start, r.start)
+            for o, st in SECTION_STATES:
+                i = model.state_names.index(st)
+                x_start = float(x0[i])
+                extra[o + suffix] = np.where(has, xe[jj, i] if len(te) else x_start, x_start)
+    t_rec = sol.t[at]
+    # the torque inputs as the FMU sees them: the laws at the recorded speeds (GearPair5:
+    # the laws at the prescribed speed)
+    if six:
+        c = {p: cols[:, PORTS.index(p)] for p in ("phi1", "phi2", "omega1", "omega2")}
+        extra["M1"] = np.array([P.M1(t, a, w) for t, a, w in zip(t_rec, c["phi1"], c["omega1"])])
+        extra["M2"] = np.array([P.M2(t, a, w) for t, a, w in zip(t_rec, c["phi2"], c["omega2"])])
+    else:
+        extra["M1"] = np.array([P.M1(t, om1 * t, om1) for t in t_rec])
+        extra["M2"] = np.array([P.M2(t, om2 * t, om2) for t in t_rec])
+    record = r.record or (tuple(f"{gear.name}.{p}" for p in PORTS
+                                if six or p not in ("phi1", "phi2", "omega1", "omega2"))
+                          + tuple(f"{gear.name}.{p}" for p in extra if p not in ("M1", "M2")))
     values = {}
     for name in record:
         comp, var = name.split(".", 1)
+        if comp == gear.name and var in extra:
+            values[name] = extra[var]
+            continue
         if comp != gear.name or var not in PORTS:
             raise ScenarioValueError(scenario.file, "run.record",
                                      f"direct mode records the gear's outputs only, not {name!r}")
@@ -108,10 +169,10 @@ def run_direct(scenario, *, progress: bool = True):
     summary = {"scenario": scenario.name, "file": str(scenario.file), "mode": "direct",
                "description": scenario.description, "start": r.start, "stop": float(grid[-1]),
                "transient": r.transient, "wall_time_s": wall, "integrator": sol.stats,
-               "recorded": list(values), "samples": len(sol.t)}
+               "recorded": list(values), "samples": len(t_rec)}
     if progress:
-        print(f"gearfmu run {scenario.name} (direct): {len(sol.t)} samples, {wall:.2f} s", flush=True)
-    return Result(scenario, sol.t, values, summary)
+        print(f"gearfmu run {scenario.name} (direct): {len(t_rec)} samples, {wall:.2f} s", flush=True)
+    return Result(scenario, t_rec, values, summary)
 
 
 def install():

@@ -6,7 +6,7 @@ All quantities are SI (s, m, N, N m, rad, rad/s). Example::
     name = "nominal"                       # results/<name>/ ; default: the file's stem
     description = "six-DOF gear pair driven by a motor, loaded by a brake"
     mode = "cosim"                         # or "direct": same system, monolithic kernels
-    main = "gear"                          # default record = every output of this FMU
+    main = "gear"                          # default record = its outputs and Real inputs
     # top-level keys must come before the first [table]:
     connections = ["motor.M -> gear.M1", "gear.omega1 -> motor.omega",
                    "load.M -> gear.M2", "gear.omega2 -> load.omega"]
@@ -28,7 +28,7 @@ All quantities are SI (s, m, N, N m, rad, rad/s). Example::
     stop = 0.2
     step = 1.0e-5
     algorithm = "gauss-seidel"             # or "jacobi"
-    record = ["gear.u1", "gear.v1"]        # default: every output of `main`
+    record = ["gear.u1", "gear.v1"]        # default: outputs + Real inputs of `main`
     transient = 0.1                        # seconds not recorded
     max_rejections = 4                     # halvings of a step after fmi2Discard
     record_every = 1                       # record every n-th communication point
@@ -611,8 +611,12 @@ def _run(ck, t, fmus, infos, main, connections) -> RunConfig:
         record = tuple(names)
     else:
         info = infos.get(main)
-        record = tuple(f"{main}.{o}" for o in info.outputs
-                       if info.variables[o].type in EXCHANGE_TYPES + ("Enumeration",)) \
+        # every output of `main`, then its Real inputs (e.g. the torques a motor and a load
+        # apply to the gear pair: the mesh-force analysis takes the static force from them)
+        record = (tuple(f"{main}.{o}" for o in info.outputs
+                        if info.variables[o].type in EXCHANGE_TYPES + ("Enumeration",))
+                  + tuple(f"{main}.{v.name}" for v in info.variables.values()
+                          if v.causality == "input" and v.type == "Real")) \
             if info is not None else ()
     return RunConfig(start=start, stop=stop, step=step, algorithm=algorithm, record=record,
                      transient=transient, max_rejections=max_rej, record_every=every)
@@ -801,6 +805,7 @@ def _run_cosim(scenario: Scenario, *, progress: bool, unzip_dir=None) -> Result:
             "transient": r.transient, "record_every": r.record_every,
             "order": list(system.order), "order_note": system.order_note,
             "steps": stats.steps, "substeps": stats.substeps, "rejections": stats.rejections,
+            "checkpoints": stats.checkpoints, "replayed": stats.replayed,
             "wall_time_s": _time.perf_counter() - w0, "init_time_s": init_s,
             "step_time_s": stats.wall_time,
             "fmus": {n: {"path": os.fspath(e.path), "model": e.model, **timing[n]}

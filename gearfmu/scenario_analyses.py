@@ -6,12 +6,16 @@ Each is a function ``f(result, out_dir) -> dict`` for :func:`gearfmu.scenario.ru
 ``spectrum``    spectrum of the driving-gear orbit, dominant sub-synchronous whirl as a fraction
                 of the spin frequency (``spectrum.png``);
 ``poincare``    Poincare section (torque-driven GearPair6: mesh angle n1 phi1 = 0 mod 2 pi from
-                the recorded phi1, omega1 by cubic Hermite crossing; GearPair5: stroboscopic at
-                T_M on the record grid, exact), ``poincare.csv``, ``poincare.png`` and the
+                the FMU's section outputs, exact, or else from the recorded phi1, omega1 by
+                cubic Hermite crossing; GearPair5: stroboscopic at T_M on the record grid,
+                exact), ``poincare.csv``, ``poincare.png`` and the
                 classification (period-n, quasi-periodic, chaotic);
 ``mesh_force``  mesh-force history over its static value M10/R1 (Fig. 9), ``mesh_force.png``.
-                In a stationary run the mean mesh force equals M1/R1 exactly (torque balance of
-                gear 1), so the static value is taken as the recorded mean.
+                The static value is the tooth load of the recorded torques (GearPair6: M1/R1,
+                which a stationary run's mean mesh force equals by the torque balance of gear
+                1), else the recorded mean. Extremes and the contact-loss fraction come from the
+                FMU's F_mesh_max / F_mesh_min / contact_loss outputs when recorded (sampled
+                inside every communication step), else from the samples.
 
 The physical parameters (Cr, n1) come from the gear component's parameters.
 """
@@ -85,7 +89,13 @@ def _poincare(result, out_dir, ctx):
     t = result.time
     names = [n for n in ("u1", "v1", "u2", "v2", "w") if pre + n in result.values]
     X = np.column_stack([_col(result, pre, n) for n in names])
-    if pre + "phi1" in result.values:
+    extra = {}
+    if pre + "n_section" in result.values:
+        sec, extra = _section_outputs(result, pre, t)
+        names = list(sec.names)
+        how = ("mesh angle n1 phi1 = 0 (mod 2 pi), located by the gear FMU's integrator "
+               "(n_section, t_section, *_section outputs): exact at any communication step")
+    elif pre + "phi1" in result.values:
         sec = R.hermite_section(t, _col(result, pre, "phi1"), _col(result, pre, "omega1"), n1=P.n1,
                                 states=X, names=names)
         how = "mesh angle n1 phi1 = 0 (mod 2 pi), cubic Hermite crossing of the recorded phi1, omega1"
@@ -101,19 +111,69 @@ def _poincare(result, out_dir, ctx):
     R.plot_section(pts, labels=("U1 = u1/Cr", "V1 = v1/Cr"), path=out_dir / "poincare.png",
                    title=f"Poincare section: {cls.kind}" + (f", period {cls.period}" if cls.period else ""))
     return {"poincare": {"section": how, "points": int(len(sec)), "kind": cls.kind,
-                         "period": cls.period, "n_distinct": int(cls.n_distinct)}}
+                         "period": cls.period, "n_distinct": int(cls.n_distinct), **extra}}
+
+
+def _section_outputs(result, pre, t):
+    """The section crossings the GearPair6 FMU reports: a record point whose n_section is one
+    more than at the previous point carries a new crossing (t_section, *_section), two more
+    two (also t_section_prev, *_section_prev). A larger jump means crossings fell between
+    record points (a communication step much longer than the mesh period, or record_every >
+    1): those are counted as missed."""
+    n = np.rint(_col(result, pre, "n_section")).astype(np.int64)
+    dn = np.diff(n)
+    names = ("u1", "v1", "u2", "v2")
+    has_prev = pre + "t_section_prev" in result.values
+    rows = []                                # (record index, suffix), in time order
+    for k in np.flatnonzero(dn >= 1) + 1:
+        if dn[k - 1] >= 2 and has_prev:
+            rows.append((k, "_prev"))
+        rows.append((k, ""))
+    missed = int(np.sum(np.maximum(dn - (2 if has_prev else 1), 0)))
+    T = np.array([_col(result, pre, f"t_section{s}")[k] for k, s in rows])
+    X = np.array([[_col(result, pre, f"{q}_section{s}")[k] for q in names] for k, s in rows])
+    sec = R.Section(T, X.reshape(len(rows), len(names)), names, "event")
+    out = {}
+    if missed:
+        out["missed_crossings"] = missed
+        out["warning"] = (f"{missed} section crossings fell between record points (two are "
+                          "reported per point): record every step and keep it at most about "
+                          "a mesh period")
+    return sec, out
 
 
 def _mesh_force(result, out_dir, ctx):
     entry, vals, P = ctx
     pre = entry.name + "."
     F = _col(result, pre, "F_mesh")
-    static = float(np.mean(F))
+    if pre + "M1" in result.values and entry.model in ("GearPair6", "GearPair5"):
+        # the static tooth load of the recorded torques (GearPair6: M1/R1, the mean mesh force
+        # of a stationary run by the torque balance of gear 1), not the mean of the samples,
+        # which at one sample per mesh period sees one mesh phase only
+        M1, M2 = float(np.mean(_col(result, pre, "M1"))), float(np.mean(_col(result, pre, "M2")))
+        static = M1 / P.R1 if entry.model == "GearPair6" else \
+            P.m * (P.R1 * M1 / P.I1 + P.R2 * M2 / P.I2)
+        how = "static = M1/R1 of the recorded torque" if entry.model == "GearPair6" else \
+            "static = m (R1 M1/I1 + R2 M2/I2) of the recorded torques, eq. (15)"
+    else:
+        static = float(np.mean(F))
+        how = "static = mean of the recorded mesh force"
     st = R.mesh_force_stats(result.time, F, static)
-    R.plot_time_history(result.time, {"F_mesh / (M10/R1)": F / static}, path=out_dir / "mesh_force.png")
-    return {"mesh_force": {"static_N": static, "max_over_static": float(st.max_ratio),
-                           "min_over_static": float(st.min_ratio),
-                           "contact_loss_fraction": float(st.contact_loss_fraction)}}
+    out = {"static_N": static, "static": how, "max_over_static": float(st.max_ratio),
+           "min_over_static": float(st.min_ratio),
+           "contact_loss_fraction": float(st.contact_loss_fraction)}
+    series = {"F_mesh / static": F / static}
+    if pre + "F_mesh_max" in result.values:
+        # over every communication step (the FMU samples inside each step)
+        Fmax, Fmin = _col(result, pre, "F_mesh_max"), _col(result, pre, "F_mesh_min")
+        out.update(max_over_static=float(Fmax.max() / static),
+                   min_over_static=float(Fmin.min() / static),
+                   contact_loss_fraction=float(np.mean(_col(result, pre, "contact_loss"))),
+                   extrema="F_mesh_max / F_mesh_min outputs: samples inside every step")
+        series = {"max over the step": Fmax / static, "F_mesh / static": F / static,
+                  "min over the step": Fmin / static}
+    R.plot_time_history(result.time, series, path=out_dir / "mesh_force.png")
+    return {"mesh_force": out}
 
 
 ANALYSES = {"orbit": _orbit, "spectrum": _spectrum, "poincare": _poincare, "mesh_force": _mesh_force}

@@ -124,11 +124,11 @@ def test_cosim_converges_to_direct_at_first_order(errors, algorithm):
 
     Measured (2-core machine, 2026-12-13)::
 
-        step                    T_M/4    T_M/8    T_M/16   T_M/32   fitted p  pairwise
-        Gauss-Seidel omega1     1.24e-6  6.35e-7  3.23e-7  1.63e-7  0.97      0.96 0.97 0.98
-                     u1 / Cr    2.57e-7  1.30e-7  6.50e-8  3.25e-8  0.99      0.98 1.00 1.00
-        Jacobi       omega1     3.12e-6  1.77e-6  9.42e-7  4.83e-7  0.90      0.82 0.91 0.96
-                     u1 / Cr    7.99e-7  3.94e-7  1.95e-7  9.72e-8  1.01      1.02 1.01 1.01
+        step                    T_M/4    T_M/8    T_M/16   T_M/32
+        Gauss-Seidel omega1     2.22e-6  1.13e-6  5.66e-7  2.83e-7
+                     u1 / Cr    4.67e-8  2.05e-8  1.04e-8  5.25e-9
+        Jacobi       omega1     6.65e-6  3.36e-6  1.70e-6  8.48e-7
+                     u1 / Cr    2.04e-7  7.70e-8  3.17e-8  1.55e-8
 
     (omega1 in rad/s.) Order 1 for both, as the zero-order hold gives (the input error over
     a step is O(h)); Jacobi's omega1 order approaches 1 from below on these steps.
@@ -144,10 +144,28 @@ def test_cosim_converges_to_direct_at_first_order(errors, algorithm):
     assert e[-1, 0] < 1e-6 and e[-1, 1] < 3e-7
 
 
+def test_error_at_the_default_step_of_one_mesh_period(env):
+    """The default communication step is the mesh period T_M (scenarios/nominal.toml): the
+    gear FMU resolves the mesh dynamics inside its step, and the speed-dependent torques are
+    held over one mesh period. Against direct mode over 20 mesh periods, Gauss-Seidel:
+    measured |d omega1| = 8.9e-6 rad/s (1.4e-8 of omega1) and |d u1| = 1.2e-6 Cr at T_M,
+    4.4e-6 rad/s and 1.4e-7 Cr at T_M/2. Not yet the first-order regime of the test above
+    (holding the torques over exactly one mesh period samples the speed ripple at one mesh
+    phase), but four orders of magnitude below the motion (0.23 rad/s, u1 0.2-0.27 Cr)."""
+    stop = PERIODS * TM
+    ref = _run(env, "direct-default", mode="direct", step=TM / 2, stop=stop)
+    for n, (dw, du) in ((1, (2e-5, 3e-6)), (2, (1e-5, 5e-7))):
+        r = _run(env, f"default-{n}", step=TM / n, stop=stop)
+        idx = np.arange(len(r.time)) * (2 // n)
+        np.testing.assert_allclose(r.time, ref.time[idx], rtol=0, atol=1e-9 * TM)
+        assert np.max(np.abs(r["gear.omega1"] - ref["gear.omega1"][idx])) < dw, n
+        assert np.max(np.abs(r["gear.u1"] - ref["gear.u1"][idx])) / CR < du, n
+
+
 def test_gauss_seidel_error_is_smaller_than_jacobi(errors):
     """Gauss-Seidel feeds the newest outputs forward (the motor and load step after the gear
     and give it the torques of the new speeds); Jacobi's torques lag one more step. Measured
-    ratio Jacobi / Gauss-Seidel: 2.5-3.0 (omega1), 3.0-3.1 (u1)."""
+    ratio Jacobi / Gauss-Seidel: 3.0 (omega1), 3.0-4.4 (u1)."""
     ratio = errors["jacobi"] / errors["gauss-seidel"]
     assert np.all(ratio > 1.5), ratio
 
@@ -171,7 +189,8 @@ def test_rollback_recovers_from_discarded_first_step(env):
     assert (sa["steps"], sa["substeps"], sa["rejections"]) == (4, 5, 1)
     assert (sb["steps"], sb["substeps"], sb["rejections"]) == (8, 8, 0)
     assert np.array_equal(a.time, b.time[::2])
-    assert len(a.names) == 14                        # every output of the gear
+    # every output of the gear (14 ports, 3 step statistics, 13 section) and its 2 inputs
+    assert len(a.names) == 32
     for name in a.names:
         assert a[name][1] == b[name][2], name        # t = H: the same two sub-steps
     for name in ("gear.u1", "gear.v1", "gear.u2", "gear.v2", "gear.w"):

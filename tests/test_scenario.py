@@ -90,7 +90,8 @@ def test_load_valid_scenario(tmp_path, fmu_dir):
     assert sc.fmus["a"].parameters["m"] == 1.0 and isinstance(sc.fmus["a"].parameters["m"], float)
     assert sc.fmus["a"].model == "ToyOscillator"
     assert sc.fmus["a"].path == (fmu_dir / "ToyOscillator.fmu").resolve()
-    assert sc.run.record == ("a.x", "a.v")              # default: every output of main
+    # default: every output of main, then its Real inputs
+    assert sc.run.record == ("a.x", "a.v", "a.x_in", "a.F")
     assert (sc.run.stop, sc.run.step, sc.run.transient) == (2.0, 0.0625, 0.5)
     assert sc.analyses == {"poincare": {"section": "a.x"}, "orbit": {}}
     assert sc.sweep.values == (0.0, 0.25, 0.5, 0.75, 1.0)

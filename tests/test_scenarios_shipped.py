@@ -57,6 +57,52 @@ def test_whirl_scenarios(name, tmp_path, fmu_dir, runner):
     assert s["poincare"]["kind"] == "quasi-periodic"      # whirl incommensurate with the mesh
     for f in ("timeseries.csv", "poincare.csv", "orbit.png", "spectrum.png", "poincare.png"):
         assert (tmp_path / f).is_file()
+    # one communication step per mesh period: the section comes from the FMU's event outputs
+    # and loses no crossing (one per mesh period of the recorded window), the mesh-force
+    # extremes from its in-step samples
+    TM = 2 * 3.141592653589793 / (32 * sc.fmus["gear"].parameters["omega1_start"])
+    assert abs(sc.run.step - TM) < 1e-9 * TM
+    assert "located by the gear FMU" in s["poincare"]["section"]
+    assert "missed_crossings" not in s["poincare"]
+    periods = (sc.run.stop - sc.run.transient) / TM
+    assert abs(s["poincare"]["points"] - periods) <= 1
+    assert "F_mesh_max" in s["mesh_force"]["extrema"]
+
+
+def test_nominal_results_do_not_depend_on_the_communication_step(tmp_path, fmu_dir, runner):
+    """nominal.toml at its step T_M against the same scenario at T_M/16 recording only the
+    ports and the torques (section by cubic Hermite crossing of the recorded phi1, omega1; mesh-force
+    extremes from the samples): the same motion (constant torques: the zero-order hold is
+    exact), so the same whirl, orbit and classification, and the same peak mesh force (at
+    T_M the FMU samples the force 16 times per mesh period, at the phases T_M/16 reaches).
+    Measured: whirl ratio 0.50059 vs 0.50045, amplitude 0.9275 vs 0.9270 Cr, peak
+    3.62708 vs 3.62708 static."""
+    a_sc, a = _run("nominal", tmp_path / "a", fmu_dir)
+    text = (SC / "nominal.toml").read_text()
+    step = a_sc.run.step
+    text = text.replace(f"step = {step!r}", f"step = {step / 16!r}")
+    ports = ["u1", "v1", "u2", "v2", "phi1", "phi2", "omega1", "omega2", "w", "F_mesh", "M1",
+             "M2"]
+    text = text.replace("[run]", "[run]\nrecord = [" + ", ".join(f'"gear.{p}"' for p in ports)
+                        + "]")
+    text = text.replace('path = "../fmus/', f'path = "{SC.as_posix()}/../fmus/')
+    f = tmp_path / "nominal-fine.toml"
+    f.write_text(text)
+    b_sc = load_scenario(f, fmu_dir=fmu_dir)
+    assert b_sc.run.step == step / 16
+    run_scenario(b_sc, tmp_path / "b", progress=False, analyses=scenario_analyses(b_sc))
+    b = json.loads((tmp_path / "b" / "summary.json").read_text())
+    assert "Hermite" in b["poincare"]["section"]
+    assert a["spectrum"]["whirl_ratio"] == pytest.approx(b["spectrum"]["whirl_ratio"], abs=1e-3)
+    assert a["spectrum"]["whirl_amplitude_Cr"] == pytest.approx(
+        b["spectrum"]["whirl_amplitude_Cr"], abs=5e-3)
+    assert a["orbit"]["eps1_max"] == pytest.approx(b["orbit"]["eps1_max"], abs=2e-3)
+    assert a["poincare"]["kind"] == b["poincare"]["kind"]
+    assert a["poincare"]["points"] == b["poincare"]["points"]
+    assert a["mesh_force"]["max_over_static"] == pytest.approx(
+        b["mesh_force"]["max_over_static"], rel=1e-4)
+    assert a["mesh_force"]["min_over_static"] == pytest.approx(
+        b["mesh_force"]["min_over_static"], rel=1e-4)
 
 
 def test_period_doubling_scenario(tmp_path, fmu_dir, runner):

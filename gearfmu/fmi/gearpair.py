@@ -21,6 +21,8 @@ from ..integrate import dop853
 from ..params import GearPairParams
 from .slave import FmuSlave, StepDiscard
 from .variables import input_, output, parameter
+from ..models.gearpair import _mesh_force_series
+from ..models.rhs import GEARPAIR6
 
 #: harmonics of k_g and e exposed as FMU parameters (k_cos1..k_cos3, ...)
 N_HARMONICS = 3
@@ -162,6 +164,55 @@ def output_table(names) -> tuple:
                  for n in names)
 
 
+def step_statistics_table() -> tuple:
+    """Mesh-force statistics over each communication step, sampled from the integrator's
+    dense output independently of the step (Fig. 9 needs the peak tooth load; a
+    co-simulation at one macro step per mesh period would otherwise see the force at one
+    mesh phase only)."""
+    return (
+        output("F_mesh_max", "Force", depends_on=(),
+               description="largest mesh force over the last communication step h: at its "
+                           "start and at round(mesh_samples h / T_M) >= 1 equally spaced "
+                           "points up to its end (T_M = 2 pi/(n1 omega1) at the start)"),
+        output("F_mesh_min", "Force", depends_on=(),
+               description="smallest mesh force over the last communication step (same "
+                           "samples as F_mesh_max)"),
+        output("contact_loss", "Ratio", depends_on=(),
+               description="fraction of those samples with F_mesh <= 0 (teeth apart)"),
+        parameter("mesh_samples", "Integer", start=16, min=1, max=4096,
+                  description="mesh-force samples per mesh period 2 pi/(n1 omega1) for "
+                              "F_mesh_max, F_mesh_min and contact_loss"),
+    )
+
+
+_NO_SAMPLES = np.zeros(0)
+
+#: the state at a section crossing: output name -> state name
+SECTION_STATES = (("u1_section", "u1"), ("v1_section", "v1"), ("u2_section", "u2"),
+                  ("v2_section", "v2"), ("omega1_section", "omega1"))
+
+
+def section_table() -> tuple:
+    """Poincare-section outputs of the torque-driven model: the integrator locates every
+    crossing of the mesh angle n1 phi1 = 0 (mod 2 pi), phi1 increasing, inside doStep (event
+    location on the dense output), so the section is exact whatever the communication step.
+    The last two crossings are published (``*_section`` and ``*_section_prev``): a step up
+    to about a mesh period, which can hold two crossings when they fall near its ends, loses
+    none."""
+    out = [output("n_section", "Integer", depends_on=(),
+                  description="crossings of the Poincare section n1 phi1 = 0 (mod 2 pi), "
+                              "phi1 increasing, since the start")]
+    for suffix, which in (("", "last"), ("_prev", "second-to-last")):
+        out.append(output(f"t_section{suffix}", "Time", depends_on=(),
+                          description=f"time of the {which} section crossing (the start time "
+                                      "before there was one)"))
+        for name, state in SECTION_STATES:
+            kind, what = _OUT_DESC[state]
+            out.append(output(name + suffix, kind, depends_on=(),
+                              description=f"{what} at the {which} section crossing"))
+    return tuple(out)
+
+
 def injection_table(state_names) -> tuple:
     """The state-injection interface (:mod:`gearfmu.analysis.fmi_shooting`): tunable
     parameters ``x0_<state>`` (SI) and a Boolean input ``reset_state`` whose rising edge at a
@@ -195,6 +246,10 @@ class GearPairSlave(FmuSlave):
     discard_on = (StepDiscard, BearingContactError)
     ports: tuple = ()
     injectable = False
+    #: F_mesh_max / F_mesh_min / contact_loss outputs (needs step_statistics_table())
+    step_statistics = False
+    #: Poincare-section outputs on the mesh angle (needs section_table(); free rotation only)
+    section_outputs = False
 
     def setup(self):
         self.y = np.zeros(0)
@@ -248,6 +303,31 @@ class GearPairSlave(FmuSlave):
         self._out = np.empty(len(self._scales))
         self.reset_seen = bool(getattr(self, "reset_state", False))
         self._update_outputs()
+        self._F_scale = m.norm.force
+        # kernel state -> SI state, one factor per component (the section states are plain
+        # scaled kernel states: lengths x Cr, speeds x omega0)
+        eye = np.eye(len(self.y))
+        self._kernel_scale = np.array([m.from_kernel(eye[j][None, :])[0][j]
+                                       for j in range(len(self.y))])
+        self._events = {}
+        if self.step_statistics:
+            self.F_mesh_max = self.F_mesh_min = self.F_mesh
+            self.contact_loss = 1.0 if self.F_mesh <= 0.0 else 0.0
+        if self.section_outputs:
+            self._section_index = [(o, m.state_names.index(st)) for o, st in SECTION_STATES]
+            self.n_section = 0
+            self.t_section = self.t_section_prev = float(self.start_time)
+            for o, i in self._section_index:
+                setattr(self, o, float(x0[i]))
+                setattr(self, o + "_prev", float(x0[i]))
+
+    def _section_event(self, h: float, T_M: float):
+        """The mesh-angle event with room for every crossing in a step of `h` [s]."""
+        cap = int(math.ceil(1.5 * h / T_M)) + 2
+        ev = self._events.get(cap)
+        if ev is None:
+            ev = self._events[cap] = self._model.mesh_section_event(capacity=cap)
+        return ev
 
     def _update_outputs(self):
         st = self._model.port_outputs(self.tau, self.y, self._out)
@@ -279,7 +359,27 @@ class GearPairSlave(FmuSlave):
         # the integrator continues from this instance's state (which a fmi2SetFMUstate may
         # have replaced); advance_to never writes into self.y, it makes a new array
         integ.t, integ.y, integ.h = self.tau, self.y, self.h
-        status = integ.advance_to(m.norm.time(t + h))
+        tau1 = m.norm.time(t + h)
+        r = None
+        tau_s = _NO_SAMPLES
+        ev = None
+        if self.step_statistics or self.section_outputs:
+            om = abs(float(self.omega1))
+            T_M = 2 * math.pi / (m.params.n1 * om) if om > 0 else h
+            if self.step_statistics:
+                # samples inside the step only when it is longer than the sample spacing (the
+                # dense output they need costs three more stages per internal step)
+                k = round(int(self.mesh_samples) * h / T_M)
+                if k > 1:
+                    tau_s = self.tau + (tau1 - self.tau) * np.arange(1, k + 1) / k
+                    tau_s[-1] = tau1
+            if self.section_outputs:
+                ev = self._section_event(h, T_M)
+        if tau_s.size or ev is not None:
+            r = integ.advance_sampled(tau1, tau_s, ev)
+            status = r[0]
+        else:
+            status = integ.advance_to(tau1)
         if status != dop853.OK:
             if status in (dop853.CONTACT1, dop853.CONTACT2):
                 i = status
@@ -290,5 +390,41 @@ class GearPairSlave(FmuSlave):
                                           where=f"bearing {i}", limit=m.params.eps_contact)
             raise StepDiscard(f"integration stopped at t = {m.norm.time_si(integ.t):.9g} s: "
                               f"{STATUS_TEXT.get(status, f'status {status}')}")
+        F_start = self.F_mesh
         self.y, self.tau, self.h = integ.y, integ.t, integ.h
         self._update_outputs()
+        if self.step_statistics or self.section_outputs:
+            self._step_outputs(r, tau_s, F_start)
+
+    def _step_outputs(self, r, tau_s, F_start: float) -> None:
+        """F_mesh_max / F_mesh_min / contact_loss from the step's samples, and the section
+        outputs from its event crossings (`r`: what advance_sampled returned, or None)."""
+        m = self._model
+        if self.step_statistics:
+            F = [F_start, self.F_mesh]
+            if r is not None and r[1].shape[0] > 1:
+                y_out = r[1]
+                fg = np.empty(y_out.shape[0])
+                _mesh_force_series(m.model_id == GEARPAIR6, tau_s, y_out, m.p, fg)
+                F = [F_start] + (fg * self._F_scale).tolist()
+            self.F_mesh_max = max(F)
+            self.F_mesh_min = min(F)
+            self.contact_loss = sum(1 for f in F if f <= 0.0) / len(F)
+        if self.section_outputs and r is not None and r[4]:
+            _, _, t_ev, y_ev, n_ev = r
+            self.n_section += int(n_ev)
+            idx = self._section_index
+            if len(t_ev) >= 2:
+                t_prev = float(m.norm.time_si(t_ev[-2]))
+                x_prev = y_ev[-2] * self._kernel_scale
+                prev = [x_prev[i] for _, i in idx]
+            else:  # the last crossing becomes the previous one
+                t_prev = self.t_section
+                prev = [getattr(self, o) for o, _ in idx]
+            self.t_section_prev = t_prev
+            for (o, _), v in zip(idx, prev):
+                setattr(self, o + "_prev", float(v))
+            self.t_section = float(m.norm.time_si(t_ev[-1]))
+            last = y_ev[-1] * self._kernel_scale
+            for o, i in self._section_index:
+                setattr(self, o, float(last[i]))

@@ -104,6 +104,7 @@ class Integrator:
         self.n_rejected = 0
         self.n_fev = 0
         self._empty = None  # advance_to's zero-size output and event arrays
+        self._bufs = {}     # advance_sampled's buffers by (samples, event capacity, n)
 
     @property
     def n(self) -> int:
@@ -168,6 +169,34 @@ class Integrator:
         self.n_rejected += nrej
         self.n_fev += nfev
         return st
+
+    def advance_sampled(self, t_end: float, t_out: np.ndarray, event: Event | None):
+        """:meth:`advance` for callers that step often and read the results at once (an
+        FMU's doStep): `t_out` must be a float64 array inside ``[t, t_end]``, increasing
+        (not checked). Returns ``(status, y_out, t_events, y_events, n_events_total)``; the
+        arrays are views into buffers that the next call overwrites."""
+        n = self.n
+        cap = 0 if event is None else int(event.capacity)
+        key = (t_out.shape[0], cap, n)
+        buf = self._bufs.get(key)
+        if buf is None:
+            buf = self._bufs[key] = (np.empty((t_out.shape[0], n)), np.empty(cap),
+                                     np.empty((cap, n)), np.zeros(n))
+        y_out, t_ev, y_ev, zero_a = buf
+        if event is None:
+            ev_a, ev_c, ev_per, ev_dir = zero_a, 0.0, 0.0, 0
+        else:
+            ev_a, ev_c, ev_per, ev_dir = event.a, event.c, event.period, event.direction
+        y = self.y.copy()
+        st, t, h, nacc, nrej, nfev, nout, nev = dop853.integrate(
+            self.model, self.p, self.t, y, float(t_end), self.h, self.atol, self.rtol,
+            self.hmax, self.max_steps, t_out, y_out, ev_a, ev_c, ev_per, ev_dir, t_ev, y_ev)
+        self.t, self.y, self.h = t, y, h
+        self.n_accepted += nacc
+        self.n_rejected += nrej
+        self.n_fev += nfev
+        kept = min(nev, cap)
+        return st, y_out[:nout], t_ev[:kept], y_ev[:kept], nev
 
     def advance_or_raise(self, t_end, t_out=None, event=None) -> StepResult:
         r = self.advance(t_end, t_out, event)

@@ -147,6 +147,16 @@ def _aux_series(aux_id, tau, Y, p, out):
             out[k, j] = tmp[j]
 
 
+@jit
+def _mesh_force_series(six, tau, Y, p, out):
+    """Normalised mesh force fg (eq. 9) at each kernel state (no bearing forces)."""
+    for k in range(tau.shape[0]):
+        if six:
+            out[k] = K.mesh6(p, Y[k])[3]
+        else:
+            out[k] = K.mesh5(p, tau[k], Y[k])[4]
+
+
 @dataclass
 class Solution:
     """Result of a simulation, SI: ``t`` [s] (m,), ``x`` (m, n) states named ``names``;
