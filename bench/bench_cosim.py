@@ -169,7 +169,7 @@ def bench_cosim(args, tmp):
     h = TM / F
     n = Np * F
     best_adv = math.inf
-    for _ in range(2):
+    for _ in range(3):
         slave = cls(instance_name="bench")
         slave.setup_experiment(0.0)
         slave.enter_initialization_mode()

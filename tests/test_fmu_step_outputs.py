@@ -9,10 +9,12 @@ Checks against independent routes:
 * the crossings equal the event crossings of a direct ``GearPair6.simulate`` with
   ``mesh_section_event`` (same kernels, one integration instead of one per step; measured
   1.5e-10 T_M and 1.5e-8 Cr over 60 mesh periods at the integrator tolerance 1e-9);
-* F_mesh_max / F_mesh_min at a step of T_M with mesh_samples = 16 (dense-output samples at
-  t + j T_M/16 inside each step) equal the extremes of F_mesh read at the ends of a run at step
-  T_M/16 (the same instants reached as step ends), and contact_loss the fraction of those
-  samples with F_mesh <= 0.
+* F_mesh_max / F_mesh_min at a step of T_M with mesh_samples = 16 (samples at t + j T_M/16
+  inside each step, from the cubic Hermite interpolant of the integrator's steps) equal the
+  extremes of F_mesh read at the ends of a run at step T_M/16 (the same instants reached as
+  step ends, exact) to the interpolation error (O(h^4) on steps of about T_M/13: measured
+  1.8e-4 of the static force, 3e-5 of the force's range), and contact_loss the fraction of
+  those samples with F_mesh <= 0.
 """
 from __future__ import annotations
 
@@ -78,10 +80,12 @@ def test_mesh_force_extremes_over_a_step_equal_fine_step_samples(fmu_path):
     F = fine["F_mesh"].reshape(-1)
     windows = np.stack([F[16 * (k - 1):16 * k + 1] for k in range(1, periods + 1)])
     F_static = P.M1.M0 / P.R1
-    tol = 1e-5 * F_static                  # as the F_mesh agreement in test_fmu_gearpair.py
+    tol = 1e-3 * F_static                  # cubic Hermite inside the step (docstring)
     np.testing.assert_allclose(coarse["F_mesh_max"][1:], windows.max(axis=1), rtol=0, atol=tol)
     np.testing.assert_allclose(coarse["F_mesh_min"][1:], windows.min(axis=1), rtol=0, atol=tol)
-    np.testing.assert_allclose(coarse["F_mesh"][1:], windows[:, -1], rtol=0, atol=tol)
+    # the end of each step is an integrator step end, not interpolated
+    np.testing.assert_allclose(coarse["F_mesh"][1:], windows[:, -1], rtol=0,
+                               atol=1e-5 * F_static)
     # the teeth separate for part of every mesh period here (tooth rattle)
     loss = np.mean(windows <= 0.0, axis=1)
     assert 0.0 < loss.min() < loss.max() < 1.0              # measured: 0.24 .. 0.47

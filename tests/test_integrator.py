@@ -134,3 +134,52 @@ def test_events_periodic_levels():
 def test_bad_tolerance_rejected():
     with pytest.raises(ValueError):
         _osc(rtol=-1.0)
+
+
+def test_cubic_outputs_interpolate_each_step_to_fourth_order():
+    """integrate_cubic_out: outputs from each step's cubic Hermite interpolant (end states and
+    slopes), no extra stages. On the linear oscillator y'' = -y (exact solution cos t), with
+    steps forced to h by hmax and a loose tolerance, the interpolation error inside a step is
+    at most h^4 / 384 max|y''''| = h^4 / 384 (closed form of the cubic Hermite remainder), and
+    halving h divides it by about 16; the 7th-order dense output is far more accurate, and the
+    cubic path costs 3 fewer rhs evaluations per step with outputs."""
+    from gearfmu.integrate import dop853
+
+    p = pack_linear(np.array([[0.0, 1.0], [-1.0, 0.0]]))
+    errs, fev = [], {}
+    t_out = np.linspace(0.01, 9.99, 500)
+    for h in (0.2, 0.1):
+        for fn in (dop853.integrate_cubic_out, dop853.integrate):
+            y = np.array([1.0, 0.0])
+            y_out = np.empty((t_out.size, 2))
+            st, t, _, nacc, _, nfev, nout, _ = fn(
+                LINEAR, p, 0.0, y, 10.0, h, np.full(2, 1e-3), np.full(2, 1e-3), h,
+                10_000, t_out, y_out, np.zeros(2), 0.0, 0.0, 0, np.zeros(0), np.zeros((0, 2)))
+            assert st == 0 and nout == t_out.size
+            err = np.abs(y_out[:, 0] - np.cos(t_out)).max()
+            if fn is dop853.integrate_cubic_out:
+                errs.append(err)
+                assert err <= h ** 4 / 384 * 1.05, (h, err)
+                fev[h, "cubic"] = nfev
+            else:
+                assert err < 1e-2 * errs[-1]
+                fev[h, "dense"] = nfev
+    assert 12 < errs[0] / errs[1] < 20
+    for h in (0.2, 0.1):
+        assert fev[h, "dense"] > fev[h, "cubic"]
+
+
+def test_an_end_within_a_few_ulp_of_a_step_end_is_reached():
+    """Steps of 0.1 (hmax) sum to 9.999999999999998 after 100 steps: the 2e-15 s left to
+    t_end = 10 is below the smallest step the integrator takes (10 ulp); it counts as
+    arrived instead of failing with STEP_TOO_SMALL."""
+    from gearfmu.integrate import dop853
+
+    p = pack_linear(np.array([[0.0, 1.0], [-1.0, 0.0]]))
+    assert sum([0.1] * 100) != 10.0
+    y = np.array([1.0, 0.0])
+    st, t, h, nacc, *_ = dop853.integrate(
+        LINEAR, p, 0.0, y, 10.0, 0.1, np.full(2, 1e-3), np.full(2, 1e-3), 0.1, 10_000,
+        np.zeros(0), np.zeros((0, 2)), np.zeros(2), 0.0, 0.0, 0, np.zeros(0), np.zeros((0, 2)))
+    assert st == dop853.OK and t == 10.0 and h == 0.1
+    assert abs(y[0] - np.cos(10.0)) < 1e-6

@@ -173,7 +173,8 @@ def step_statistics_table() -> tuple:
         output("F_mesh_max", "Force", depends_on=(),
                description="largest mesh force over the last communication step h: at its "
                            "start and at round(mesh_samples h / T_M) >= 1 equally spaced "
-                           "points up to its end (T_M = 2 pi/(n1 omega1) at the start)"),
+                           "points up to its end (T_M = 2 pi/(n1 omega1) at the start; inside "
+                           "the step from the integrator steps' cubic Hermite interpolants)"),
         output("F_mesh_min", "Force", depends_on=(),
                description="smallest mesh force over the last communication step (same "
                            "samples as F_mesh_max)"),
@@ -367,8 +368,7 @@ class GearPairSlave(FmuSlave):
             om = abs(float(self.omega1))
             T_M = 2 * math.pi / (m.params.n1 * om) if om > 0 else h
             if self.step_statistics:
-                # samples inside the step only when it is longer than the sample spacing (the
-                # dense output they need costs three more stages per internal step)
+                # samples inside the step only when it is longer than the sample spacing
                 k = round(int(self.mesh_samples) * h / T_M)
                 if k > 1:
                     tau_s = self.tau + (tau1 - self.tau) * np.arange(1, k + 1) / k
@@ -376,7 +376,8 @@ class GearPairSlave(FmuSlave):
             if self.section_outputs:
                 ev = self._section_event(h, T_M)
         if tau_s.size or ev is not None:
-            r = integ.advance_sampled(tau1, tau_s, ev)
+            # mesh-force samples from each step's cubic Hermite interpolant: no extra stages
+            r = integ.advance_sampled(tau1, tau_s, ev, cubic=True)
             status = r[0]
         else:
             status = integ.advance_to(tau1)

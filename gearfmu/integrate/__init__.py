@@ -170,11 +170,13 @@ class Integrator:
         self.n_fev += nfev
         return st
 
-    def advance_sampled(self, t_end: float, t_out: np.ndarray, event: Event | None):
+    def advance_sampled(self, t_end: float, t_out: np.ndarray, event: Event | None,
+                        cubic: bool = False):
         """:meth:`advance` for callers that step often and read the results at once (an
         FMU's doStep): `t_out` must be a float64 array inside ``[t, t_end]``, increasing
         (not checked). Returns ``(status, y_out, t_events, y_events, n_events_total)``; the
-        arrays are views into buffers that the next call overwrites."""
+        arrays are views into buffers that the next call overwrites. ``cubic``: outputs from
+        each step's cubic Hermite interpolant (:func:`dop853.integrate_cubic_out`)."""
         n = self.n
         cap = 0 if event is None else int(event.capacity)
         key = (t_out.shape[0], cap, n)
@@ -188,7 +190,8 @@ class Integrator:
         else:
             ev_a, ev_c, ev_per, ev_dir = event.a, event.c, event.period, event.direction
         y = self.y.copy()
-        st, t, h, nacc, nrej, nfev, nout, nev = dop853.integrate(
+        fn = dop853.integrate_cubic_out if cubic else dop853.integrate
+        st, t, h, nacc, nrej, nfev, nout, nev = fn(
             self.model, self.p, self.t, y, float(t_end), self.h, self.atol, self.rtol,
             self.hmax, self.max_steps, t_out, y_out, ev_a, ev_c, ev_per, ev_dir, t_ev, y_ev)
         self.t, self.y, self.h = t, y, h

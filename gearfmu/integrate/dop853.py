@@ -277,14 +277,41 @@ def integrate(model, p, t0, y, t_end, h, atol, rtol, hmax, max_steps,
     """See :func:`_integrate`; afterwards the model's frozen branch in ``p`` is cleared, so
     that direct rhs evaluations outside the integrator use the branch of the state."""
     r = _integrate(model, p, t0, y, t_end, h, atol, rtol, hmax, max_steps,
-                   t_out, y_out, ev_a, ev_c, ev_period, ev_dir, t_ev, y_ev)
+                   t_out, y_out, ev_a, ev_c, ev_period, ev_dir, t_ev, y_ev, False)
     clear_mode(model, p)
     return r
 
 
 @jit
+def integrate_cubic_out(model, p, t0, y, t_end, h, atol, rtol, hmax, max_steps,
+                        t_out, y_out, ev_a, ev_c, ev_period, ev_dir, t_ev, y_ev):
+    """:func:`integrate` with the outputs at ``t_out`` from the cubic Hermite interpolant of
+    each step (its end states and slopes, which the method has anyway) instead of the
+    7th-order dense output, which costs three more stages per step: for sampling a signal
+    (e.g. a force's extremes over an interval) where O(h^4) interpolation error is far below
+    the sampling error. Events and switching surfaces still use the dense output."""
+    r = _integrate(model, p, t0, y, t_end, h, atol, rtol, hmax, max_steps,
+                   t_out, y_out, ev_a, ev_c, ev_period, ev_dir, t_ev, y_ev, True)
+    clear_mode(model, p)
+    return r
+
+
+@jit
+def _hermite(y0, y1, f0, f1, h, x, out, n):
+    """Cubic Hermite interpolant at fraction x of a step of length h."""
+    x2 = x * x
+    x3 = x2 * x
+    a0 = 2.0 * x3 - 3.0 * x2 + 1.0
+    b0 = (x3 - 2.0 * x2 + x) * h
+    a1 = 3.0 * x2 - 2.0 * x3
+    b1 = (x3 - x2) * h
+    for i in range(n):
+        out[i] = a0 * y0[i] + b0 * f0[i] + a1 * y1[i] + b1 * f1[i]
+
+
+@jit
 def _integrate(model, p, t0, y, t_end, h, atol, rtol, hmax, max_steps,
-               t_out, y_out, ev_a, ev_c, ev_period, ev_dir, t_ev, y_ev):
+               t_out, y_out, ev_a, ev_c, ev_period, ev_dir, t_ev, y_ev, cubic_out):
     """Integrate from ``(t0, y)`` to ``t_end`` (> t0), updating ``y`` in place.
 
     Parameters
@@ -353,6 +380,15 @@ def _integrate(model, p, t0, y, t_end, h, atol, rtol, hmax, max_steps,
             h = t_end - t
             clipped = True
         if h < min_step:
+            if clipped:
+                # t_end lies within a few ulp of t (the rounding of a sum of steps): arrived
+                t = t_end
+                h = h_prop
+                while k_out < n_out and t_out[k_out] <= t:
+                    for i in range(n):
+                        y_out[k_out, i] = y[i]
+                    k_out += 1
+                break
             return STEP_TOO_SMALL, t, h_prop, nacc, nrej, nfev, k_out, n_ev
         rejected = False
         while True:
@@ -414,7 +450,9 @@ def _integrate(model, p, t0, y, t_end, h, atol, rtol, hmax, max_steps,
                 nrej += 1
                 continue
         # dense output, computed only when a requested output or an event lies in the step
-        need_dense = k_out < n_out and t_out[k_out] < t_new
+        # (outputs by cubic Hermite instead when cubic_out, unless the dense output exists)
+        need_out = k_out < n_out and t_out[k_out] < t_new
+        need_dense = need_out and (dense_ok or not cubic_out)
         g_new = 0.0
         lo = 0.0
         hi = -1.0
@@ -441,11 +479,18 @@ def _integrate(model, p, t0, y, t_end, h, atol, rtol, hmax, max_steps,
                 nfev += 3
                 if st != 0:
                     return st, t, h, nacc, nrej, nfev, k_out, n_ev
+                dense_ok = True
+        if need_out:
             while k_out < n_out and t_out[k_out] < t_new:
-                _interp(F, y, (t_out[k_out] - t) / h, ytmp, n)
+                x = (t_out[k_out] - t) / h
+                if dense_ok:
+                    _interp(F, y, x, ytmp, n)
+                else:  # cubic_out on a step that is not truncated: K[N_STAGES] = f(t + h, ynew)
+                    _hermite(y, ynew, K[0], K[N_STAGES], h, x, ytmp, n)
                 for i in range(n):
                     y_out[k_out, i] = ytmp[i]
                 k_out += 1
+        if need_dense:
             if use_ev and hi >= lo:
                 nlev = int(hi - lo) + 1
                 for q in range(nlev):
