@@ -19,7 +19,8 @@ zero-order hold is exact, so these give the same motion), and where the time goe
 ``summary["fmus"]`` (per-FMU doStep and get/set times) plus the gear's doStep body run
 in-process on the same steps (integration, section events, mesh-force samples).
 
-Part 2. ``run_sweep`` with :class:`gearfmu.sweep.GearPair5Point` over ``--sweep-values``
+Part 2 (best of ``--sweep-repeat`` runs per cluster size). ``run_sweep`` with
+:class:`gearfmu.sweep.GearPair5Point` over ``--sweep-values``
 Omega1 values from 0.05 to 0.3, directions up and down (two continuation chains),
 ``resume=False``, on a ``LocalCluster(n_workers=1)`` against ``n_workers=2`` (processes, one
 thread each; clusters started and the workers' numba kernels loaded before timing), for the
@@ -326,27 +327,34 @@ def bench_sweep(args, tmp):
             start = time.perf_counter() - t0
             for label, pt in points.items():
                 d = tmp / f"sweep-{nw}-{label.split()[0]}"
-                cpu0 = client.run(time.process_time)
-                c0 = time.process_time()
-                t1 = time.perf_counter()
-                res = run_sweep(pt, values, out_dir=d, directions=("up", "down"),
-                                continuation=True, parameter="Omega1", scheduler=client,
-                                resume=False, progress=False)
-                wall = time.perf_counter() - t1
-                c1 = time.process_time()
-                cpu1 = client.run(time.process_time)
-                # CPU the workers got: 1 per worker = a core each for the whole run
-                wcpu = [(cpu1[k] - cpu0[k]) / wall for k in cpu0]
+                best = None
+                for _ in range(args.sweep_repeat):
+                    cpu0 = client.run(time.process_time)
+                    c0 = time.process_time()
+                    t1 = time.perf_counter()
+                    res = run_sweep(pt, values, out_dir=d, directions=("up", "down"),
+                                    continuation=True, parameter="Omega1", scheduler=client,
+                                    resume=False, progress=False)
+                    wall = time.perf_counter() - t1
+                    c1 = time.process_time()
+                    cpu1 = client.run(time.process_time)
+                    if best is None or wall < best[0]:
+                        # CPU the workers got: 1 per worker = a core each for the whole run
+                        best = (wall, res, [(cpu1[k] - cpu0[k]) / wall for k in cpu0],
+                                (c1 - c0) / wall)
+                wall, res, wcpu, ccpu = best
                 # the serial tail: tables and diagram of the finished sweep (resume = reuse
                 # every stored point; nothing is computed, no task is submitted)
                 t2 = time.perf_counter()
                 run_sweep(pt, values, out_dir=d, directions=("up", "down"), continuation=True,
                           parameter="Omega1", scheduler=client, resume=True, progress=False)
                 tail = time.perf_counter() - t2
+                branch_busy = {b: sum(r.elapsed for r in res.records if r.branch == b)
+                               for b in ("up", "down")}
                 out[(nw, label)] = dict(wall=wall, start=start, res=res, tail=tail, wcpu=wcpu,
-                                        ccpu=(c1 - c0) / wall, load=os.getloadavg()[0],
+                                        ccpu=ccpu, load=os.getloadavg()[0],
                                         busy=sum(r.elapsed for r in res.records),
-                                        n=len(res.records),
+                                        branch_busy=branch_busy, n=len(res.records),
                                         failed=sum(not r.ok for r in res.records))
         finally:
             client.close()
@@ -357,7 +365,7 @@ def bench_sweep(args, tmp):
 def report_sweep(values, points, out):
     print(f"\nPart 2: run_sweep(GearPair5Point, {len(values)} Omega1 values "
           f"{values[0]:g}..{values[-1]:g}, directions up and down, continuation) on a "
-          "LocalCluster, warm workers;")
+          "LocalCluster, warm workers; wall times: best of --sweep-repeat runs;")
     print("'in-process' = scheduler='synchronous' (no dask); 'busy' = sum of the point "
           "functions' own times (1 worker); 'overhead/pt' = (workers x wall - busy) / points;")
     print("'same labels': the classification of every point agrees between the three runs; "
@@ -381,6 +389,13 @@ def report_sweep(values, points, out):
         print(f"{label:28s} {a['n']:6d} {z['wall']:9.2f}s {a['wall']:8.2f}s {b['wall']:9.2f}s {sp:8.2f}x "
               f"{a['busy']:7.2f}s {o1:6.1f} | {o2:5.1f} ms {a['failed']:6d} {str(same):>11s} "
               f"{a['tail']:5.2f}s {(a['wall'] - a['tail']) / (b['wall'] - b['tail']):16.2f}x")
+    print("\nthe chains bound the speed-up: the two branches are sequential chains of "
+          "different length, so 2 workers cannot beat (busy of both) / (busy of the longer) "
+          "(1 worker's point times):")
+    for label in points:
+        bb = out[(1, label)]["branch_busy"]
+        print(f"  {label:28s} up {bb['up']:.2f} s, down {bb['down']:.2f} s: bound "
+              f"{sum(bb.values()) / max(bb.values()):.2f}x")
     print("\nCPU each worker process got during the timed run (CPU s / wall s; 1.0 = a core "
           "of its own throughout), the client + scheduler process, and the 1-min load average "
           "after the run:")
@@ -405,6 +420,8 @@ def main(argv=None) -> int:
                     help="take the FMUs from here (default: build the current tree into a "
                          "temporary directory)")
     ap.add_argument("--sweep-values", type=int, default=16, help="Omega1 values of the sweep (16)")
+    ap.add_argument("--sweep-repeat", type=int, default=3,
+                    help="runs of each sweep per cluster size, best kept (3)")
     ap.add_argument("--no-sweep", action="store_true", help="skip part 2")
     ap.add_argument("--no-cosim", action="store_true", help="skip part 1")
     args = ap.parse_args(argv)

@@ -1456,8 +1456,13 @@ def plot_bifurcation(branches: Mapping[str, tuple], *, coord: int = 0, path=None
     from matplotlib.figure import Figure
 
     names = list(branches) or [""]
-    fig = Figure(figsize=(7.5, 2.6 * len(names) + 0.6), layout="constrained")
+    height = 2.6 * len(names) + 0.6
+    # a fixed layout: the constrained-layout engine doubles the time to save this figure,
+    # which is the serial tail of every sweep
+    fig = Figure(figsize=(7.5, height))
     FigureCanvasAgg(fig)
+    fig.subplots_adjust(left=0.1, right=0.98, top=1 - 0.15 / height, bottom=0.55 / height,
+                        hspace=0.12)
     axes = fig.subplots(len(names), 1, sharex=True, sharey=True, squeeze=False)[:, 0]
     colors = {"up": "tab:blue", "down": "tab:red"}
     for i, (ax, name) in enumerate(zip(axes, names)):
