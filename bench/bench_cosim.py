@@ -296,6 +296,34 @@ def _warm_worker():
     return os.getpid()
 
 
+class _PointSweep:
+    """A run_sweep of GearPair5Point over the bench's Omega1 values, up and down."""
+
+    def __init__(self, point, values):
+        self.point, self.values = point, values
+
+    def __call__(self, out_dir, scheduler, resume=False):
+        from gearfmu.sweep import run_sweep
+        return run_sweep(self.point, self.values, out_dir=out_dir, directions=("up", "down"),
+                         continuation=True, parameter="Omega1", scheduler=scheduler,
+                         resume=resume, progress=False)
+
+
+class _ScenarioSweep:
+    """The [sweep] of a shipped scenario, as `gearfmu run` does it."""
+
+    def __init__(self, path):
+        from gearfmu.scenario import load_scenario
+        self.scenario = load_scenario(path)
+
+    def __call__(self, out_dir, scheduler, resume=False):
+        import shutil as _sh
+        from gearfmu.scenario_sweep import run_scenario_sweep
+        if not resume:
+            _sh.rmtree(out_dir, ignore_errors=True)
+        return run_scenario_sweep(self.scenario, out_dir, scheduler=scheduler, progress=False)
+
+
 def bench_sweep(args, tmp):
     import numpy as np
     from distributed import Client, LocalCluster
@@ -303,18 +331,19 @@ def bench_sweep(args, tmp):
     from gearfmu.sweep import GearPair5Point, run_sweep
 
     values = [float(v) for v in np.linspace(0.05, 0.3, args.sweep_values)]
-    points = {"default (300 + 100 periods)": GearPair5Point(),
-              "heavy (1200 + 400 periods)": GearPair5Point(transient=1200, n_points=400)}
+    root = pathlib.Path(__file__).resolve().parents[1]
+    cases = {"speed-sweep.toml as shipped": _ScenarioSweep(root / "scenarios" / "speed-sweep.toml"),
+             "heavy (1200 + 400 periods)": _PointSweep(
+                 GearPair5Point(transient=1200, n_points=400), values),
+             "small (300 + 100 periods)": _PointSweep(GearPair5Point(), values)}
     out = {}
     # imports of the client side (matplotlib for the diagram, ...) paid before timing
     run_sweep(GearPair5Point(transient=2, n_points=20), values[:2], out_dir=tmp / "sweep-warm",
               directions=("up", "down"), scheduler="synchronous", resume=False, progress=False)
-    for label, pt in points.items():       # reference: in this process, no dask
-        pt(values[0], None)
-        d = tmp / f"sweep-0-{label.split()[0]}"
+    for k, (label, case) in enumerate(cases.items()):     # reference: in this process, no dask
+        d = tmp / f"sweep-0-{k}"
         t1 = time.perf_counter()
-        res = run_sweep(pt, values, out_dir=d, directions=("up", "down"), continuation=True,
-                        parameter="Omega1", scheduler="synchronous", resume=False, progress=False)
+        res = case(d, "synchronous")
         out[(0, label)] = dict(wall=time.perf_counter() - t1, res=res,
                                busy=sum(r.elapsed for r in res.records), n=len(res.records))
     for nw in (1, 2):
@@ -325,29 +354,26 @@ def bench_sweep(args, tmp):
         try:
             client.run(_warm_worker)
             start = time.perf_counter() - t0
-            for label, pt in points.items():
-                d = tmp / f"sweep-{nw}-{label.split()[0]}"
+            for k, (label, case) in enumerate(cases.items()):
+                d = tmp / f"sweep-{nw}-{k}"
                 best = None
                 for _ in range(args.sweep_repeat):
                     cpu0 = client.run(time.process_time)
                     c0 = time.process_time()
                     t1 = time.perf_counter()
-                    res = run_sweep(pt, values, out_dir=d, directions=("up", "down"),
-                                    continuation=True, parameter="Omega1", scheduler=client,
-                                    resume=False, progress=False)
+                    res = case(d, client)
                     wall = time.perf_counter() - t1
                     c1 = time.process_time()
                     cpu1 = client.run(time.process_time)
                     if best is None or wall < best[0]:
                         # CPU the workers got: 1 per worker = a core each for the whole run
-                        best = (wall, res, [(cpu1[k] - cpu0[k]) / wall for k in cpu0],
+                        best = (wall, res, [(cpu1[q] - cpu0[q]) / wall for q in cpu0],
                                 (c1 - c0) / wall)
                 wall, res, wcpu, ccpu = best
                 # the serial tail: tables and diagram of the finished sweep (resume = reuse
                 # every stored point; nothing is computed, no task is submitted)
                 t2 = time.perf_counter()
-                run_sweep(pt, values, out_dir=d, directions=("up", "down"), continuation=True,
-                          parameter="Omega1", scheduler=client, resume=True, progress=False)
+                case(d, client, resume=True)
                 tail = time.perf_counter() - t2
                 branch_busy = {b: sum(r.elapsed for r in res.records if r.branch == b)
                                for b in ("up", "down")}
@@ -359,19 +385,21 @@ def bench_sweep(args, tmp):
         finally:
             client.close()
             cluster.close()
-    return values, points, out
+    return values, cases, out
 
 
 def report_sweep(values, points, out):
-    print(f"\nPart 2: run_sweep(GearPair5Point, {len(values)} Omega1 values "
-          f"{values[0]:g}..{values[-1]:g}, directions up and down, continuation) on a "
-          "LocalCluster, warm workers; wall times: best of --sweep-repeat runs;")
+    print(f"\nPart 2: sweeps with continuation up and down on a LocalCluster, warm workers; "
+          "wall times: best of --sweep-repeat runs. Cases: the [sweep] of "
+          "scenarios/speed-sweep.toml as `gearfmu run` does it, and run_sweep(GearPair5Point) "
+          f"over {len(values)} Omega1 values {values[0]:g}..{values[-1]:g} with heavy and "
+          "small points;")
     print("'in-process' = scheduler='synchronous' (no dask); 'busy' = sum of the point "
           "functions' own times (1 worker); 'overhead/pt' = (workers x wall - busy) / points;")
     print("'same labels': the classification of every point agrees between the three runs; "
           "'tail': writing sweep.csv, poincare.csv and bifurcation.png at the end (serial, in "
           "the client; timed as a resume of the finished sweep, 1 worker).")
-    hdr = (f"{'point function':28s} {'points':>6s} {'in-process':>10s} {'1 worker':>9s} "
+    hdr = (f"{'sweep':28s} {'points':>6s} {'in-process':>10s} {'1 worker':>9s} "
            f"{'2 workers':>10s} {'speed-up':>9s} {'busy':>8s} {'overhead/pt 1|2':>16s} "
            f"{'failed':>6s} {'same labels':>11s} {'tail':>6s} {'speed-up w/o tail':>17s}")
     print(hdr)

@@ -24,8 +24,8 @@ independent and form one branch, ``"independent"``.
 of one range each with its own initial state) concurrently on one cluster. Each chain keeps
 exactly one task in flight: a task runs the next few points of its chain (as many as take
 about ``task_seconds``, 1 s by default, by the chain's mean time per point; the first point
-runs alone to be timed) and returns them all; the client writes them to disk and submits the
-next task from the last state. Per point this costs a scheduler round trip divided by the
+runs alone to be timed) and returns them all; the client submits the next task from the last
+state and then writes the points to disk. Per point this costs a scheduler round trip divided by the
 points per task (tens of milliseconds per task on a 2-core machine, where the client and the
 scheduler share the cores with the workers), and recovery stays exact: a failure, an
 interruption or a dead worker never invalidates queued work, an interruption loses at most
@@ -597,12 +597,15 @@ class _Plan:
                     out.append((name, [(i, v)], s0, s0))
         return out
 
-    def finish(self, branch, index, value, outcome) -> PointRecord:
+    def finish(self, branch, index, value, outcome, save: bool = True) -> PointRecord:
+        """Record a finished point (and write it to the store unless ``save`` is False: the
+        caller then saves it, e.g. after submitting the chain's next task)."""
         rec = PointRecord(branch, index, value, outcome["status"], outcome.get("error", ""),
                           outcome.get("classification"), outcome.get("points"), outcome.get("result", {}),
                           outcome.get("state"), float(outcome.get("elapsed", 0.0)), False,
                           outcome.get("traceback", ""))
-        self.store.save(rec)
+        if save:
+            self.store.save(rec)
         self.records[(branch, index)] = rec
         if self.sweep.continuation:
             self.state[branch] = rec.state
@@ -837,19 +840,25 @@ def run_sweeps(sweeps: Sequence[Sweep], *, scheduler=None, resume: bool = True, 
                     outcomes = [(i, v, fb, {"status": "failed",
                                             "error": f"{type(exc).__name__}: {exc}",
                                             "state": fb})]
-                for i, v, _, outcome in outcomes:
-                    if outcome["status"] == "interrupted":
-                        raise KeyboardInterrupt(f"point {branch}[{i}] = {v!r}: "
-                                                f"{outcome.get('error', '')}")
-                    rec = plans[j].finish(branch, i, v, outcome)
-                    computed[j] += 1
-                    n_failed += not rec.ok
-                    bar.update(1)
+                recs = []
+                try:
+                    for i, v, _, outcome in outcomes:
+                        if outcome["status"] == "interrupted":
+                            raise KeyboardInterrupt(f"point {branch}[{i}] = {v!r}: "
+                                                    f"{outcome.get('error', '')}")
+                        recs.append(plans[j].finish(branch, i, v, outcome, save=False))
+                    # the chain goes on while the client writes the points
+                    nxt = plans[j].next_task(branch, task_seconds)
+                    if nxt is not None:
+                        submit(j, nxt)
+                finally:
+                    for rec in recs:
+                        plans[j].store.save(rec)
+                        computed[j] += 1
+                        n_failed += not rec.ok
+                        bar.update(1)
                 if n_failed:
                     bar.set_postfix(failed=n_failed, refresh=False)
-                nxt = plans[j].next_task(branch, task_seconds)
-                if nxt is not None:
-                    submit(j, nxt)
     except KeyboardInterrupt:
         interrupted = True
         raise
