@@ -85,7 +85,7 @@ def test_nominal_results_do_not_depend_on_the_communication_step(tmp_path, fmu_d
              "M2"]
     text = text.replace("[run]", "[run]\nrecord = [" + ", ".join(f'"gear.{p}"' for p in ports)
                         + "]")
-    text = text.replace('path = "../fmus/', f'path = "{SC.as_posix()}/../fmus/')
+    text = text.replace('path = "../fmus/', f'path = "{fmu_dir.as_posix()}/')  # the built FMUs
     f = tmp_path / "nominal-fine.toml"
     f.write_text(text)
     b_sc = load_scenario(f, fmu_dir=fmu_dir)

@@ -118,6 +118,20 @@ class Integrator:
         self.y = np.array(s.y, dtype=float)
         self.h = float(s.h)
 
+    def _run(self, fn, t_end, t_out, y_out, ev_a, ev_c, ev_per, ev_dir, t_ev, y_ev):
+        """One kernel call from the current state (``fn``: a dop853 integrate entry point);
+        the state moves to where it stopped. Returns ``(status, t, n_out, n_events)``."""
+        y = self.y.copy()
+        st, t, h, nacc, nrej, nfev, nout, nev = fn(
+            self.model, self.p, self.t, y, float(t_end), self.h, self.atol, self.rtol,
+            self.hmax, self.max_steps, t_out, y_out, ev_a, ev_c, ev_per, ev_dir, t_ev, y_ev)
+        self.t, self.y, self.h = t, y, h
+        self.n_accepted += nacc
+        self.n_rejected += nrej
+        self.n_fev += nfev
+        self._last = (nacc, nrej, nfev)
+        return st, t, nout, nev
+
     def advance(self, t_end: float, t_out=None, event: Event | None = None) -> StepResult:
         """Integrate to ``t_end``; returns outputs at ``t_out`` and event crossings.
 
@@ -137,14 +151,9 @@ class Integrator:
             ev_c, ev_per, ev_dir = float(event.c), float(event.period), int(event.direction)
             t_ev = np.empty(event.capacity)
             y_ev = np.empty((event.capacity, self.n))
-        y = self.y.copy()
-        st, t, h, nacc, nrej, nfev, nout, nev = dop853.integrate(
-            self.model, self.p, self.t, y, float(t_end), self.h, self.atol, self.rtol,
-            self.hmax, self.max_steps, t_out, y_out, ev_a, ev_c, ev_per, ev_dir, t_ev, y_ev)
-        self.t, self.y, self.h = t, y, h
-        self.n_accepted += nacc
-        self.n_rejected += nrej
-        self.n_fev += nfev
+        st, t, nout, nev = self._run(dop853.integrate, t_end, t_out, y_out, ev_a, ev_c, ev_per,
+                                     ev_dir, t_ev, y_ev)
+        nacc, nrej, nfev = self._last
         kept = min(nev, t_ev.shape[0])
         return StepResult(st, t, t_out[:nout], y_out[:nout], t_ev[:kept].copy(), y_ev[:kept].copy(),
                           nev, nacc, nrej, nfev)
@@ -160,15 +169,7 @@ class Integrator:
             n = self.n
             empty = self._empty = (np.zeros(0), np.empty((0, n)), np.zeros(n))
         t0, y2, a = empty
-        y = self.y.copy()
-        st, t, h, nacc, nrej, nfev, _, _ = dop853.integrate(
-            self.model, self.p, self.t, y, float(t_end), self.h, self.atol, self.rtol,
-            self.hmax, self.max_steps, t0, y2, a, 0.0, 0.0, 0, t0, y2)
-        self.t, self.y, self.h = t, y, h
-        self.n_accepted += nacc
-        self.n_rejected += nrej
-        self.n_fev += nfev
-        return st
+        return self._run(dop853.integrate, t_end, t0, y2, a, 0.0, 0.0, 0, t0, y2)[0]
 
     def advance_sampled(self, t_end: float, t_out: np.ndarray, event: Event | None,
                         cubic: bool = False):
@@ -189,15 +190,9 @@ class Integrator:
             ev_a, ev_c, ev_per, ev_dir = zero_a, 0.0, 0.0, 0
         else:
             ev_a, ev_c, ev_per, ev_dir = event.a, event.c, event.period, event.direction
-        y = self.y.copy()
         fn = dop853.integrate_cubic_out if cubic else dop853.integrate
-        st, t, h, nacc, nrej, nfev, nout, nev = fn(
-            self.model, self.p, self.t, y, float(t_end), self.h, self.atol, self.rtol,
-            self.hmax, self.max_steps, t_out, y_out, ev_a, ev_c, ev_per, ev_dir, t_ev, y_ev)
-        self.t, self.y, self.h = t, y, h
-        self.n_accepted += nacc
-        self.n_rejected += nrej
-        self.n_fev += nfev
+        st, _, nout, nev = self._run(fn, t_end, t_out, y_out, ev_a, ev_c, ev_per, ev_dir,
+                                     t_ev, y_ev)
         kept = min(nev, cap)
         return st, y_out[:nout], t_ev[:kept], y_ev[:kept], nev
 
