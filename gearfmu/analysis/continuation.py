@@ -311,6 +311,37 @@ def _point(prob, z, J, M, t_prev, s, res, its):
     return BranchPoint(prob.orbit(z, M, res), t, s, its)
 
 
+def _illinois(at, sb: float, fa: float, end: tuple, tol: float, max_iter: int = 80):
+    """Zero of f on the arclength interval (0, sb) by the Illinois variant of regula falsi,
+    with f(0) = fa and ``end = at(sb)`` of opposite signs; ``at(sigma)`` returns a tuple whose
+    last entry is f(sigma). Stops at an exact zero, when the bracket is shorter than `tol`, or
+    after `max_iter` evaluations. Returns the last ``at`` tuple and its sigma."""
+    sa, fb = 0.0, end[-1]
+    best, sig = end, sb
+    side = 0
+    for _ in range(max_iter):
+        sig = (sa * fb - sb * fa) / (fb - fa) if fb != fa else 0.5 * (sa + sb)
+        if not (sa < sig < sb):
+            sig = 0.5 * (sa + sb)
+        best = at(sig)
+        f = best[-1]
+        if f == 0.0:
+            break
+        if (f > 0) == (fb > 0):
+            sb, fb = sig, f
+            if side == -1:
+                fa *= 0.5
+            side = -1
+        else:
+            sa, fa = sig, f
+            if side == 1:
+                fb *= 0.5
+            side = 1
+        if sb - sa < tol:
+            break
+    return best, sig
+
+
 def _locate(prob: _Problem, a: BranchPoint, ds_ab: float, kind: str, opt: ContinuationOptions,
             index: int):
     """Zero of the test function of ``kind`` on the arclength sigma in (0, ds_ab) from point
@@ -329,29 +360,7 @@ def _locate(prob: _Problem, a: BranchPoint, ds_ab: float, kind: str, opt: Contin
     zb, Jb, ob, fb = at(ds_ab)
     if not (np.isfinite(fa) and np.isfinite(fb)) or fa * fb > 0:
         return None
-    sa, sb = 0.0, ds_ab
-    best = (zb, Jb, ob, fb)
-    side = 0
-    for _ in range(80):
-        sig = (sa * fb - sb * fa) / (fb - fa) if fb != fa else 0.5 * (sa + sb)
-        if not (sa < sig < sb):
-            sig = 0.5 * (sa + sb)
-        z, J, orb, f = at(sig)
-        best = (z, J, orb, f)
-        if f == 0.0:
-            break
-        if (f > 0) == (fb > 0):
-            sb, fb = sig, f
-            if side == -1:
-                fa *= 0.5
-            side = -1
-        else:
-            sa, fa = sig, f
-            if side == 1:
-                fb *= 0.5
-            side = 1
-        if sb - sa < opt.locate_tol:
-            break
+    best, _ = _illinois(at, ds_ab, fa, (zb, Jb, ob, fb), opt.locate_tol)
     z, J, orb, f = best
     c = critical_multiplier(kind, orb.multipliers)
     if c is None:
@@ -376,32 +385,10 @@ def _locate_junction(prob, a: BranchPoint, ds_ab, d_ref, shift, opt):
 
     try:
         fa = float(np.dot(d_ref, d_ref))
-        best = at(ds_ab)
-        fb = best[3]
-        sa, sb = 0.0, ds_ab
-        side = 0
-        for _ in range(80):
-            if fa * fb > 0:
-                return None
-            sig = (sa * fb - sb * fa) / (fb - fa) if fb != fa else 0.5 * (sa + sb)
-            if not (sa < sig < sb):
-                sig = 0.5 * (sa + sb)
-            best = at(sig)
-            f = best[3]
-            if f == 0.0:
-                break
-            if (f > 0) == (fb > 0):
-                sb, fb = sig, f
-                if side == -1:
-                    fa *= 0.5
-                side = -1
-            else:
-                sa, fa = sig, f
-                if side == 1:
-                    fb *= 0.5
-                side = 1
-            if sb - sa < opt.locate_tol:
-                break
+        end = at(ds_ab)
+        if fa * end[3] > 0:
+            return None
+        best, sig = _illinois(at, ds_ab, fa, end, opt.locate_tol)
     except ShootingError:
         return None
     z, J, orb, _ = best
