@@ -734,6 +734,7 @@ class _Progress:
         self.last = self.t0
         self.bar = None
         self.done = 0
+        self.first = None      # (time, done) at the first update
         if enabled and sys.stderr.isatty():
             try:
                 from tqdm import tqdm
@@ -750,13 +751,20 @@ class _Progress:
             self.bar.update(done - self.done)
         else:
             now = _time.perf_counter()
+            if self.first is None:
+                # the rate is measured from the first update on: the first step may include
+                # one-off work (numba kernels compiled or loaded) that says nothing of the rest
+                self.first = (now, done)
             if now - self.last >= self.interval:
                 self.last = now
                 el = now - self.t0
                 frac = done / self.total
-                left = el * (1 - frac) / frac if frac > 0 else float("nan")
-                print(f"{self.label}: {100 * frac:5.1f} % (t = {t:.6g} s, {el:.1f} s elapsed, "
-                      f"~{left:.0f} s left)", file=sys.stderr, flush=True)
+                t1, d1 = self.first
+                eta = ""
+                if done > d1 and now > t1:
+                    eta = f", ~{(self.total - done) * (now - t1) / (done - d1):.0f} s left"
+                print(f"{self.label}: {100 * frac:5.1f} % (t = {t:.6g} s, {el:.1f} s elapsed"
+                      f"{eta})", file=sys.stderr, flush=True)
         self.done = done
 
     def close(self, t: float) -> None:

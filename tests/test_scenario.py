@@ -276,3 +276,23 @@ def test_export_ssp_round_trip_and_fmpy_simulation(tmp_path, fmu_dir):
     assert fm.shape == (32,) and np.array_equal(fm["time"], ours.time[:-1])
     for name in ("a.x", "a.v", "b.x", "b.v"):
         assert np.array_equal(fm[name], ours[name][1:]), name   # label shift, then equal
+
+
+def test_progress_estimate_leaves_out_the_first_step(monkeypatch, capsys):
+    """The periodic progress line estimates the time left from the rate since the first
+    update, not since the start: the first macro step of a run can hold seconds of one-off
+    work (numba kernels loaded or compiled). Fake clock: start at 0, first step done at
+    100 s, 10 more steps by 111 s -> 1.1 s per step, 89 steps left -> about 98 s (the rate
+    since the start would say 898 s)."""
+    import gearfmu.scenario as S
+
+    clock = iter([0.0, 100.0, 111.0])
+    monkeypatch.setattr(S._time, "perf_counter", lambda: next(clock))
+    monkeypatch.setattr(S.sys.stderr, "isatty", lambda: False, raising=False)
+    p = S._Progress(True, 100, "run", interval=10.0)
+    p.update(1, 0.01)
+    p.update(11, 0.11)
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert len(lines) == 2
+    assert "left" not in lines[0]
+    assert "~98 s left" in lines[1]
