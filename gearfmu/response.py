@@ -44,6 +44,7 @@ __all__ = [
     "static_mesh_force", "mesh_force_ratio", "MeshForceStats", "mesh_force_stats",
     "Section", "kernel_points", "forcing_period", "stroboscopic_section", "stroboscopic_samples",
     "mesh_angle_section", "hyperplane_section", "kernel_hyperplane", "hermite_section",
+    "fmu_section", "fmu_section_names", "FMU_SECTION_STATES",
     "KINDS", "Classification", "classify", "correlation_dimension",
     "plot_orbits", "plot_time_history", "plot_spectrum", "plot_section", "plot_bifurcation",
 ]
@@ -870,6 +871,58 @@ def _lagrange4(t, y, k, tc):
                 w *= (tc - ti[j]) / (ti[i] - ti[j])
         out = out + w * yi[i]
     return out
+
+
+#: the GearPair6 FMU's section outputs (gearfmu.fmi.gearpair.section_table)
+FMU_SECTION_STATES = ("u1", "v1", "u2", "v2")
+
+
+def fmu_section_names(prefix: str = "") -> list[str]:
+    """The variables to record for :func:`fmu_section` (``prefix`` e.g. ``"gear."``)."""
+    out = [prefix + "n_section"]
+    for suffix in ("", "_prev"):
+        out.append(f"{prefix}t_section{suffix}")
+        out += [f"{prefix}{q}_section{suffix}" for q in FMU_SECTION_STATES]
+    return out
+
+
+def fmu_section(values: Mapping[str, np.ndarray], prefix: str = "") -> tuple[Section, int]:
+    """The Poincare section the GearPair6 FMU reports (crossings of n1 phi1 = 0 mod 2 pi that
+    its integrator locates inside each doStep), from recorded outputs.
+
+    A record point whose ``n_section`` is one more than at the previous point carries a new
+    crossing (``t_section``, ``*_section``), two more two (also ``t_section_prev``,
+    ``*_section_prev``); a larger jump means crossings fell between record points (a
+    communication step much longer than the mesh period, or a record of every k-th step).
+
+    Parameters
+    ----------
+    values : mapping
+        Recorded columns by name (:func:`fmu_section_names`; without the ``*_prev`` columns
+        one crossing per record point is used).
+    prefix : str
+        Component prefix of the names.
+
+    Returns
+    -------
+    (Section, int)
+        The crossings in time order (SI states u1, v1, u2, v2; method ``"event"``) and the
+        number of crossings missed between record points.
+    """
+    col = lambda name: np.asarray(values[prefix + name], dtype=float)  # noqa: E731
+    n = np.rint(col("n_section")).astype(np.int64)
+    dn = np.diff(n)
+    has_prev = prefix + "t_section_prev" in values
+    rows = []                                   # (record index, suffix), in time order
+    for k in np.flatnonzero(dn >= 1) + 1:
+        if dn[k - 1] >= 2 and has_prev:
+            rows.append((k, "_prev"))
+        rows.append((k, ""))
+    missed = int(np.sum(np.maximum(dn - (2 if has_prev else 1), 0)))
+    names = FMU_SECTION_STATES
+    T = np.array([col(f"t_section{s}")[k] for k, s in rows])
+    X = np.array([[col(f"{q}_section{s}")[k] for q in names] for k, s in rows])
+    return Section(T, X.reshape(len(rows), len(names)), names, "event"), missed
 
 
 def hermite_section(t, phi1, omega1, *, n1: int, phase: float = 0.0, states=None, rates=None,

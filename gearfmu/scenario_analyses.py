@@ -115,24 +115,7 @@ def _poincare(result, out_dir, ctx):
 
 
 def _section_outputs(result, pre, t):
-    """The section crossings the GearPair6 FMU reports: a record point whose n_section is one
-    more than at the previous point carries a new crossing (t_section, *_section), two more
-    two (also t_section_prev, *_section_prev). A larger jump means crossings fell between
-    record points (a communication step much longer than the mesh period, or record_every >
-    1): those are counted as missed."""
-    n = np.rint(_col(result, pre, "n_section")).astype(np.int64)
-    dn = np.diff(n)
-    names = ("u1", "v1", "u2", "v2")
-    has_prev = pre + "t_section_prev" in result.values
-    rows = []                                # (record index, suffix), in time order
-    for k in np.flatnonzero(dn >= 1) + 1:
-        if dn[k - 1] >= 2 and has_prev:
-            rows.append((k, "_prev"))
-        rows.append((k, ""))
-    missed = int(np.sum(np.maximum(dn - (2 if has_prev else 1), 0)))
-    T = np.array([_col(result, pre, f"t_section{s}")[k] for k, s in rows])
-    X = np.array([[_col(result, pre, f"{q}_section{s}")[k] for q in names] for k, s in rows])
-    sec = R.Section(T, X.reshape(len(rows), len(names)), names, "event")
+    sec, missed = R.fmu_section(result.values, pre)
     out = {}
     if missed:
         out["missed_crossings"] = missed

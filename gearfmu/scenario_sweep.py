@@ -16,8 +16,9 @@ Two kinds of point function:
   point restores the previous point's serialized system state (``fmi2SerializeFMUstate`` of
   every FMU, so it crosses processes) and changes the parameter on the running system;
   otherwise every point starts fresh with the parameter set at instantiation. The section is
-  the mesh angle n1 phi1 = 0 (mod 2 pi) of the main gear (cubic Hermite crossings of the
-  recorded phi1, omega1; GearPair6), or stroboscopic samples at the mesh period (GearPair5).
+  the mesh angle n1 phi1 = 0 (mod 2 pi) of the main gear (GearPair6: the crossings its FMU
+  reports, :func:`gearfmu.response.fmu_section`, or else cubic Hermite crossings of the
+  recorded phi1, omega1), or stroboscopic samples at the mesh period (GearPair5).
 """
 from __future__ import annotations
 
@@ -49,7 +50,8 @@ class CosimPoint:
         from .cosim.master import System
         from .direct import _defaults
         from .fmi.gearpair import params_from_values
-        from .response import classify, hermite_section, stroboscopic_samples  # noqa: F401
+        from .response import (classify, fmu_section, fmu_section_names,  # noqa: F401
+                               hermite_section, stroboscopic_samples)
         from .scenario import load_scenario
 
         sc = load_scenario(self.scenario, fmu_dir=self.fmu_dir)
@@ -65,9 +67,13 @@ class CosimPoint:
         pre = sc.main + "."
         names = [pre + n for n in ("u1", "v1", "u2", "v2", "w")]
         six = main.model != "GearPair5"
-        if six:
-            names += [pre + "phi1", pre + "omega1"]
         with System(specs, sc.connections, options=sc.master_options(stop=None)) as system:
+            # the FMU's own section outputs (exact at any step) when it has them
+            has_sec = "n_section" in system.components[sc.main].info.variables
+            if six:
+                names += [pre + "phi1", pre + "omega1"]
+                if has_sec:
+                    names += fmu_section_names(pre)
             if not fresh:
                 s = system.deserialize_state(state_in)
                 system.set_state(s)
@@ -78,7 +84,9 @@ class CosimPoint:
             system.step_to(t0 + self.transient + self.window)
             t = rec.time
             X = np.column_stack([rec[n] for n in names[:5]])
-            if six:
+            if six and has_sec:
+                sec, _ = fmu_section({n: rec[n] for n in fmu_section_names(pre)}, pre)
+            elif six:
                 sec = hermite_section(t, rec[pre + "phi1"], rec[pre + "omega1"], n1=P.n1,
                                       states=X, names=("u1", "v1", "u2", "v2", "w"))
             else:
