@@ -364,26 +364,9 @@ class TrainModel:
         :meth:`gearfmu.models.GearPair6.simulate`); returns a
         :class:`gearfmu.models.Solution` whose ``outputs()`` are :data:`TRAIN_OUTPUTS`.
         Raises :class:`BearingContactError` on journal contact."""
-        from .models.gearpair import Solution
-        t0, t1 = map(float, t_span)
-        if not t1 > t0:
-            raise ParameterError("t_span", t_span, "t1 > t0")
-        if t_eval is None:
-            t_eval = np.linspace(t0, t1, 1001 if n_out is None else int(n_out))
-        t_eval = np.asarray(t_eval, dtype=float)
-        kw = {"max_steps": max_steps}
-        if hmax is not None:
-            kw["hmax"] = self.norm.time(hmax)
-        integ = self.integrator(x0, t0, **kw)
-        tau_out = np.clip(self.norm.time(t_eval), integ.t, self.norm.time(t1))
-        r = integ.advance(self.norm.time(t1), tau_out, event)
-        if not r.ok:
-            self._raise(r, integ)
-        x = self.from_kernel(r.y_out)
-        xe = self.from_kernel(r.y_events) if r.y_events.size else np.zeros((0, self.n))
-        return Solution(self, t_eval[: len(x)], x, self.norm.time_si(r.t_events), xe,
-                        {"n_accepted": r.n_accepted, "n_rejected": r.n_rejected,
-                         "n_fev": r.n_fev, "n_events": r.n_events_total})
+        from .models.gearpair import simulate_model
+        return simulate_model(self, x0, t_span, t_eval=t_eval, n_out=n_out, event=event,
+                              max_steps=max_steps, hmax=hmax)
 
     def _raise(self, r, integ):
         t_si = self.norm.time_si(r.t)

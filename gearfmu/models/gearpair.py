@@ -157,6 +157,34 @@ def _mesh_force_series(six, tau, Y, p, out):
             out[k] = K.mesh5(p, tau[k], Y[k])[4]
 
 
+def simulate_model(model, x0, t_span, *, t_eval=None, n_out=None, event=None,
+                   max_steps: int = 50_000_000, hmax=None) -> "Solution":
+    """The ``simulate`` of a kernel model (:class:`GearPair6`, :class:`GearPair5`,
+    :class:`gearfmu.train.ReducedTrain`, ...): one integrator run from SI state ``x0`` over
+    ``t_span`` [s] with outputs at ``t_eval`` (or ``n_out`` equally spaced points) and event
+    crossings; the model supplies ``integrator``, ``norm``, ``from_kernel``, ``n`` and
+    ``_raise`` (its typed error for a failed run)."""
+    t0, t1 = map(float, t_span)
+    if not t1 > t0:
+        raise ParameterError("t_span", t_span, "t1 > t0")
+    if t_eval is None:
+        t_eval = np.linspace(t0, t1, 1001 if n_out is None else int(n_out))
+    t_eval = np.asarray(t_eval, dtype=float)
+    kw = {"max_steps": max_steps}
+    if hmax is not None:
+        kw["hmax"] = model.norm.time(hmax)
+    integ = model.integrator(x0, t0, **kw)
+    tau_out = np.clip(model.norm.time(t_eval), integ.t, model.norm.time(t1))
+    r = integ.advance(model.norm.time(t1), tau_out, event)
+    if not r.ok:
+        model._raise(r, integ)
+    x = model.from_kernel(r.y_out)
+    xe = model.from_kernel(r.y_events) if r.y_events.size else np.zeros((0, model.n))
+    return Solution(model, t_eval[: len(x)], x, model.norm.time_si(r.t_events), xe,
+                    {"n_accepted": r.n_accepted, "n_rejected": r.n_rejected, "n_fev": r.n_fev,
+                     "n_events": r.n_events_total})
+
+
 @dataclass
 class Solution:
     """Result of a simulation, SI: ``t`` [s] (m,), ``x`` (m, n) states named ``names``;
@@ -243,26 +271,8 @@ class GearPairModel:
         (see :meth:`section_event`). Raises :class:`BearingContactError` on journal contact
         and :class:`IntegrationError` on other failures.
         """
-        t0, t1 = map(float, t_span)
-        if not t1 > t0:
-            raise ParameterError("t_span", t_span, "t1 > t0")
-        if t_eval is None:
-            t_eval = np.linspace(t0, t1, 1001 if n_out is None else int(n_out))
-        t_eval = np.asarray(t_eval, dtype=float)
-        kw = {"max_steps": max_steps}
-        if hmax is not None:
-            kw["hmax"] = self.norm.time(hmax)
-        integ = self.integrator(x0, t0, **kw)
-        tau_out = self.norm.time(t_eval)
-        tau_out = np.clip(tau_out, integ.t, self.norm.time(t1))
-        r = integ.advance(self.norm.time(t1), tau_out, event)
-        if not r.ok:
-            self._raise(r, integ)
-        x = self.from_kernel(r.y_out)
-        xe = self.from_kernel(r.y_events) if r.y_events.size else np.zeros((0, self.n))
-        return Solution(self, t_eval[: len(x)], x, self.norm.time_si(r.t_events), xe,
-                        {"n_accepted": r.n_accepted, "n_rejected": r.n_rejected, "n_fev": r.n_fev,
-                         "n_events": r.n_events_total})
+        return simulate_model(self, x0, t_span, t_eval=t_eval, n_out=n_out, event=event,
+                              max_steps=max_steps, hmax=hmax)
 
     def _raise(self, r, integ):
         t_si = self.norm.time_si(r.t)
