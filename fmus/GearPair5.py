@@ -10,7 +10,7 @@ Floquet multipliers through FMI).
 import math
 
 from gearfmu.fmi.gearpair import (GearPairSlave, injection_table, output_table, parameter_table,
-                                  torque_inputs)
+                                  step_statistics_table, torque_inputs)
 from gearfmu.fmi.variables import parameter
 from gearfmu.models.gearpair import STATE5
 from gearfmu.models.gearpair import GearPair5 as _Model
@@ -30,7 +30,9 @@ class GearPair5(GearPairSlave):
     default_experiment = DefaultExperiment(start_time=0.0, stop_time=200 * _TM, step_size=_TM / 16)
     ports = _PORTS
     injectable = True            # x0_* / reset_state: shooting through FMI (gearfmu.analysis.fmi_shooting)
-    variables = (torque_inputs(_P) + output_table(_PORTS) + parameter_table(_P) + (
+    step_statistics = True       # F_mesh_max, F_mesh_min, contact_loss over each step
+    variables = (torque_inputs(_P) + output_table(_PORTS) + step_statistics_table()
+                 + parameter_table(_P) + (
         parameter("omega1", "AngularVelocity", start=round(0.15 * _P.omega0, 6), min=0.0,
                   max=1e5, min_open=True, description="prescribed mean speed of gear 1"),
     ) + injection_table(STATE5))

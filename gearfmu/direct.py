@@ -86,12 +86,12 @@ def run_direct(scenario, *, progress: bool = True):
     keep = grid >= r.start + r.transient - 1e-12 * r.step
     t_eval = grid[keep][:: r.record_every]
     six = gear.model == "GearPair6"
-    # what the GearPair6 FMU reports besides its ports: mesh-force statistics over the last
+    # what the gear FMUs report besides their ports: mesh-force statistics over the last
     # communication step [t_k - h, t_k] (samples at its ends and round(mesh_samples h / T_M)
     # points; direct mode takes T_M at the start speed, the FMU at the speed at the start of
     # each step: the same count while the speed stays within 3 %) and the Poincare section
-    # n1 phi1 = 0 (mod 2 pi) from the integrator's event location
-    stats = six
+    # n1 phi1 = 0 (mod 2 pi) from the integrator's event location (GearPair6)
+    stats = True
     h = r.step
     T_M0 = 2 * np.pi / (P.n1 * om1)
     m = max(1, int(round(int(gvals.get("mesh_samples", 16)) * h / T_M0))) if stats else 1

@@ -119,3 +119,25 @@ def test_section_outputs_in_the_poincare_analysis_count_missed_crossings():
     assert extra == {}
     Rec.values["g.n_section"] = np.array([0, 1, 4, 4, 5])
     assert _section_outputs(Rec, "g.", Rec.time)[1]["missed_crossings"] == 1
+
+
+def test_gearpair5_mesh_force_extremes_equal_the_direct_model_sampled_alike(fmu_path):
+    """GearPair5.fmu at one step per mesh period (prescribed speed, so T_M is exact): its
+    F_mesh_max / F_mesh_min equal the extremes of the direct model's mesh force at the same
+    17 instants of each step (7th-order dense output there; the FMU's cubic Hermite inside
+    the step). Measured: 3.2e-3 of the static force at most (about 9 integrator steps per mesh
+    period, error ~ (omega_M h)^4 / 384), against 5.2e-2 by which 16 samples per mesh period
+    miss the true maximum (256 samples): the interpolation is not what limits the statistic."""
+    from gearfmu.models import GearPair5
+
+    periods = 30
+    r = simulate_fmu(str(fmu_path("GearPair5")), stop_time=periods * TM, output_interval=TM,
+                     output=["F_mesh_max", "F_mesh_min"], start_values={"omega1": OMEGA1})
+    m = GearPair5(P, omega1=OMEGA1)
+    t = (np.arange(periods)[:, None] + np.arange(17)[None, :] / 16) * TM
+    s = m.simulate(m.static_state(), (0, periods * TM), t_eval=t.ravel())
+    F = np.asarray(s["F_mesh"]).reshape(periods, 17)
+    F_static = m.static_tooth_force()
+    np.testing.assert_allclose(r["F_mesh_max"][1:], F.max(axis=1), rtol=0, atol=5e-3 * F_static)
+    np.testing.assert_allclose(r["F_mesh_min"][1:], F.min(axis=1), rtol=0, atol=5e-3 * F_static)
+    assert np.ptp(F) > 0.1 * F_static              # the force does vary over the mesh period

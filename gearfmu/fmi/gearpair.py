@@ -182,7 +182,9 @@ def step_statistics_table() -> tuple:
                description="fraction of those samples with F_mesh <= 0 (teeth apart)"),
         parameter("mesh_samples", "Integer", start=16, min=1, max=4096,
                   description="mesh-force samples per mesh period 2 pi/(n1 omega1) for "
-                              "F_mesh_max, F_mesh_min and contact_loss"),
+                              "F_mesh_max, F_mesh_min and contact_loss (nominal set: 16 "
+                              "samples miss the true peak by up to 5 % of the static force, "
+                              "the cubic interpolation adds at most 0.3 %)"),
     )
 
 
