@@ -22,6 +22,9 @@ from .params import TorqueLaw
 
 __all__ = ["run_direct", "install"]
 
+#: first guess of section crossings per mesh period at the start speed (more: run again)
+_SECTION_ROOM = 1.5
+
 
 def _defaults(model: str) -> dict:
     from .fmi.build import load_definition
@@ -84,7 +87,8 @@ def run_direct(scenario, *, progress: bool = True):
     n = int(round((r.stop - r.start) / r.step))
     grid = r.start + np.arange(n + 1) * r.step
     keep = grid >= r.start + r.transient - 1e-12 * r.step
-    t_eval = grid[keep][:: r.record_every]
+    # the grid points the co-simulation's recorder keeps: k % record_every == 0
+    t_eval = grid[keep & (np.arange(n + 1) % r.record_every == 0)]
     six = gear.model == "GearPair6"
     # what the gear FMUs report besides their ports: mesh-force statistics over the last
     # communication step [t_k - h, t_k] (samples at its ends and round(mesh_samples h / T_M)
@@ -103,10 +107,14 @@ def run_direct(scenario, *, progress: bool = True):
     t_all = np.unique(np.concatenate([t_eval, samples.ravel()]))
     event = None
     if six:
-        cap = int(1.5 * (grid[-1] - r.start) / T_M0) + 100
+        cap = int(_SECTION_ROOM * (grid[-1] - r.start) / T_M0) + 100
         event = model.mesh_section_event(capacity=cap)
     t0 = time.perf_counter()
     sol = model.simulate(x0, (r.start, grid[-1]), t_eval=t_all, event=event)
+    if six and sol.stats["n_events"] > len(sol.t_events):
+        # more crossings than room for them (the speed rose during the run): again, with room
+        event = model.mesh_section_event(capacity=int(1.2 * sol.stats["n_events"]) + 100)
+        sol = model.simulate(x0, (r.start, grid[-1]), t_eval=t_all, event=event)
     wall = time.perf_counter() - t0
     Y = model.to_kernel(sol.x)
     tau = model.norm.time(sol.t)
@@ -153,14 +161,18 @@ def run_direct(scenario, *, progress: bool = True):
     else:
         extra["M1"] = np.array([P.M1(t, om1 * t, om1) for t in t_rec])
         extra["M2"] = np.array([P.M2(t, om2 * t, om2) for t in t_rec])
+    # default: what the FMU's default record holds (its outputs, then the torque inputs)
     record = r.record or (tuple(f"{gear.name}.{p}" for p in PORTS
                                 if six or p not in ("phi1", "phi2", "omega1", "omega2"))
-                          + tuple(f"{gear.name}.{p}" for p in extra if p not in ("M1", "M2")))
+                          + tuple(f"{gear.name}.{p}" for p in extra))
     values = {}
     for name in record:
         comp, var = name.split(".", 1)
         if comp == gear.name and var in extra:
             values[name] = extra[var]
+            continue
+        if comp == gear.name and var in model.state_names and var not in PORTS:
+            values[name] = sol.x[at, model.state_names.index(var)]   # e.g. GearPair5's u1_dot
             continue
         if comp != gear.name or var not in PORTS:
             raise ScenarioValueError(scenario.file, "run.record",

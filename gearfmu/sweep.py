@@ -425,13 +425,13 @@ def _execute_chain(point, tasks, state_in, initial_state, on_failure, classify_o
     """Run consecutive points ``tasks = [(index, value), ...]`` of one branch in this task,
     each continuing from the previous one (after a failure from the last good state or the
     initial state, as the client would do); stops after an "interrupted" point. Returns
-    ``[(index, value, fallback, outcome), ...]``."""
+    ``[(index, value, outcome), ...]``."""
     out = []
     state = state_in
     for i, v in tasks:
         fb = state if on_failure == "last_good" else initial_state
         o = _execute(point, v, state, fb, classify_options)
-        out.append((i, v, fb, o))
+        out.append((i, v, o))
         if o["status"] == "interrupted":
             break
         state = o["state"]
@@ -609,8 +609,9 @@ class _Plan:
         self.records[(branch, index)] = rec
         if self.sweep.continuation:
             self.state[branch] = rec.state
-        tot, cnt = self.busy.get(branch, (0.0, 0))
-        self.busy[branch] = (tot + rec.elapsed, cnt + 1)
+        if rec.ok and rec.elapsed > 0:   # a failed point's time says little of the next ones
+            tot, cnt = self.busy.get(branch, (0.0, 0))
+            self.busy[branch] = (tot + rec.elapsed, cnt + 1)
         return rec
 
     def next_task(self, branch, task_seconds: float = 0.0):
@@ -837,12 +838,11 @@ def run_sweeps(sweeps: Sequence[Sweep], *, scheduler=None, resume: bool = True, 
                         submit(j, plans[j].next_task(branch, task_seconds))
                         continue
                     i, v = tasks[0]
-                    outcomes = [(i, v, fb, {"status": "failed",
-                                            "error": f"{type(exc).__name__}: {exc}",
-                                            "state": fb})]
+                    outcomes = [(i, v, {"status": "failed",
+                                        "error": f"{type(exc).__name__}: {exc}", "state": fb})]
                 recs = []
                 try:
-                    for i, v, _, outcome in outcomes:
+                    for i, v, outcome in outcomes:
                         if outcome["status"] == "interrupted":
                             raise KeyboardInterrupt(f"point {branch}[{i}] = {v!r}: "
                                                     f"{outcome.get('error', '')}")

@@ -55,7 +55,7 @@ def env(fmu_path, tmp_path_factory):
 
 
 def _run(env, name, *, mode="cosim", step, stop, system=COUPLED, algorithm="gauss-seidel",
-         record=("gear.omega1", "gear.u1"), gear_extra="", max_rejections=4):
+         record=("gear.omega1", "gear.u1"), gear_extra="", max_rejections=4, run_extra=""):
     from gearfmu.scenario import load_scenario, run_scenario
 
     f = env["fmus"]
@@ -80,6 +80,7 @@ stop = {stop!r}
 step = {step!r}
 algorithm = "{algorithm}"
 max_rejections = {max_rejections}
+{run_extra}
 {rec}
 '''
     d = env["dir"]
@@ -201,3 +202,43 @@ def test_rollback_recovers_from_discarded_first_step(env):
     with pytest.raises(StepRejectedError) as ei:
         _run(env, "no-rollback", step=H, max_rejections=0, **kw)
     assert ei.value.component == "gear" and ei.value.time == 0.0
+
+
+def test_direct_mode_records_the_points_the_cosimulation_records(env):
+    """record_every = 3 with a transient of 4 steps: the co-simulation's recorder keeps the
+    grid points k % 3 == 0 from the transient on (k = 6, 9, ...), and direct mode the same
+    ones, with the same step-statistics and section columns (constant torques: equal to
+    integration accuracy)."""
+    kw = dict(step=TM, stop=40 * TM, system=CONSTANT, record=None,
+              run_extra=f"transient = {4 * TM!r}\nrecord_every = 3")
+    a = _run(env, "every-cosim", **kw)
+    b = _run(env, "every-direct", mode="direct", **kw)
+    np.testing.assert_allclose(a.time, np.arange(6, 41, 3) * TM, rtol=0, atol=1e-12 * TM)
+    np.testing.assert_allclose(b.time, a.time, rtol=0, atol=1e-12 * TM)
+    assert set(a.names) == set(b.names)
+    F = P.M1.M0 / P.R1
+    for name in ("gear.u1", "gear.v1", "gear.u1_section", "gear.v1_section_prev"):
+        np.testing.assert_allclose(a[name], b[name], rtol=0, atol=1e-6 * CR, err_msg=name)
+    for name in ("gear.F_mesh_max", "gear.F_mesh_min"):
+        np.testing.assert_allclose(a[name], b[name], rtol=0, atol=2e-3 * F, err_msg=name)
+    np.testing.assert_array_equal(a["gear.n_section"], b["gear.n_section"])
+
+
+def test_direct_mode_section_survives_more_crossings_than_planned(env, monkeypatch):
+    """Direct mode plans room for 1.5 section crossings per mesh period at the start speed;
+    a run whose speed rises beyond that (a run-up) has more. With the room cut to 0.2 per
+    period (monkeypatched) the crossings of a steady run overflow it: the count must still
+    follow the mesh angle, n_section = floor(n1 phi1 / 2 pi), to the end, and the crossings
+    must equal those of a run with room enough."""
+    import gearfmu.direct as direct_mod
+
+    kw = dict(mode="direct", step=TM, stop=600 * TM, system=CONSTANT,
+              record=("gear.phi1", "gear.n_section", "gear.t_section", "gear.u1_section"))
+    ref = _run(env, "room-direct", **kw)
+    monkeypatch.setattr(direct_mod, "_SECTION_ROOM", 0.2)
+    r = _run(env, "overflow-direct", **kw)
+    n = r["gear.n_section"]
+    assert n[-1] > 0.2 * 600 + 100
+    np.testing.assert_array_equal(n, np.floor(P.n1 * r["gear.phi1"] / (2 * math.pi)))
+    for name in ("gear.n_section", "gear.t_section", "gear.u1_section"):
+        np.testing.assert_array_equal(r[name], ref[name])

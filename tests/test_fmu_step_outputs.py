@@ -141,3 +141,35 @@ def test_gearpair5_mesh_force_extremes_equal_the_direct_model_sampled_alike(fmu_
     np.testing.assert_allclose(r["F_mesh_max"][1:], F.max(axis=1), rtol=0, atol=5e-3 * F_static)
     np.testing.assert_allclose(r["F_mesh_min"][1:], F.min(axis=1), rtol=0, atol=5e-3 * F_static)
     assert np.ptp(F) > 0.1 * F_static              # the force does vary over the mesh period
+
+
+def test_step_statistics_after_a_state_injection_start_from_the_injected_state():
+    """GearPair5 with a rising edge of reset_state: the step's F_mesh_max / F_mesh_min come
+    from the injected state and the step's end (a step of T_M/64 holds no inner sample), not
+    from the force of the state before the injection."""
+    import math as _m
+
+    from gearfmu.fmi.build import load_definition
+    from gearfmu.models import GearPair5
+
+    cls = load_definition("GearPair5")
+    g = cls(instance_name="g")
+    g.setup_experiment(0.0)
+    g.enter_initialization_mode()
+    g.omega1 = OMEGA1
+    g.exit_initialization_mode()
+    h = TM / 64
+    g.do_step(0.0, h)
+    m = GearPair5(P, omega1=OMEGA1)
+    x0 = m.static_state()
+    x0[m.state_names.index("w")] *= 0.2                  # a much smaller mesh deflection
+    for name, value in zip(m.state_names, x0):
+        setattr(g, f"x0_{name}", float(value))
+    F_before = g.F_mesh
+    g.reset_state = True
+    assert g.do_step(h, h) is True
+    F_inj = float(m.outputs(h, x0[None, :])["F_mesh"][0])
+    assert abs(F_inj - F_before) > 0.5 * abs(F_before)   # the injection changes the force
+    assert g.F_mesh_max == pytest.approx(max(F_inj, g.F_mesh), rel=1e-9)
+    assert g.F_mesh_min == pytest.approx(min(F_inj, g.F_mesh), rel=1e-9)
+    assert _m.isfinite(g.contact_loss)

@@ -368,3 +368,10 @@ def test_points_per_task_follow_the_measured_point_time(tmp_path):
     assert len(tasks) == 10 and len(plan.pending["up"]) == 30 and s_in == 0.3
     plan.give_back("up", tasks)
     assert len(plan.pending["up"]) == 40 and plan.segment("up", 1.0) == 1
+    # a failed (or killed: no time) point is not timed: it must not make the next task
+    # take the rest of the branch
+    plan2 = _Plan(sw, resume=False, retry_failed=False)
+    _, tasks, _, fb = plan2.next_task("up", 1.0)
+    i, v = tasks[0]
+    plan2.finish("up", i, v, {"status": "failed", "error": "KilledWorker: ...", "state": fb})
+    assert plan2.segment("up", 1.0) == 1

@@ -354,6 +354,7 @@ class GearPairSlave(FmuSlave):
                 self.y = m.to_kernel(x0)
                 self.tau = m.norm.time(t)
                 self.h = 0.0
+                self._update_outputs()   # the step statistics start from the injected state
             self.reset_seen = flag
         if not (math.isfinite(self.M1) and math.isfinite(self.M2)):
             raise StepDiscard(f"non-finite torque input M1 = {self.M1!r}, M2 = {self.M2!r}")
@@ -397,9 +398,9 @@ class GearPairSlave(FmuSlave):
         self.y, self.tau, self.h = integ.y, integ.t, integ.h
         self._update_outputs()
         if self.step_statistics or self.section_outputs:
-            self._step_outputs(r, tau_s, F_start)
+            self._step_outputs(r, tau_s, F_start, h)
 
-    def _step_outputs(self, r, tau_s, F_start: float) -> None:
+    def _step_outputs(self, r, tau_s, F_start: float, h: float) -> None:
         """F_mesh_max / F_mesh_min / contact_loss from the step's samples, and the section
         outputs from its event crossings (`r`: what advance_sampled returned, or None)."""
         m = self._model
@@ -415,6 +416,11 @@ class GearPairSlave(FmuSlave):
             self.contact_loss = sum(1 for f in F if f <= 0.0) / len(F)
         if self.section_outputs and r is not None and r[4]:
             _, _, t_ev, y_ev, n_ev = r
+            if n_ev > len(t_ev):
+                # more crossings than the capacity planned from the speed at the start of the
+                # step (a strong acceleration): the master retries with shorter steps
+                raise StepDiscard(f"{n_ev} section crossings in one step of {h!r} s (room "
+                                  f"for {len(t_ev)}): use a shorter communication step")
             self.n_section += int(n_ev)
             idx = self._section_index
             if len(t_ev) >= 2:
