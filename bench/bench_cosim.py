@@ -149,16 +149,20 @@ def bench_cosim(args, tmp):
                  (f"{_label(F)}, max_rejections = 0", dict(frac=F, max_rej=0)),
                  (f"{_label(F)}, Jacobi", dict(frac=F, algorithm="jacobi"))]
         cases += [(_label(f), dict(frac=f)) for f in (2 * F, 4 * F, 16 * F)]
-        rows = []
-        for label, kw in cases:
-            sc = scen(f"cosim-{kw['frac']}-{kw.get('max_rej', 4)}-{kw.get('algorithm', 'gs')}",
-                      mode="cosim", **kw)
-            best = None
-            for _ in range(args.repeat):
+        scs = [scen(f"cosim-{kw['frac']}-{kw.get('max_rej', 4)}-{kw.get('algorithm', 'gs')}",
+                    mode="cosim", **kw) for _, kw in cases]
+        best = [None] * len(cases)
+        # rounds over all cases (and direct mode again), best per case: a passing load on the
+        # machine then affects one round of every case, not all runs of one case
+        for _ in range(args.repeat):
+            for k, sc in enumerate(scs):
                 w, r = run(sc, "cosim")
-                if best is None or r.summary["step_time_s"] < best[1].summary["step_time_s"]:
-                    best = (w, r)
-            rows.append((label, kw, best))
+                if best[k] is None or r.summary["step_time_s"] < best[k][1].summary["step_time_s"]:
+                    best[k] = (w, r)
+            w, r = run(sd, "direct")
+            if r.summary["wall_time_s"] < best_d[1].summary["wall_time_s"]:
+                best_d = (w, r)
+        rows = [(label, kw, b) for (label, kw), b in zip(cases, best)]
     finally:
         set_direct_runner(None)
 
@@ -215,8 +219,8 @@ def report_cosim(res, repeat):
     wd, rd = res["direct"]
     d_int = rd.summary["wall_time_s"]
     print(f"\nPart 1: motor + GearPair6 + load, Omega1 = {OMEGA1}, constant torques, {Np} mesh "
-          f"periods (last 200 recorded), Gauss-Seidel unless noted; best of {repeat} "
-          "(direct: best of 3).")
+          f"periods (last 200 recorded), Gauss-Seidel unless noted; best of {repeat} rounds "
+          f"over all cases (direct: best of {repeat + 3}).")
     print("'stepping' = co-simulation macro steps incl. recording (summary step_time_s); "
           "direct = the monolithic simulate (summary wall_time_s);")
     print("'run_scenario' = the whole call (FMU instantiation, files, output evaluation).")
@@ -443,7 +447,8 @@ def report_sweep(values, points, out):
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--periods", type=int, default=1000, help="mesh periods (1000)")
-    ap.add_argument("--repeat", type=int, default=2, help="co-simulation runs per case, best kept (2)")
+    ap.add_argument("--repeat", type=int, default=3,
+                    help="rounds of co-simulation runs over all cases, best kept per case (3)")
     ap.add_argument("--fmu-dir", default=None,
                     help="take the FMUs from here (default: build the current tree into a "
                          "temporary directory)")
