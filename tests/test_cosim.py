@@ -392,6 +392,45 @@ def test_one_get_and_one_set_per_fmu_per_step(fmus):
         assert counts == {"a.get": 50, "a.set": 50, "b.get": 50, "b.set": 50}, alg
 
 
+def test_inputs_unchanged_since_the_last_set_are_not_sent_again(fmus):
+    """An FMU whose inputs do not change (ToyGain h fed by ToyGain g, whose own input keeps
+    its start value) gets no fmi2SetReal while stepping; the coupled oscillators (inputs
+    change every step) get one per step. A rollback restores FMU states, which bring their
+    own input values: then the inputs are sent again, once per restore, and the results equal
+    those of a run that saves before every step (checkpoint_interval = 1)."""
+    counts = {}
+
+    def counting(name, fn):
+        def wrapped(*args):
+            counts[name] = counts.get(name, 0) + 1
+            return fn(*args)
+        wrapped.restype = fn.restype
+        return wrapped
+
+    comps = {**oscillators(fmus, h_max=0.25, h_max_from=3.3),
+             "g": (fmus["ToyGain"], dict(k=2.0, b=0.5)), "h": (fmus["ToyGain"], dict(k=-1.0))}
+    conns = COUPLED + ["g.y -> h.u"]
+    runs = {}
+    for interval in (1, 32):
+        opts = MasterOptions(step=0.5, checkpoint_interval=interval)
+        with System(comps, conns, options=opts) as s:
+            for n, c in s.components.items():
+                fns = c.fmu._functions
+                fns["fmi2SetReal"] = counting(f"{n}.set", fns["fmi2SetReal"])
+            rec = s.recorder(RECORD + ["h.y"])
+            counts.clear()
+            s.step_to(3.0)                       # no rejection yet: 6 steps
+            # h once: adding the recorder rebuilt the exchange plan, which forgets what was sent
+            assert counts == {"a.set": 6, "b.set": 6, "h.set": 1}, counts
+            counts.clear()
+            s.step_to(8.0)                       # 9 rejections (from 3.5 s on)
+            assert s.stats.rejections == 9
+            assert counts["h.set"] == 9, counts  # once after each restore
+            runs[interval] = rec.recording()
+    assert np.array_equal(runs[1].values, runs[32].values)
+    assert np.all(runs[1]["h.y"] == -(2.0 * 0.0 + 0.5))      # h.y = -g.y, g.u = 0
+
+
 # ---------------------------------------------------------------------- configuration
 def test_configuration_errors(fmus):
     osc = fmus["ToyOscillator"]

@@ -120,7 +120,9 @@ class Component:
             self.parameters[pname] = info.coerce(var, value, where)
         self._reads_full = []  # (getter, name, vr array, n, value array)
         self._reads_min = []   # the same for the coupling outputs only
-        self._writes = []  # (setter, vr array, n, value array, numpy view, source index, vector)
+        self._writes = []  # (setter, vr array, n, value array, numpy view, source index, vector,
+        #                     values sent last)
+        self._sent = False
 
     # ------------------------------------------------------------------ helpers
     def recent_log(self, n: int = 5) -> list[str]:
@@ -195,6 +197,7 @@ class Component:
 
     def set_values(self, values: dict, t) -> None:
         """Set typed values by variable name (not batched: parameters, rare updates)."""
+        self._sent = False
         by_type: dict[str, tuple[list, list]] = {}
         for pname, value in values.items():
             var = self.info.variables[pname]
@@ -259,6 +262,7 @@ class Component:
         return self.call("fmi2GetFMUstate", t, self.fmu.getFMUstate)
 
     def set_state(self, state, t) -> None:
+        self._sent = False  # the restored state brings its own input values
         self.call("fmi2SetFMUstate", t, self.fmu.setFMUstate, state)
 
     def free_state(self, state) -> None:
@@ -317,7 +321,9 @@ class Component:
             view = np.zeros(n, dtype=dt)
             buf = (ct * n).from_buffer(view)
             self._writes.append((_c_function(f, setter), setter, (ctypes.c_uint * n)(*vrs), n, buf,
-                                 view, np.asarray(src, dtype=np.intp), vectors[t_name]))
+                                 view, np.asarray(src, dtype=np.intp), vectors[t_name],
+                                 np.zeros(n, dtype=dt)))
+        self._sent = False  # whether the last values sent are known (see write)
 
     def read(self, t, full: bool = True) -> None:
         """One ``fmi2Get<T>`` per type into the master's vectors (`full`: also the
@@ -334,18 +340,28 @@ class Component:
         self.exchange_time += _time.perf_counter() - t1
 
     def write(self, t) -> None:
-        """One ``fmi2Set<T>`` per type from the master's vectors."""
+        """One ``fmi2Set<T>`` per type from the master's vectors, skipped when the inputs of
+        that type are bit for bit those sent last (an FMU's inputs keep their values; e.g.
+        a constant torque is sent once). Anything that may change the FMU's inputs behind
+        the master's back (an FMU state restored, values set by name) forgets what was sent."""
         c = self.fmu.component
         t1 = _time.perf_counter()
+        sent = self._sent
         try:
-            for fn, name, vr, n, buf, view, src, vec in self._writes:
+            for fn, name, vr, n, buf, view, src, vec, last in self._writes:
                 np.take(vec, src, out=view)
+                if sent and np.array_equal(view, last):
+                    continue
                 status = fn(c, vr, n, buf)
                 if status > 1:
                     raise FMICallException(name, status)
+                last[:] = view
         except FMICallException as e:
+            self._sent = False
             raise self.error(name, e.status, t) from None
+        self._sent = True
         self.exchange_time += _time.perf_counter() - t1
+
 
     def do_step(self, t: float, h: float, no_set_prior: bool) -> int:
         """``fmi2DoStep(t, h)``; returns 0 (OK/Warning) or 2 (Discard), raises otherwise."""
