@@ -133,6 +133,29 @@ def bench_cosim(args, tmp):
         return time.perf_counter() - t0, r
 
     F = _default_fraction(TM)
+    # the body of the gear's doStep (integration, section events, mesh-force samples) on the
+    # same steps, in this process before the FMU runs: the FMU definition's class stepped
+    # directly, no FMU
+    from gearfmu.fmi.build import load_definition
+    cls = load_definition("GearPair6")
+    omega1_start = OMEGA1 * 4176.36358875631
+    h = TM / F
+    n = Np * F
+    best_adv = math.inf
+    for _ in range(3):
+        slave = cls(instance_name="bench")
+        slave.setup_experiment(0.0)
+        slave.enter_initialization_mode()
+        slave.omega1_start = omega1_start
+        slave.M1, slave.M2 = _M10, _M20
+        slave.exit_initialization_mode()
+        t = 0.0
+        t0 = time.perf_counter()
+        for k in range(n):
+            t_next = (k + 1) * h
+            slave.step(t, t_next - t)
+            t = t_next
+        best_adv = min(best_adv, time.perf_counter() - t0)
     direct.install()
     try:
         sd = scen("direct", mode="direct", frac=F)
@@ -166,28 +189,6 @@ def bench_cosim(args, tmp):
     finally:
         set_direct_runner(None)
 
-    # the body of the gear's doStep (integration, section events, mesh-force samples) on the
-    # same steps, in this process: the FMU definition's class stepped directly, no FMU
-    from gearfmu.fmi.build import load_definition
-    cls = load_definition("GearPair6")
-    g = load_scenario(tmp / f"cosim-{F}-4-gs.toml").fmus["gear"]
-    h = TM / F
-    n = Np * F
-    best_adv = math.inf
-    for _ in range(3):
-        slave = cls(instance_name="bench")
-        slave.setup_experiment(0.0)
-        slave.enter_initialization_mode()
-        slave.omega1_start = float(g.parameters["omega1_start"])
-        slave.M1, slave.M2 = _M10, _M20
-        slave.exit_initialization_mode()
-        t = 0.0
-        t0 = time.perf_counter()
-        for k in range(n):
-            t_next = (k + 1) * h
-            slave.step(t, t_next - t)
-            t = t_next
-        best_adv = min(best_adv, time.perf_counter() - t0)
 
     # what the master does before every macro step when rollback is possible: save the state
     # of every FMU (and free it after the step), timed directly on the running system

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import ctypes
 import logging
+import operator
 import os
 import time as _time
 from collections import deque
@@ -120,8 +121,7 @@ class Component:
             self.parameters[pname] = info.coerce(var, value, where)
         self._reads_full = []  # (getter, name, vr array, n, value array)
         self._reads_min = []   # the same for the coupling outputs only
-        self._writes = []  # (setter, vr array, n, value array, numpy view, source index, vector,
-        #                     values sent last)
+        self._writes = []  # [setter, name, vr array, n, value array, picker, vector, values sent last]
         self._sent = False
 
     # ------------------------------------------------------------------ helpers
@@ -318,11 +318,11 @@ class Component:
             if n == 0:
                 continue
             ct, dt, _, setter = _CTYPES[t_name]
-            view = np.zeros(n, dtype=dt)
-            buf = (ct * n).from_buffer(view)
-            self._writes.append((_c_function(f, setter), setter, (ctypes.c_uint * n)(*vrs), n, buf,
-                                 view, np.asarray(src, dtype=np.intp), vectors[t_name],
-                                 np.zeros(n, dtype=dt)))
+            buf = (ct * n)()
+            src = [int(i) for i in src]
+            pick = operator.itemgetter(*src) if n > 1 else (lambda v, i=src[0]: (v[i],))
+            self._writes.append([_c_function(f, setter), setter, (ctypes.c_uint * n)(*vrs), n,
+                                 buf, pick, vectors[t_name], None])
         self._sent = False  # whether the last values sent are known (see write)
 
     def read(self, t, full: bool = True) -> None:
@@ -341,21 +341,23 @@ class Component:
 
     def write(self, t) -> None:
         """One ``fmi2Set<T>`` per type from the master's vectors, skipped when the inputs of
-        that type are bit for bit those sent last (an FMU's inputs keep their values; e.g.
+        that type equal those sent last (an FMU's inputs keep their values; e.g.
         a constant torque is sent once). Anything that may change the FMU's inputs behind
         the master's back (an FMU state restored, values set by name) forgets what was sent."""
         c = self.fmu.component
         t1 = _time.perf_counter()
         sent = self._sent
         try:
-            for fn, name, vr, n, buf, view, src, vec, last in self._writes:
-                np.take(vec, src, out=view)
-                if sent and np.array_equal(view, last):
+            for w in self._writes:
+                fn, name, vr, n, buf, pick, vec, last = w
+                values = pick(vec)
+                if sent and values == last:
                     continue
+                buf[:] = values
                 status = fn(c, vr, n, buf)
                 if status > 1:
                     raise FMICallException(name, status)
-                last[:] = view
+                w[7] = values
         except FMICallException as e:
             self._sent = False
             raise self.error(name, e.status, t) from None
