@@ -19,7 +19,7 @@ zero-order hold is exact, so these give the same motion), and where the time goe
 ``summary["fmus"]`` (per-FMU doStep and get/set times) plus the gear's doStep body run
 in-process on the same steps (integration, section events, mesh-force samples).
 
-Part 2 (best of ``--sweep-repeat`` runs per cluster size). ``run_sweep`` with
+Part 2 (best of ``--sweep-repeat`` rounds over every case on both clusters). ``run_sweep`` with
 :class:`gearfmu.sweep.GearPair5Point` over ``--sweep-values``
 Omega1 values from 0.05 to 0.3, directions up and down (two continuation chains),
 ``resume=False``, on a ``LocalCluster(n_workers=1)`` against ``n_workers=2`` (processes, one
@@ -351,18 +351,25 @@ def bench_sweep(args, tmp):
         res = case(d, "synchronous")
         out[(0, label)] = dict(wall=time.perf_counter() - t1, res=res,
                                busy=sum(r.elapsed for r in res.records), n=len(res.records))
-    for nw in (1, 2):
-        t0 = time.perf_counter()
-        cluster = LocalCluster(n_workers=nw, threads_per_worker=1, processes=True,
-                               dashboard_address=":0", silence_logs=logging.ERROR)
-        client = Client(cluster)
-        try:
+    # both clusters at once, and rounds over (case, cluster): a passing load on the machine
+    # then hits a run of each, not all runs of one cluster size (idle clusters cost ~4 % of a
+    # core each)
+    clusters, start = {}, {}
+    try:
+        for nw in (1, 2):
+            t0 = time.perf_counter()
+            cluster = LocalCluster(n_workers=nw, threads_per_worker=1, processes=True,
+                                   dashboard_address=":0", silence_logs=logging.ERROR)
+            client = Client(cluster)
+            clusters[nw] = (cluster, client)
             client.run(_warm_worker)
-            start = time.perf_counter() - t0
+            start[nw] = time.perf_counter() - t0
+        best = {}
+        for _ in range(args.sweep_repeat):
             for k, (label, case) in enumerate(cases.items()):
-                d = tmp / f"sweep-{nw}-{k}"
-                best = None
-                for _ in range(args.sweep_repeat):
+                for nw in (1, 2):
+                    client = clusters[nw][1]
+                    d = tmp / f"sweep-{nw}-{k}"
                     cpu0 = client.run(time.process_time)
                     c0 = time.process_time()
                     t1 = time.perf_counter()
@@ -370,11 +377,15 @@ def bench_sweep(args, tmp):
                     wall = time.perf_counter() - t1
                     c1 = time.process_time()
                     cpu1 = client.run(time.process_time)
-                    if best is None or wall < best[0]:
+                    if (nw, label) not in best or wall < best[nw, label][0]:
                         # CPU the workers got: 1 per worker = a core each for the whole run
-                        best = (wall, res, [(cpu1[q] - cpu0[q]) / wall for q in cpu0],
-                                (c1 - c0) / wall)
-                wall, res, wcpu, ccpu = best
+                        best[nw, label] = (wall, res, [(cpu1[q] - cpu0[q]) / wall for q in cpu0],
+                                           (c1 - c0) / wall)
+        for k, (label, case) in enumerate(cases.items()):
+            for nw in (1, 2):
+                client = clusters[nw][1]
+                d = tmp / f"sweep-{nw}-{k}"
+                wall, res, wcpu, ccpu = best[nw, label]
                 # the serial tail: tables and diagram of the finished sweep (resume = reuse
                 # every stored point; nothing is computed, no task is submitted)
                 t2 = time.perf_counter()
@@ -382,12 +393,13 @@ def bench_sweep(args, tmp):
                 tail = time.perf_counter() - t2
                 branch_busy = {b: sum(r.elapsed for r in res.records if r.branch == b)
                                for b in ("up", "down")}
-                out[(nw, label)] = dict(wall=wall, start=start, res=res, tail=tail, wcpu=wcpu,
-                                        ccpu=ccpu, load=os.getloadavg()[0],
+                out[(nw, label)] = dict(wall=wall, start=start[nw], res=res, tail=tail,
+                                        wcpu=wcpu, ccpu=ccpu, load=os.getloadavg()[0],
                                         busy=sum(r.elapsed for r in res.records),
                                         branch_busy=branch_busy, n=len(res.records),
                                         failed=sum(not r.ok for r in res.records))
-        finally:
+    finally:
+        for cluster, client in clusters.values():
             client.close()
             cluster.close()
     return values, cases, out
@@ -422,6 +434,12 @@ def report_sweep(values, points, out):
         print(f"{label:28s} {a['n']:6d} {z['wall']:9.2f}s {a['wall']:8.2f}s {b['wall']:9.2f}s {sp:8.2f}x "
               f"{a['busy']:7.2f}s {o1:6.1f} | {o2:5.1f} ms {a['failed']:6d} {str(same):>11s} "
               f"{a['tail']:5.2f}s {(a['wall'] - a['tail']) / (b['wall'] - b['tail']):16.2f}x")
+    print("\nthe point functions' own times in each run (busy, s): with 2 workers both cores "
+          "compute at once, and on this VM each point then takes longer (shared core "
+          "resources), which no scheduling recovers:")
+    for label in points:
+        print(f"  {label:28s} 1 worker {out[(1, label)]['busy']:.2f} s, 2 workers "
+              f"{out[(2, label)]['busy']:.2f} s ({out[(2, label)]['busy'] / out[(1, label)]['busy']:.2f}x)")
     print("\nthe chains bound the speed-up: the two branches are sequential chains of "
           "different length, so 2 workers cannot beat (busy of both) / (busy of the longer) "
           "(1 worker's point times):")

@@ -725,17 +725,21 @@ def _write_outputs(plan: _Plan, n_computed: int, complete: bool) -> SweepResult:
     header = list(rows[0].keys()) if rows else [sw.parameter, "branch", "index", "status", "classification"]
     table = out / "sweep.csv"
     _write_csv(table, rows, header)
-    prow = []
     dmax = max((r.points.shape[1] for r in recs if r.points is not None and r.points.ndim == 2), default=0)
+    # one line per Poincare point, written directly (repr: shortest round-trip floats); the
+    # csv module's per-row dicts made this the slowest table of the serial tail
+    lines = [",".join([sw.parameter, "branch", "index", "k"] + [f"x{j}" for j in range(dmax)])]
     for r in recs:
         if r.points is None:
             continue
-        for k, p in enumerate(np.atleast_2d(r.points)):
-            row = {sw.parameter: r.value, "branch": r.branch, "index": r.index, "k": k}
-            row.update({f"x{j}": (repr(float(p[j])) if j < p.size else "") for j in range(dmax)})
-            prow.append(row)
+        head = f"{r.value!r},{r.branch},{r.index},"
+        for k, p in enumerate(np.atleast_2d(r.points).tolist()):
+            cells = [repr(x) for x in p] + [""] * (dmax - len(p))
+            lines.append(head + str(k) + ("," + ",".join(cells) if dmax else ""))
     ppath = out / "poincare.csv"
-    _write_csv(ppath, prow, [sw.parameter, "branch", "index", "k"] + [f"x{j}" for j in range(dmax)])
+    tmp = ppath.with_name(f".tmp-{ppath.name}")
+    tmp.write_text("\n".join(lines) + "\n")
+    os.replace(tmp, ppath)
     fig_path = out / "bifurcation.png"
     try:
         from .response import plot_bifurcation
