@@ -472,8 +472,8 @@ def main(argv=None) -> int:
                     help="take the FMUs from here (default: build the current tree into a "
                          "temporary directory)")
     ap.add_argument("--sweep-values", type=int, default=16, help="Omega1 values of the sweep (16)")
-    ap.add_argument("--sweep-repeat", type=int, default=3,
-                    help="runs of each sweep per cluster size, best kept (3)")
+    ap.add_argument("--sweep-repeat", type=int, default=5,
+                    help="rounds over every sweep on both clusters, best kept (5)")
     ap.add_argument("--no-sweep", action="store_true", help="skip part 2")
     ap.add_argument("--no-cosim", action="store_true", help="skip part 1")
     args = ap.parse_args(argv)
