@@ -153,8 +153,9 @@ def _mesh_force(result, out_dir, ctx):
                    min_over_static=float(Fmin.min() / static),
                    contact_loss_fraction=float(np.mean(_col(result, pre, "contact_loss"))),
                    extrema="F_mesh_max / F_mesh_min outputs: samples inside every step")
-        series = {"max over the step": Fmax / static, "F_mesh / static": F / static,
-                  "min over the step": Fmin / static}
+        series = {"F_mesh / static: max over each step": Fmax / static,
+                  "F_mesh / static at the step ends": F / static,
+                  "F_mesh / static: min over each step": Fmin / static}
     R.plot_time_history(result.time, series, path=out_dir / "mesh_force.png")
     return {"mesh_force": out}
 
