@@ -95,15 +95,13 @@ def run_direct(scenario, *, progress: bool = True):
     # points; direct mode takes T_M at the start speed, the FMU at the speed at the start of
     # each step: the same count while the speed stays within 3 %) and the Poincare section
     # n1 phi1 = 0 (mod 2 pi) from the integrator's event location (GearPair6)
-    stats = True
     h = r.step
     T_M0 = 2 * np.pi / (P.n1 * om1)
-    m = max(1, int(round(int(gvals.get("mesh_samples", 16)) * h / T_M0))) if stats else 1
+    m = max(1, int(round(int(gvals.get("mesh_samples", 16)) * h / T_M0)))
     starts = t_eval - h
-    samples = (starts[:, None] + h * np.arange(m + 1)[None, :] / m) if stats else t_eval[:, None]
-    if stats:
-        samples[:, -1] = t_eval
-        samples = samples[starts >= r.start - 1e-12 * h]
+    samples = starts[:, None] + h * np.arange(m + 1)[None, :] / m
+    samples[:, -1] = t_eval
+    samples = samples[starts >= r.start - 1e-12 * h]
     t_all = np.unique(np.concatenate([t_eval, samples.ravel()]))
     event = None
     if six:
@@ -127,16 +125,15 @@ def run_direct(scenario, *, progress: bool = True):
     at = np.searchsorted(sol.t, t_eval)
     cols = cols_all[at]
     extra = {}
-    if stats:
-        F_all = cols_all[:, PORTS.index("F_mesh")]
-        F_max, F_min, loss = (cols[:, PORTS.index("F_mesh")].copy() for _ in range(3))
-        loss = (loss <= 0.0).astype(float)
-        first = len(t_eval) - samples.shape[0]          # record points without a full step
-        idx = np.searchsorted(sol.t, samples)
-        Fs = F_all[idx]
-        F_max[first:], F_min[first:] = Fs.max(axis=1), Fs.min(axis=1)
-        loss[first:] = np.mean(Fs <= 0.0, axis=1)
-        extra.update(F_mesh_max=F_max, F_mesh_min=F_min, contact_loss=loss)
+    # the step statistics (both gear FMUs)
+    F_all = cols_all[:, PORTS.index("F_mesh")]
+    F_max, F_min, loss = (cols[:, PORTS.index("F_mesh")].copy() for _ in range(3))
+    loss = (loss <= 0.0).astype(float)
+    first = len(t_eval) - samples.shape[0]          # record points without a full step
+    Fs = F_all[np.searchsorted(sol.t, samples)]
+    F_max[first:], F_min[first:] = Fs.max(axis=1), Fs.min(axis=1)
+    loss[first:] = np.mean(Fs <= 0.0, axis=1)
+    extra.update(F_mesh_max=F_max, F_mesh_min=F_min, contact_loss=loss)
     if six:
         from .fmi.gearpair import SECTION_STATES
         te, xe = sol.t_events, sol.x_events
