@@ -31,6 +31,7 @@ All quantities are SI (s, m, N, N m, rad, rad/s). Example::
     record = ["gear.u1", "gear.v1"]        # default: outputs + Real inputs of `main`
     transient = 0.1                        # seconds not recorded
     max_rejections = 4                     # halvings of a step after fmi2Discard
+    checkpoint_interval = 32               # macro steps between rollback checkpoints
     record_every = 1                       # record every n-th communication point
 
     [analyses.poincare]                    # placeholders for the analysis code
@@ -93,6 +94,7 @@ _TOP_KEYS = ("name", "description", "mode", "main", "fmus", "connections", "run"
              "sweep")
 _FMU_KEYS = ("path", "model", "parameters")
 _RUN_KEYS = ("start", "stop", "step", "algorithm", "record", "transient", "max_rejections",
+             "checkpoint_interval",
              "record_every")
 _SWEEP_KEYS = ("parameter", "values", "start", "stop", "num", "direction", "continuation",
                "transient", "points")
@@ -196,6 +198,7 @@ class RunConfig:
     transient: float = 0.0
     max_rejections: int = 4
     record_every: int = 1
+    checkpoint_interval: int = 32
 
 
 @dataclass(frozen=True)
@@ -262,7 +265,7 @@ class Scenario:
         """:class:`~gearfmu.cosim.MasterOptions` from ``[run]`` (keyword overrides allowed)."""
         r = self.run
         kw = dict(step=r.step, algorithm=r.algorithm, start=r.start, stop=r.stop,
-                  max_rejections=r.max_rejections)
+                  max_rejections=r.max_rejections, checkpoint_interval=r.checkpoint_interval)
         kw.update(overrides)
         return MasterOptions(**kw)
 
@@ -591,6 +594,7 @@ def _run(ck, t, fmus, infos, main, connections) -> RunConfig:
         ck.fail(ScenarioValueError, "run.transient", f"must be >= 0 s and shorter than the run "
                 f"({stop - start!r} s), got {transient!r}")
     max_rej = ck.integer(t, "max_rejections", "run", default=4, minimum=0)
+    ckpt = ck.integer(t, "checkpoint_interval", "run", default=32, minimum=1)
     every = ck.integer(t, "record_every", "run", default=1, minimum=1)
     if "record" in t:
         rec = t["record"]
@@ -619,7 +623,8 @@ def _run(ck, t, fmus, infos, main, connections) -> RunConfig:
                           if v.causality == "input" and v.type == "Real")) \
             if info is not None else ()
     return RunConfig(start=start, stop=stop, step=step, algorithm=algorithm, record=record,
-                     transient=transient, max_rejections=max_rej, record_every=every)
+                     transient=transient, max_rejections=max_rej, record_every=every,
+                     checkpoint_interval=ckpt)
 
 
 def _sweep(ck, t, fmus, infos) -> SweepConfig:
@@ -811,6 +816,7 @@ def _run_cosim(scenario: Scenario, *, progress: bool, unzip_dir=None) -> Result:
             "description": scenario.description,
             "algorithm": r.algorithm, "start": r.start, "stop": r.stop, "step": r.step,
             "transient": r.transient, "record_every": r.record_every,
+            "checkpoint_interval": r.checkpoint_interval,
             "order": list(system.order), "order_note": system.order_note,
             "steps": stats.steps, "substeps": stats.substeps, "rejections": stats.rejections,
             "checkpoints": stats.checkpoints, "replayed": stats.replayed,

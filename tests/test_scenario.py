@@ -98,6 +98,11 @@ def test_load_valid_scenario(tmp_path, fmu_dir):
     assert sc.sweep.sequence() == (0.0, 0.25, 0.5, 0.75, 1.0, 0.75, 0.5, 0.25, 0.0)
     opts = sc.master_options()
     assert (opts.algorithm, opts.step, opts.stop, opts.max_rejections) == ("jacobi", 0.0625, 2.0, 4)
+    assert opts.checkpoint_interval == 32
+    sc1 = load_scenario(write(tmp_path, BASE.replace("transient = 0.5",
+                                                     "transient = 0.5\ncheckpoint_interval = 1"),
+                              "ck.toml"), fmu_dir=fmu_dir)
+    assert sc1.master_options().checkpoint_interval == 1
 
 
 def test_connection_tables_and_paths_relative_to_the_file(tmp_path, fmus):
@@ -133,6 +138,8 @@ ERROR_CASES = [
     ('"jacobi"', '"jakobi"', ScenarioValueError, "run.algorithm", "did you mean 'jacobi'"),
     ("transient = 0.5", "transient = 2.5", ScenarioValueError, "run.transient",
      "shorter than the run"),
+    ("transient = 0.5", "transient = 0.5\ncheckpoint_interval = 0", ScenarioValueError,
+     "run.checkpoint_interval", ">= 1"),
     ('name = "osc2"', 'name = "osc 2/x"', ScenarioValueError, "name", "directory name"),
     ("num = 5", "num = 5\nvalues = [1.0]", ScenarioValueError, "sweep", "either 'values'"),
     ('"b.x -> a.x_in"', '"b.x -> a.x_in", "a.v -> b.x_in"', ScenarioValueError,
