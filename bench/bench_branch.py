@@ -47,11 +47,10 @@ def main(argv=None) -> int:
 
     import numpy as np
 
-    from gearfmu.analysis import (ParameterFamily, ShootingError, continue_orbit,
-                                  frequency_response, shoot)
+    from gearfmu.analysis import ParameterFamily, ShootingError, continue_orbit, frequency_response, shoot
     from gearfmu.errors import GearfmuError
-    from gearfmu.models import GearPair5
-    from gearfmu.params import GearPairParams
+    from gearfmu.physics.gearpair import GearPair5
+    from gearfmu.physics.params import GearPairParams
 
     P = GearPairParams()
     lo, hi = args.range

@@ -41,8 +41,8 @@ OMEGA1 = 0.15
 _FIRST_USE = r"""
 import json, math, time
 t0 = time.perf_counter()
-from gearfmu.models import GearPair5, GearPair6
-from gearfmu.params import GearPairParams
+from gearfmu.physics.gearpair import GearPair5, GearPair6
+from gearfmu.physics.params import GearPairParams
 t1 = time.perf_counter()
 P = GearPairParams()
 om1 = %r * P.omega0
@@ -96,8 +96,8 @@ def bench_models(n_periods: int, n_scipy: int):
 
     sys.path.insert(0, str(HERE))
     import reference_numpy as ref
-    from gearfmu.models import GearPair5, GearPair6
-    from gearfmu.params import GearPairParams
+    from gearfmu.physics.gearpair import GearPair5, GearPair6
+    from gearfmu.physics.params import GearPairParams
 
     P = GearPairParams()
     Cr, w0 = P.clearance, P.omega0
@@ -158,7 +158,7 @@ def bench_models(n_periods: int, n_scipy: int):
 
 def bench_bearing(n: int = 1_000_000):
     import numba
-    from gearfmu.bearing.kernels import finite_force_nd
+    from gearfmu.physics.bearing.kernels import finite_force_nd
 
     @numba.njit(cache=False)
     def with_force(n, X, Y, Xd, Yd, Om, DL):
@@ -195,7 +195,7 @@ def main(argv=None) -> int:
     T0 = time.perf_counter()
 
     if not args.no_compile:
-        print("numba compile time at first use (fresh subprocess; import gearfmu.models + static "
+        print("numba compile time at first use (fresh subprocess; import gearfmu.physics.gearpair + static "
               "state + first simulate of 1 mesh period, 6-DOF then 5-DOF):")
         crow, warm_dir = compile_times()
         print(f"  {'configuration':40s} {'import':>8s} {'first 6-DOF':>12s} {'then 5-DOF':>11s} "

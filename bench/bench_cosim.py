@@ -108,10 +108,10 @@ def _fmus(fmu_dir, tmp):
 def bench_cosim(args, tmp):
     import numpy as np
 
-    from gearfmu import direct
-    from gearfmu.models import GearPair6
-    from gearfmu.params import GearPairParams
-    from gearfmu.scenario import load_scenario, run_scenario, set_direct_runner
+    from gearfmu.scenario import direct
+    from gearfmu.physics.gearpair import GearPair6
+    from gearfmu.physics.params import GearPairParams
+    from gearfmu.scenario.core import load_scenario, run_scenario, set_direct_runner
 
     # the FMUs log that this process imported a gearfmu tree differing from the bundled copy
     # when files change during the run (colleagues editing); not a result of the benchmark
@@ -318,12 +318,12 @@ class _ScenarioSweep:
     """The [sweep] of a shipped scenario, as `gearfmu run` does it."""
 
     def __init__(self, path):
-        from gearfmu.scenario import load_scenario
+        from gearfmu.scenario.core import load_scenario
         self.scenario = load_scenario(path)
 
     def __call__(self, out_dir, scheduler, resume=False):
         import shutil as _sh
-        from gearfmu.scenario_sweep import run_scenario_sweep
+        from gearfmu.scenario.sweep import run_scenario_sweep
         if not resume:
             _sh.rmtree(out_dir, ignore_errors=True)
         return run_scenario_sweep(self.scenario, out_dir, scheduler=scheduler, progress=False)

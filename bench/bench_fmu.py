@@ -171,8 +171,8 @@ def main(argv=None) -> int:
 
     import numpy as np
 
-    from gearfmu.models import GearPair6
-    from gearfmu.params import GearPairParams
+    from gearfmu.physics.gearpair import GearPair6
+    from gearfmu.physics.params import GearPairParams
 
     P = GearPairParams()
     om1 = OMEGA1 * P.omega0

@@ -19,8 +19,8 @@ import time
 import numpy as np
 from scipy import linalg
 
-from gearfmu.models import GearPair6
-from gearfmu.train import CompleteTrain, ReducedTrain, TrainParams
+from gearfmu.physics.gearpair import GearPair6
+from gearfmu.physics.train.model import CompleteTrain, ReducedTrain, TrainParams
 
 
 def _run(model, x0, n_periods, T):

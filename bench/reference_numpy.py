@@ -1,10 +1,10 @@
 """Independent plain-numpy twin of the gear-pair right-hand sides, written directly in SI.
 
 Written from the paper (Theodossiades & Natsiavas, J. Sound Vib. 243(4), 2001, sections 2-3)
-and ``physics-notes.md`` sections 1-4 only; it deliberately does **not** import or mirror
+and ``docs/physics.md`` sections 2-5 only; it deliberately does **not** import or mirror
 gearfmu's kernels (``gearfmu/models/kernels.py``, ``gearfmu/bearing/kernels.py``), nor the
 normalisation of eq. (13): every quantity here is SI, so a derivation or scaling error in
-either implementation shows up as a disagreement. Only :class:`gearfmu.params.GearPairParams`
+either implementation shows up as a disagreement. Only :class:`gearfmu.physics.params.GearPairParams`
 (the SI parameter container and its derived ``m``, ``c_g``) is shared.
 
 Functions

@@ -7,8 +7,8 @@ Inputs M1 (motor torque at the motor end) and M2 (load torque at the load end) [
 """
 import math
 
-from gearfmu.fmi.gearpair import torque_inputs
-from gearfmu.fmi.train import TrainSlave, train_outputs, train_parameter_table
+from gearfmu.fmus._gearpair import torque_inputs
+from gearfmu.fmus._train import TrainSlave, train_outputs, train_parameter_table
 from pythonfmu.default_experiment import DefaultExperiment
 
 _TM = 2 * math.pi / (32 * 0.15 * 4176.36358875631)

@@ -3,16 +3,15 @@
 Inputs M1 (driving torque on gear 1) and M2 (resisting torque on gear 2) [N m], held over
 each communication step. Outputs: gear-centre displacements, rotations and speeds, the
 dynamic transmission error w, the mesh force and the film forces on both journals. Every
-physical parameter of :class:`gearfmu.params.GearPairParams` is an FMU parameter with its
+physical parameter of :class:`gearfmu.physics.params.GearPairParams` is an FMU parameter with its
 nominal start value; the initial state is the static equilibrium at ``omega1_start``.
 """
 import math
 
-from gearfmu.fmi.gearpair import (GearPairSlave, output_table, parameter_table, section_table,
-                                  step_statistics_table, torque_inputs)
+from gearfmu.fmus._gearpair import GearPairSlave, output_table, parameter_table, section_table, step_statistics_table, torque_inputs
 from gearfmu.fmi.variables import parameter
-from gearfmu.models.gearpair import GearPair6 as _Model
-from gearfmu.params import GearPairParams
+from gearfmu.physics.gearpair.model import GearPair6 as _Model
+from gearfmu.physics.params import GearPairParams
 from pythonfmu.default_experiment import DefaultExperiment
 
 _P = GearPairParams()

@@ -11,6 +11,10 @@ normalised ``M20 = 0.0185`` times ``k0 Cr R2`` for the nominal parameter set.
 The output has direct feedthrough from ``omega``: it is computed whenever it is read.
 """
 from gearfmu.fmi import FmuSlave, input_, output, parameter
+from gearfmu.physics.params import GearPairParams
+
+#: the nominal load torque M20 [N m] at full precision (GearPairParams)
+_M20 = GearPairParams().M2.M0
 
 
 class Load(FmuSlave):
@@ -21,7 +25,7 @@ class Load(FmuSlave):
                description="Speed of the driven shaft"),
         output("M", "Torque", depends_on=("omega",),
                description="Load torque on the driven shaft (positive against omega)"),
-        parameter("M20", "Torque", start=21.14, min=-1e4, max=1e4,
+        parameter("M20", "Torque", start=_M20, min=-1e4, max=1e4,
                   description="Constant part of the load torque (paper eq. 27, SI)"),
         parameter("a", "QuadraticTorqueCoefficient", start=0.0, min=0.0, max=1e3,
                   description="Coefficient of the omega^2 part (fan or propeller load)"),

@@ -18,8 +18,11 @@ the load torque ``M20 = 21.14 N m``); the DC and Kloss defaults give about that 
 ``omega_sync = 875 rad/s`` (nominal slip 0.0417).
 """
 from gearfmu.fmi import FmuSlave, input_, output, parameter
+from gearfmu.physics.params import GearPairParams
 
 CONSTANT, LINEAR, KLOSS = 1, 2, 3
+#: the nominal driving torque M10 = M20 R1 / R2 [N m] at full precision (GearPairParams)
+_M0 = GearPairParams().M1.M0
 
 
 def motor_torque(law: int, omega: float, M0: float, M_stall: float, omega_noload: float,
@@ -45,13 +48,13 @@ class Motor(FmuSlave):
                   description="Torque law: 1 = constant M0, 2 = linear (DC motor) "
                               "M_stall (1 - omega/omega_noload), 3 = Kloss (induction motor) "
                               "2 M_k / (s/s_k + s_k/s)"),
-        parameter("M0", "Torque", start=10.57, min=-1e4, max=1e4, tunable=True,
+        parameter("M0", "Torque", start=_M0, min=-1e4, max=1e4, tunable=True,
                   description="Constant torque (law 1); default: nominal gear-pair torque"),
-        parameter("M_stall", "Torque", start=21.14, min=0.0, max=1e4, min_open=True,
+        parameter("M_stall", "Torque", start=2 * _M0, min=0.0, max=1e4, min_open=True,
                   description="Stall torque at omega = 0 (law 2)"),
         parameter("omega_noload", "AngularVelocity", start=1671.0, min=0.0, max=1e5,
                   min_open=True, description="No-load speed, where M = 0 (law 2)"),
-        parameter("M_k", "Torque", start=26.425, min=0.0, max=1e4, min_open=True,
+        parameter("M_k", "Torque", start=2.5 * _M0, min=0.0, max=1e4, min_open=True,
                   description="Breakdown (pull-out) torque (law 3)"),
         parameter("s_k", "Ratio", start=0.2, min=0.0, max=1.0, min_open=True,
                   description="Breakdown slip, where M = M_k (law 3)"),

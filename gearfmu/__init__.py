@@ -1,5 +1,72 @@
 """gearfmu: geared rotor-bearing models on oil journal bearings, as FMI co-simulation components.
 
-Physics after Theodossiades & Natsiavas, J. Sound Vib. 243(4) (2001) 721-745.
+Physics after Theodossiades & Natsiavas, J. Sound Vib. 243(4) (2001) 721-745 (the conventions,
+the corrections to the paper's formulas and the parameter set: ``docs/physics.md``).
+
+The curated API (imported on first use, so that ``import gearfmu`` stays light)::
+
+    from gearfmu import GearPairParams, GearPair6, GearPair5, JournalBearing, System, run_scenario
+
+Layers, bottom up (``docs/architecture.md``): :mod:`gearfmu.physics` (parameters, bearing,
+mesh, gear-pair models, flexible train), :mod:`gearfmu.integrate` (DOP853 with exactly
+restorable state), :mod:`gearfmu.postprocess` (orbits, spectra, sections, classification,
+plots), :mod:`gearfmu.analysis` (linearised stability, shooting, continuation, frequency
+response, shooting through FMI), :mod:`gearfmu.sweep`, :mod:`gearfmu.fmi` (the FMU toolkit;
+the FMU definitions are :mod:`gearfmu.fmus`), :mod:`gearfmu.cosim` (the master, for any FMU),
+:mod:`gearfmu.scenario` (TOML scenarios), :mod:`gearfmu.report` (the reproduction of the
+study), :mod:`gearfmu.cli`.
 """
 __version__ = "0.1.0"
+
+#: public name -> module that defines it
+_API = {
+    "GearPairParams": "gearfmu.physics.params",
+    "TorqueLaw": "gearfmu.physics.params",
+    "Normalisation": "gearfmu.physics.params",
+    "JournalBearing": "gearfmu.physics.bearing",
+    "GearMesh": "gearfmu.physics.mesh",
+    "GearPair6": "gearfmu.physics.gearpair.model",
+    "GearPair5": "gearfmu.physics.gearpair.model",
+    "LinearBearing": "gearfmu.physics.gearpair.model",
+    "Solution": "gearfmu.physics.gearpair.model",
+    "TrainParams": "gearfmu.physics.train.model",
+    "ReducedTrain": "gearfmu.physics.train.model",
+    "CompleteTrain": "gearfmu.physics.train.model",
+    "Integrator": "gearfmu.integrate",
+    "Event": "gearfmu.integrate",
+    "System": "gearfmu.cosim",
+    "MasterOptions": "gearfmu.cosim",
+    "Connection": "gearfmu.cosim",
+    "load_scenario": "gearfmu.scenario.core",
+    "run_scenario": "gearfmu.scenario.core",
+    "export_ssp": "gearfmu.scenario.core",
+    "ScenarioError": "gearfmu.scenario.core",
+    "shipped_scenarios": "gearfmu.scenario.catalog",
+    "campbell": "gearfmu.analysis",
+    "onset_speed": "gearfmu.analysis",
+    "shoot": "gearfmu.analysis",
+    "continue_orbit": "gearfmu.analysis",
+    "frequency_response": "gearfmu.analysis",
+    "run_sweep": "gearfmu.sweep",
+    "build_fmu": "gearfmu.fmi.build",
+    "build_all": "gearfmu.fmi.build",
+    "GearfmuError": "gearfmu.errors",
+    "ParameterError": "gearfmu.errors",
+    "BearingContactError": "gearfmu.errors",
+    "IntegrationError": "gearfmu.errors",
+}
+__all__ = ["__version__", *_API]
+
+
+def __getattr__(name):
+    mod = _API.get(name)
+    if mod is None:
+        raise AttributeError(f"module 'gearfmu' has no attribute {name!r}")
+    import importlib
+    value = getattr(importlib.import_module(mod), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__():
+    return sorted(set(globals()) | set(_API))

@@ -1,11 +1,16 @@
 """Command line of gearfmu.
 
-``gearfmu demo``                  build the FMUs if needed and run ``scenarios/nominal.toml``
-``gearfmu build``                 build the FMUs into ``fmus/``
-``gearfmu run [SCENARIO]``        run a scenario (co-simulation or direct); default
-                                  ``scenarios/nominal.toml``; writes ``results/<name>/``;
-                                  a ``[sweep]`` section also runs the sweep on dask
-                                  (``--scheduler ADDRESS``) into ``results/<name>/sweep/``
+``gearfmu demo``                  build the FMUs into ``./fmus`` if needed and run ``nominal``
+``gearfmu build [--out DIR]``     build the FMUs into ``DIR`` (default ``./fmus``)
+``gearfmu scenarios``             list the shipped scenarios with their descriptions
+``gearfmu run [SCENARIO]``        run a scenario (co-simulation or direct; a paper scenario
+                                  runs its study); default ``nominal``; writes
+                                  ``results/<name>/``; a ``[sweep]`` section also runs the
+                                  sweep on dask (``--scheduler ADDRESS``) into
+                                  ``results/<name>/sweep/``
+
+A SCENARIO is a file, or the name of a shipped scenario (``whirl``, ``paper/fig5``); FMUs a
+co-simulation scenario needs and cannot find are built into ``./fmus`` (or ``--fmu-dir``).
 ``gearfmu export-ssp SCENARIO``   write the scenario's system as an SSP 1.0 archive
 ``gearfmu campbell [SCENARIO]``   linearised eigenvalues vs speed, onset (Figs. 5, 7)
 ``gearfmu frequency-response [SCENARIO]``  periodic branches, Floquet stability (Figs. 4, 8, 9)
@@ -23,7 +28,7 @@ import argparse
 import sys
 from pathlib import Path
 
-DEFAULT_SCENARIO = "scenarios/nominal.toml"
+DEFAULT_SCENARIO = "nominal"
 
 
 def _parser():
@@ -31,10 +36,11 @@ def _parser():
                                  "co-simulation master and analyses")
     sub = ap.add_subparsers(dest="cmd", required=True)
     b = sub.add_parser("build", help="build the FMUs (GearPair6, GearPair5, Motor, Load)")
-    b.add_argument("--out", default="fmus", help="output directory (default fmus/)")
+    b.add_argument("--out", default="fmus", help="output directory (default ./fmus)")
+    sub.add_parser("scenarios", help="list the shipped scenarios (run them by name)")
     r = sub.add_parser("run", help="run a scenario and write results/<name>/")
     r.add_argument("scenario", nargs="?", default=DEFAULT_SCENARIO,
-                   help=f"scenario TOML (default {DEFAULT_SCENARIO})")
+                   help=f"scenario file or shipped name (default {DEFAULT_SCENARIO})")
     r.add_argument("--out", default=None, help="output directory (default results/<name>/)")
     r.add_argument("--fmu-dir", default=None, help="extra directory for relative FMU paths")
     r.add_argument("--no-progress", action="store_true", help="no progress display")
@@ -67,17 +73,63 @@ def _parser():
     return ap
 
 
+def _missing_fmus(path: Path) -> list[str]:
+    """Registered FMUs a scenario file names (``fmus.*.path`` stems) that are not built."""
+    import tomllib
+    from gearfmu.fmi.build import REGISTERED_FMUS
+    try:
+        doc = tomllib.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError):
+        return []
+    if doc.get("mode", "cosim") != "cosim" or not isinstance(doc.get("fmus"), dict):
+        return []
+    stems = [Path(str(e.get("path", ""))).stem for e in doc["fmus"].values() if isinstance(e, dict)]
+    return [s for s in dict.fromkeys(stems) if s in REGISTERED_FMUS]
+
+
+def _load_building(scenario: Path, fmu_dir):
+    """load_scenario; FMUs it misses that gearfmu ships are built into ``fmu_dir`` (default
+    ``./fmus``) first, with a message."""
+    from gearfmu.scenario.core import MissingFMUError, load_scenario
+    try:
+        return load_scenario(scenario, fmu_dir=fmu_dir)
+    except MissingFMUError:
+        names = _missing_fmus(scenario)
+        if not names:
+            raise
+    from gearfmu.fmi.build import build_all
+    target = Path(fmu_dir or "fmus")
+    for path in build_all(target, names=names):
+        print(f"built {path}")
+    return load_scenario(scenario, fmu_dir=target)
+
+
+def _scenarios() -> int:
+    from gearfmu.scenario.catalog import describe, shipped_scenarios
+    rows = [(name, describe(path)) for name, path in shipped_scenarios().items()]
+    width = max(len(n) for n, _ in rows)
+    for name, text in rows:
+        print(f"{name:<{width}}  {text}")
+    return 0
+
+
 def _run(scenario, out, fmu_dir, progress, scheduler) -> int:
-    from . import direct
-    from .scenario import load_scenario, run_scenario
-    from .scenario_analyses import scenario_analyses
+    from gearfmu.scenario import direct
+    from gearfmu.scenario.catalog import resolve_scenario
+    from gearfmu.scenario.core import run_scenario
+    from gearfmu.scenario.analyses import scenario_analyses
+    path = resolve_scenario(scenario)
+    if _is_paper_scenario(path):
+        from gearfmu.report import reproduce_command
+        return reproduce_command(out or f"results/{path.stem}", [path.stem],
+                                 scenario_dir=path.parent)
     direct.install()
-    sc = load_scenario(scenario, fmu_dir=fmu_dir)
+    sc = _load_building(path, fmu_dir)
     out = Path(out) if out else Path("results") / sc.name
     run_scenario(sc, out, progress=progress, analyses=scenario_analyses(sc))
     print(f"wrote {out}/: " + ", ".join(sorted(p.name for p in out.iterdir() if p.is_file())))
     if sc.sweep is not None:
-        from .scenario_sweep import run_scenario_sweep
+        from gearfmu.scenario.sweep import run_scenario_sweep
         res = run_scenario_sweep(sc, out / "sweep", scheduler=scheduler, progress=progress,
                                  fmu_dir=fmu_dir)
         print(f"sweep of {sc.sweep.parameter}: {len(res.records)} points "
@@ -87,45 +139,57 @@ def _run(scenario, out, fmu_dir, progress, scheduler) -> int:
     return 0
 
 
+def _is_paper_scenario(path: Path) -> bool:
+    import tomllib
+    try:
+        return "study" in tomllib.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError):
+        return False
+
+
 def main(argv=None) -> int:
     a = _parser().parse_args(argv)
-    from .cosim.errors import CosimError
-    from .errors import GearfmuError, ParameterError
-    from .scenario import ScenarioError
+    from gearfmu.cosim.errors import CosimError
+    from gearfmu.errors import GearfmuError, ParameterError
+    from gearfmu.scenario.core import ScenarioError
     try:
         if a.cmd == "build":
-            from .fmi.build import build_all
+            from gearfmu.fmi.build import build_all
             for path in build_all(a.out):
                 print(f"built {path}")
             return 0
+        if a.cmd == "scenarios":
+            return _scenarios()
         if a.cmd == "demo":
-            from .fmi.build import REGISTERED_FMUS, build_all
-            if not all((Path("fmus") / f"{n}.fmu").is_file() for n in REGISTERED_FMUS):
-                for path in build_all("fmus"):
+            from gearfmu.fmi.build import REGISTERED_FMUS, build_all
+            missing = [n for n in REGISTERED_FMUS if not (Path("fmus") / f"{n}.fmu").is_file()]
+            if missing:
+                for path in build_all("fmus", names=missing):
                     print(f"built {path}")
-            return _run(DEFAULT_SCENARIO, a.out, None, True, None)
+            return _run(DEFAULT_SCENARIO, a.out, "fmus", True, None)
         if a.cmd == "run":
             return _run(a.scenario, a.out, a.fmu_dir, not a.no_progress, a.scheduler)
         if a.cmd == "export-ssp":
-            from .scenario import export_ssp
-            export_ssp(a.scenario, a.output, fmu_dir=a.fmu_dir)
+            from gearfmu.scenario.catalog import resolve_scenario
+            from gearfmu.scenario.core import export_ssp
+            export_ssp(_load_building(resolve_scenario(a.scenario), a.fmu_dir), a.output)
             print(f"wrote {a.output}")
             return 0
         if a.cmd == "campbell":
-            from .analysis.commands import campbell_command
+            from gearfmu.commands import campbell_command
             out = campbell_command(a.scenario, a.out or "results/campbell")
             print(f"onset_Omega1 = {out.get('onset_Omega1')}; wrote {a.out or 'results/campbell'}/")
             return 0
         if a.cmd == "frequency-response":
-            from .analysis.commands import response_command
+            from gearfmu.commands import response_command
             out = response_command(a.scenario, a.out or "results/frequency-response")
             print(f"wrote {a.out or 'results/frequency-response'}/")
             return 0
         if a.cmd == "reproduce":
-            from .reproduce import reproduce_command
+            from gearfmu.report import reproduce_command
             return reproduce_command(a.out, a.only, a.quick)
         if a.cmd == "train-modes":
-            from .train import train_modes_command
+            from gearfmu.commands import train_modes_command
             return train_modes_command(a.scenario, a.out)
     except (ScenarioError, ParameterError, FileNotFoundError) as e:
         print(f"gearfmu {a.cmd}: {e}", file=sys.stderr)
@@ -138,7 +202,7 @@ def main(argv=None) -> int:
 
 def entry() -> None:
     """Console-script entry point."""
-    from .fmi.process import run_and_exit
+    from gearfmu.fmi.process import run_and_exit
     run_and_exit(main)
 
 

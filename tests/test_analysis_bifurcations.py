@@ -27,12 +27,11 @@ this code, the relations are the paper's):
 import numpy as np
 import pytest
 
-from gearfmu.analysis import (ParameterFamily, continue_orbit, frequency_response,
-                              onset_speed, shoot)
+from gearfmu.analysis import ParameterFamily, continue_orbit, frequency_response, onset_speed, shoot
 from gearfmu.analysis.continuation import ContinuationOptions
 from gearfmu.analysis.shooting import FlowMap
-from gearfmu.models import GearPair5
-from gearfmu.params import GearPairParams
+from gearfmu.physics.gearpair import GearPair5
+from gearfmu.physics.params import GearPairParams
 
 P0 = GearPairParams()
 

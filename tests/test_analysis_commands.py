@@ -10,9 +10,11 @@ import json
 import numpy as np
 import pytest
 
-from gearfmu.analysis import (campbell_command, load_scenario, onset_speed, response_command)
-from gearfmu.analysis.response import BRANCH_COLUMNS
-from gearfmu.params import GearPairParams
+from gearfmu.analysis import onset_speed
+from gearfmu.commands import campbell_command, response_command
+from gearfmu.scenario.options import load_scenario
+from gearfmu.analysis.frequency_response import BRANCH_COLUMNS
+from gearfmu.physics.params import GearPairParams
 
 P0 = GearPairParams()
 

@@ -21,10 +21,10 @@ from scipy.linalg import expm
 from gearfmu.analysis.family import ParameterFamily, forcing_multiple
 from gearfmu.analysis.shooting import FlowMap, ShootingOptions, newton, shoot, sort_multipliers
 from gearfmu.errors import ParameterError
-from gearfmu.models import GearPair5
-from gearfmu.models.linear import pack_linear
-from gearfmu.models.rhs import LINEAR
-from gearfmu.params import GearPairParams
+from gearfmu.physics.gearpair import GearPair5
+from gearfmu.physics.linear import pack_linear
+from gearfmu.physics.rhs import LINEAR
+from gearfmu.physics.params import GearPairParams
 
 # two masses, springs and dampers: y = (x1, x2, x1', x2')
 _K = np.array([[2.0, -1.0], [-1.0, 1.5]])
@@ -107,6 +107,6 @@ def test_forcing_multiple_and_guards():
     assert forcing_multiple(P) == 1
     assert forcing_multiple(P.replace(unbalance1=10e-6)) == 32
     assert forcing_multiple(P.replace(unbalance2=1e-6)) == 64
-    from gearfmu.params import TorqueLaw
+    from gearfmu.physics.params import TorqueLaw
     with pytest.raises(ParameterError):
         forcing_multiple(P.replace(M1=TorqueLaw(M0=1.0, A_t=0.1, nu=5.0)))

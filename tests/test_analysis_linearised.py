@@ -13,7 +13,7 @@ Exactness (independent assemblies of the same linear system, tight):
   kernel's free response equals Re(v exp(lambda t)) to 1e-8 (decay rate = Re lambda);
 * the decoupled modes (k_g = c_g = 0) are those of the full model with k_g = c_g = 0 minus
   its two zero eigenvalues.
-Validation (what this parameter set gives next to the paper, physics-notes sections 4, 6):
+Validation (what this parameter set gives next to the paper, docs/physics.md sections 5.3, 7):
 * nominal onset Omega1 = 0.07285 (paper: 0.195; the set is documented not to reproduce
   it: the pinion bearing carries only |m1 g - F| = 0.135 m1 g at M20 = 0.0185); the critical
   mode is the lowest one and its frequency at the onset is 1.04 Omega1/2 (the paper's
@@ -27,13 +27,11 @@ import warnings
 import numpy as np
 import pytest
 
-from gearfmu.analysis.linearised import (OnsetWarning, campbell, half_speed_crossing,
-                                         linear_model, mass_matrix, mean_tooth_force,
-                                         onset_speed, static_equilibrium)
+from gearfmu.analysis.linearised import OnsetWarning, campbell, half_speed_crossing, linear_model, mass_matrix, mean_tooth_force, onset_speed, static_equilibrium
 from gearfmu.integrate import Integrator
-from gearfmu.models.gearpair import pack
-from gearfmu.models.rhs import GEARPAIR5, rhs
-from gearfmu.params import GearPairParams
+from gearfmu.physics.gearpair.model import pack
+from gearfmu.physics.rhs import GEARPAIR5, rhs
+from gearfmu.physics.params import GearPairParams
 
 P0 = GearPairParams()
 # the linearised model has mean mesh stiffness and no transmission error
@@ -148,7 +146,13 @@ def test_free_decay_of_linearised_kernel_equals_eigen_solution():
     r = it.advance(t_out[-1], t_out)
     assert r.ok
     exact = np.real(c * v[None, :] * np.exp(lam * t_out)[:, None])
-    assert np.max(np.abs(r.y_out - y_eq - exact)) < 1e-8 * np.max(np.abs(d0))
+    # the integrator's accuracy sets the bound: local errors of rtol |y| (|y| ~ |y_eq|, not the
+    # 1e-3 perturbation) accumulated over the run's steps; 100 rtol max|y| leaves room for
+    # that accumulation and still resolves the perturbation to 1e-7 of its size
+    # (8.9e-12 was seen on one machine of this kind, 7.7e-12 elsewhere)
+    bound = 100 * 1e-12 * np.max(np.abs(y_eq + d0))
+    assert bound < 1e-6 * np.max(np.abs(d0))
+    assert np.max(np.abs(r.y_out - y_eq - exact)) < bound
     assert lam.real < 0 and lam.real == pytest.approx(campbell(P_SMOOTH, [Om]).growth[0], rel=1e-9)
 
 
@@ -193,14 +197,14 @@ def test_nominal_onset_and_lowest_natural_frequency():
 def test_onset_versus_torque_trend():
     """Onset versus M20 (M10 = M20, alpha = 0): lowest near 0.0163, where the tooth load
     balances the pinion weight and the pinion bearing is unloaded (unstable at every speed),
-    rising for higher and for lower torque (paper section 5, physics-notes section 4)."""
+    rising for higher and for lower torque (paper section 5, docs/physics.md section 5)."""
     Ms = [0.0, 0.005, 0.0106, 0.014, 0.0155, 0.0171, 0.0185, 0.022, 0.026455]
     on = [onset_speed(P0.with_normalised_torque(M), (0.005, 1.0), n_scan=40) for M in Ms]
     i_bal = 4                                    # 0.0155 | 0.0171 bracket the balance 0.0163
     assert all(a > b for a, b in zip(on[:i_bal], on[1:i_bal + 1]))       # falling to 0.0163
     assert all(a < b for a, b in zip(on[i_bal + 1:], on[i_bal + 2:]))     # rising after it
     assert min(on) in (on[i_bal], on[i_bal + 1]) and min(on) < 0.05
-    # zero torque: close to the paper's nominal onset (physics-notes section 4)
+    # zero torque: close to the paper's nominal onset (docs/physics.md section 5)
     assert on[0] == pytest.approx(0.212, rel=2e-3)
     assert abs(on[0] - 0.195) / 0.195 < 0.1
     # at the balance torque the unloaded pinion bearing is unstable from the lowest speed

@@ -1,4 +1,4 @@
-"""Tests of the journal-bearing film models (gearfmu.bearing).
+"""Tests of the journal-bearing film models (gearfmu.physics.bearing).
 
 Two kinds of test, as the style guide asks:
 
@@ -30,11 +30,10 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spl
 from scipy.integrate import quad, solve_ivp
 
-from gearfmu.bearing import (FINITE, SHORT, EquilibriumError, JournalBearing, film_force_nd,
-                             finite_force_nd, short_force_nd)
+from gearfmu.physics.bearing import FINITE, SHORT, EquilibriumError, JournalBearing, film_force_nd, finite_force_nd, short_force_nd
 from gearfmu.errors import BearingContactError, ParameterError
 
-# The paper's bearing (physics-notes section 4): 0.675 in, 1.4 in, 3 mil, 1 microreyn.
+# The paper's bearing (docs/physics.md section 5.1): 0.675 in, 1.4 in, 3 mil, 1 microreyn.
 L_NOM, D_NOM, CR_NOM, MU_NOM = 17.145e-3, 35.56e-3, 76.2e-6, 68.95e-4
 MODELS = ("finite", "short")
 KERNELS = {FINITE: finite_force_nd, SHORT: short_force_nd}
@@ -53,7 +52,7 @@ def random_states(rng, n, eps_max=0.99):
 
 
 def ocvirk_S_LD2(eps):
-    """Ocvirk steady solution S (L/D)^2 (physics-notes section 1, paper Fig. 8a)."""
+    """Ocvirk steady solution S (L/D)^2 (docs/physics.md section 2, paper Fig. 8a)."""
     e2 = eps ** 2
     return (1 - e2) ** 2 / (np.pi * eps * np.sqrt(np.pi ** 2 * (1 - e2) + 16 * e2))
 
@@ -397,7 +396,7 @@ def test_static_equilibrium_special_cases():
 def test_static_equilibrium_polishes_and_checks(monkeypatch):
     """The Newton polish repairs an eps first guess that is 1e-4 off (still 1e-9 balance);
     an unreachable tolerance raises the typed EquilibriumError with the residual."""
-    import gearfmu.bearing.journal as journal
+    import gearfmu.physics.bearing.journal as journal
     b = bearing()
     load = (20.0, -300.0)
     exact = b.static_equilibrium(load, -300.0)
@@ -606,7 +605,7 @@ def reynolds_fd(eps, LD, nt=120, nz=30):
 
 def test_finite_model_vs_finite_difference_reynolds_solution():
     """Validation against a finite-length Reynolds solution (Swift-Stieber cavitation) at
-    the paper's L/D = 0.482: physics-notes section 1 says the fit gives attitude angles
+    the paper's L/D = 0.482: docs/physics.md section 2 says the fit gives attitude angles
     within about 0.5 deg and load capacity high by 15-20 % at eps 0.8-0.9.
 
     Measured (this solver): load ratio fit/Reynolds 0.978, 0.994, 1.032, 1.108, 1.173, 1.269

@@ -67,11 +67,11 @@ def fmu_dir(fmu_path):
 
 
 def test_cosim_equals_direct_for_constant_torques(tmp_path, fmu_dir):
-    from gearfmu import direct
-    from gearfmu.scenario import run_scenario
-    from gearfmu.scenario_analyses import scenario_analyses
-    from gearfmu.scenario import load_scenario
-    from gearfmu.scenario import set_direct_runner
+    from gearfmu.scenario import direct
+    from gearfmu.scenario.core import run_scenario
+    from gearfmu.scenario.analyses import scenario_analyses
+    from gearfmu.scenario.core import load_scenario
+    from gearfmu.scenario.core import set_direct_runner
     direct.install()
     res = {}
     try:

@@ -1,4 +1,4 @@
-"""Component mode synthesis (gearfmu.cms): exactness properties and the paper's Table 1 check.
+"""Component mode synthesis (gearfmu.physics.train.cms): exactness properties and the paper's Table 1 check.
 
 Exactness (tight: properties of the method that hold to rounding):
 * the inertia-relief elastic flexibility G_e equals the modal sum over all elastic modes and
@@ -18,10 +18,10 @@ import numpy as np
 import pytest
 from scipy import linalg
 
-from gearfmu import cms
-from gearfmu.params import GearPairParams
-from gearfmu.shaft import TrainGeometry
-from gearfmu.train import CompleteTrain, ReducedTrain, TrainParams
+from gearfmu.physics.train import cms
+from gearfmu.physics.params import GearPairParams
+from gearfmu.physics.train.shaft import TrainGeometry
+from gearfmu.physics.train.model import CompleteTrain, ReducedTrain, TrainParams
 
 P = GearPairParams()
 GEOM = TrainGeometry()

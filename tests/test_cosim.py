@@ -29,9 +29,7 @@ import pytest
 from scipy.linalg import expm
 
 import toyfmus
-from gearfmu.cosim import (AlgebraicLoopWarning, ComponentSpec, ConfigurationError, Connection,
-                           CosimError, FMUError, MasterOptions, StateError, StepRejectedError,
-                           System, TimeGrid, coupling_order, simulate)
+from gearfmu.cosim import AlgebraicLoopWarning, ComponentSpec, ConfigurationError, Connection, CosimError, FMUError, MasterOptions, StateError, StepRejectedError, System, TimeGrid, coupling_order, simulate
 
 # two coupled oscillators: m x'' + c x' + k x = kc (x_other - x)
 M1, K1, C1, M2, K2, C2, KC = 1.0, 1.0, 0.1, 2.0, 3.0, 0.05, 0.5

@@ -22,7 +22,7 @@ import math
 import numpy as np
 import pytest
 
-from gearfmu.params import GearPairParams
+from gearfmu.physics.params import GearPairParams
 
 P = GearPairParams()
 CR = P.clearance
@@ -42,8 +42,8 @@ PERIODS = 20
 def env(fmu_path, tmp_path_factory):
     """Built FMUs, a work directory, a stable unzip directory; the direct runner
     registered for the module (and the previous runner restored afterwards)."""
-    import gearfmu.scenario as scenario_mod
-    from gearfmu import direct
+    import gearfmu.scenario.core as scenario_mod
+    from gearfmu.scenario import direct
 
     fmus = {n: fmu_path(n) for n in ("GearPair6", "Motor", "Load")}
     previous = scenario_mod._DIRECT_RUNNER
@@ -56,7 +56,7 @@ def env(fmu_path, tmp_path_factory):
 
 def _run(env, name, *, mode="cosim", step, stop, system=COUPLED, algorithm="gauss-seidel",
          record=("gear.omega1", "gear.u1"), gear_extra="", max_rejections=4, run_extra=""):
-    from gearfmu.scenario import load_scenario, run_scenario
+    from gearfmu.scenario.core import load_scenario, run_scenario
 
     f = env["fmus"]
     rec = "" if record is None else "record = [" + ", ".join(f'"{r}"' for r in record) + "]"
@@ -230,7 +230,7 @@ def test_direct_mode_section_survives_more_crossings_than_planned(env, monkeypat
     period (monkeypatched) the crossings of a steady run overflow it: the count must still
     follow the mesh angle, n_section = floor(n1 phi1 / 2 pi), to the end, and the crossings
     must equal those of a run with room enough."""
-    import gearfmu.direct as direct_mod
+    import gearfmu.scenario.direct as direct_mod
 
     kw = dict(mode="direct", step=TM, stop=600 * TM, system=CONSTANT,
               record=("gear.phi1", "gear.n_section", "gear.t_section", "gear.u1_section"))

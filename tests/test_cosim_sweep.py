@@ -1,4 +1,4 @@
-"""Sweeps of a co-simulated drivetrain (gearfmu.scenario_sweep.CosimPoint): continuation
+"""Sweeps of a co-simulated drivetrain (gearfmu.scenario.sweep.CosimPoint): continuation
 across points through serialized FMU states, and fresh starts without it. Exactness: a
 continued sweep's second point equals running the same system on, with the parameter
 changed, in one process (same FMUs, same steps)."""
@@ -7,8 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from gearfmu.scenario import load_scenario
-from gearfmu.scenario_sweep import run_scenario_sweep
+from gearfmu.scenario.core import load_scenario
+from gearfmu.scenario.sweep import run_scenario_sweep
 
 W0 = 4176.36358875631
 OM = 0.15 * W0

@@ -17,6 +17,8 @@ import sys
 from pathlib import Path
 
 import pytest
+
+from gearfmu.physics.params import GearPairParams
 from fmpy import read_model_description
 from fmpy.fmi1 import FMICallException
 from fmpy.validation import validate_fmu
@@ -441,7 +443,7 @@ def test_load_and_free_50_times_in_one_process(fmu_path, _unzipped):
         cycle(i)
     rss = _rss_bytes()
     path_entries = len(sys.path)
-    assert [cycle(i) for i in range(50)] == [10.57] * 50
+    assert [cycle(i) for i in range(50)] == [GearPairParams().M1.M0] * 50
     growth = _rss_bytes() - rss
     assert growth < 8e6, f"RSS grew by {growth / 1e6:.1f} MB over 50 load/free cycles"
     assert len(sys.path) == path_entries  # pythonfmu's per-instance sys.path entry is tidied

@@ -38,17 +38,13 @@ import numpy as np
 import pytest
 
 from gearfmu.analysis import ParameterFamily, shoot
-from gearfmu.analysis.fmi_shooting import (GEARPAIR5_STATES, FmiShootingOptions,
-                                           FmuInterfaceError, FmuSystemSimulator, InputPulses,
-                                           KernelSimulator, Simulator, StateInjection,
-                                           gearpair5_injection, sample_orbit, shoot_simulator)
-from gearfmu.analysis.shooting import (FlowMap, ShootingError, ShootingOptions, newton,
-                                       sort_multipliers)
+from gearfmu.analysis.fmi_shooting import GEARPAIR5_STATES, FmiShootingOptions, FmuInterfaceError, FmuSystemSimulator, InputPulses, KernelSimulator, Simulator, StateInjection, gearpair5_injection, sample_orbit, shoot_simulator
+from gearfmu.analysis.shooting import FlowMap, ShootingError, ShootingOptions, newton, sort_multipliers
 from gearfmu.cosim import MasterOptions, System
-from gearfmu.models import GearPair5
-from gearfmu.models.linear import pack_linear
-from gearfmu.models.rhs import LINEAR
-from gearfmu.params import GearPairParams
+from gearfmu.physics.gearpair import GearPair5
+from gearfmu.physics.linear import pack_linear
+from gearfmu.physics.rhs import LINEAR
+from gearfmu.physics.params import GearPairParams
 
 HERE = Path(__file__).resolve().parent / "fmi_shooting_fmus"
 ZETA, OMEGA = 0.1, 1.3

@@ -193,8 +193,8 @@ def test_gearpair6_in_c_host_equals_direct(run_host, fmu_path):
     import numpy as np
     from fmpy import read_model_description
 
-    from gearfmu.models import GearPair6
-    from gearfmu.params import GearPairParams
+    from gearfmu.physics.gearpair import GearPair6
+    from gearfmu.physics.params import GearPairParams
 
     path = fmu_path("GearPair6")
     vr = {v.name: v.valueReference for v in read_model_description(str(path)).modelVariables}

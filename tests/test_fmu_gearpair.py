@@ -17,9 +17,9 @@ from fmpy import read_model_description, simulate_fmu
 from fmpy.fmi1 import FMICallException
 from fmpy.validation import validate_fmu
 
-from gearfmu.models import GearPair5, GearPair6
+from gearfmu.physics.gearpair import GearPair5, GearPair6
 from test_fmu_motor_load import start          # setupExperiment .. exitInitializationMode
-from gearfmu.params import GearPairParams
+from gearfmu.physics.params import GearPairParams
 
 P = GearPairParams()
 W0 = P.omega0

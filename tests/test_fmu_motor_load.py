@@ -14,11 +14,17 @@ import zipfile
 
 import numpy as np
 import pytest
+
+from gearfmu.physics.params import GearPairParams
 from fmpy import read_model_description, simulate_fmu
 from fmpy.fmi1 import FMICallException
 from fmpy.validation import validate_fmu
 
 RTOL = 1e-13
+# the FMUs' start values: the nominal torques of GearPairParams (M10 = M20 R1 / R2), at full
+# precision; the DC and Kloss defaults are 2 M10 and 2.5 M10
+M10_NOM = GearPairParams().M1.M0
+M20_NOM = GearPairParams().M2.M0
 ERROR, DISCARD = 3, 2
 
 # value references = positions in the variable tables of fmus/Motor.py and fmus/Load.py
@@ -26,7 +32,7 @@ OMEGA, M, LAW, M0, M_STALL, OMEGA_NOLOAD, M_K, S_K, OMEGA_SYNC = range(9)
 M20, A = 2, 3
 
 
-def motor_law(law, omega, M0=10.57, M_stall=21.14, omega_noload=1671.0, M_k=26.425,
+def motor_law(law, omega, M0=M10_NOM, M_stall=2 * M10_NOM, omega_noload=1671.0, M_k=2.5 * M10_NOM,
               s_k=0.2, omega_sync=875.0):
     """The three torque laws of the issue, as written there."""
     if law == 1:
@@ -37,7 +43,7 @@ def motor_law(law, omega, M0=10.57, M_stall=21.14, omega_noload=1671.0, M_k=26.4
     return 2.0 * M_k / (s / s_k + s_k / s)
 
 
-def load_law(omega, M20=21.14, a=0.0):
+def load_law(omega, M20=M20_NOM, a=0.0):
     return M20 + a * omega ** 2
 
 
@@ -144,12 +150,12 @@ def test_motor_kloss_at_synchronous_speed_is_zero_not_nan(open_fmu, fmu_path):
 
 
 def test_motor_defaults_give_nominal_torque_near_nominal_speed(open_fmu, fmu_path):
-    # the docstring's claim: DC law at 835.5 rad/s and Kloss at about 838.5 rad/s give 10.57
+    # the docstring's claim: DC law at 835.5 rad/s and Kloss at about 838.5 rad/s give M10
     slip = 0.2 * (5 - math.sqrt(21)) / 2  # M/M_k = 0.4 on the Kloss curve
     for law, omega in [(1, 0.0), (2, 835.5), (3, 875.0 * (1 - slip))]:
         slave, _ = open_fmu(fmu_path("Motor"), instance_name=f"law{law}")
         start(slave, reals=[(OMEGA, omega)], integers=[(LAW, law)])
-        assert slave.getReal([M])[0] == pytest.approx(10.57, rel=1e-12)
+        assert slave.getReal([M])[0] == pytest.approx(M10_NOM, rel=1e-12)
 
 
 # ---------------------------------------------------------------- bad input
@@ -215,7 +221,7 @@ def test_outputs_and_nonfinite_inputs_are_refused(open_fmu, fmu_path):
     # all or nothing: a refused call changes none of its variables
     with pytest.raises(FMICallException):
         slave.setReal([OMEGA, M], [20.0, 1.0])
-    assert slave.getReal([OMEGA, M]) == [10.0, 21.14]
+    assert slave.getReal([OMEGA, M]) == [10.0, M20_NOM]
 
 
 # ---------------------------------------------------------------- state, instances
@@ -228,14 +234,14 @@ def test_motor_state_rollback_and_serialization(open_fmu, fmu_path):
     slave.setReal([M0, OMEGA], [-2.0, 5.0])
     slave.doStep(0.1, 0.1)
     slave.setFMUstate(state)
-    assert slave.getReal([OMEGA, M0, M]) == [100.0, 10.57, 10.57]
+    assert slave.getReal([OMEGA, M0, M]) == [100.0, M10_NOM, M10_NOM]
     slave.doStep(0.1, 0.1)  # the restored time is 0.1: this is the next step
     slave.freeFMUstate(state)
 
     fresh, _ = open_fmu(fmu_path("Motor"), instance_name="b")
     start(fresh, integers=[(LAW, 1)])
     fresh.setFMUstate(fresh.deSerializeFMUstate(blob))
-    assert fresh.getReal([OMEGA, M0, M]) == [100.0, 10.57, 10.57]
+    assert fresh.getReal([OMEGA, M0, M]) == [100.0, M10_NOM, M10_NOM]
     fresh.doStep(0.1, 0.1)
 
 

@@ -8,7 +8,7 @@ from fmpy import read_model_description, simulate_fmu
 from fmpy.fmi1 import FMICallException
 from fmpy.validation import validate_fmu
 
-from gearfmu.train import ReducedTrain, TrainParams
+from gearfmu.physics.train.model import ReducedTrain, TrainParams
 
 W0 = 4176.36358875631
 OM = round(0.15 * W0, 6)

@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 from gearfmu.integrate import Event, Integrator
-from gearfmu.models.linear import pack_linear
-from gearfmu.models.rhs import LINEAR
+from gearfmu.physics.linear import pack_linear
+from gearfmu.physics.rhs import LINEAR
 
 OSC = np.array([[0.0, 1.0], [-1.0, 0.0]])      # y'' = -y
 

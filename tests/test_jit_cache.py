@@ -15,7 +15,7 @@ import gearfmu
 
 PROBE = textwrap.dedent("""
     import numpy as np
-    from gearfmu.models import kernels as K
+    from gearfmu.physics.gearpair import kernels as K
     p = np.zeros(K.P_SIZE); p[K.P_B] = 1.0; p[K.P_MODE] = -1; p[K.P_N1] = 1; p[K.P_OMEGA1] = 0.1
     y = np.zeros(10); y[2] = 3.0
     print(K.mesh5(p, 0.0, y, -1)[4])
@@ -34,6 +34,6 @@ def test_changed_callee_invalidates_cached_caller(tmp_path):
     shutil.copytree(src, tmp_path / "gearfmu", ignore=shutil.ignore_patterns("__pycache__"))
     assert _run(tmp_path) == 2.0          # k_g f(w) = 1 * (3 - 1), cache written
     assert _run(tmp_path) == 2.0          # from cache
-    mesh = tmp_path / "gearfmu" / "mesh.py"
+    mesh = tmp_path / "gearfmu" / "physics" / "mesh.py"
     mesh.write_text(mesh.read_text().replace("        return w - b\n", "        return 2.0 * (w - b)\n", 1))
     assert _run(tmp_path) == 4.0          # the cached mesh5 was recompiled

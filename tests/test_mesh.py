@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from gearfmu.errors import ParameterError
-from gearfmu.mesh import DAMPING_CONTACT, DAMPING_LINEAR, GearMesh, dead_zone, fourier, mesh_force
+from gearfmu.physics.mesh import DAMPING_CONTACT, DAMPING_LINEAR, GearMesh, dead_zone, fourier, mesh_force
 
 
 def test_dead_zone_is_the_papers_backlash_function():

@@ -18,12 +18,12 @@ import numpy as np
 import pytest
 from scipy.linalg import expm
 
-from gearfmu.bearing import JournalBearing
+from gearfmu.physics.bearing import JournalBearing
 from gearfmu.errors import BearingContactError, ParameterError
-from gearfmu.mesh import GearMesh
-from gearfmu.models import GearPair5, GearPair6, LinearBearing
-from gearfmu.models.rhs import rhs
-from gearfmu.params import GearPairParams
+from gearfmu.physics.mesh import GearMesh
+from gearfmu.physics.gearpair import GearPair5, GearPair6, LinearBearing
+from gearfmu.physics.rhs import rhs
+from gearfmu.physics.params import GearPairParams
 
 P0 = GearPairParams()
 W0 = P0.omega0
@@ -103,7 +103,7 @@ def test_six_dof_kernel_equals_si_equations(variant):
 
 def test_five_dof_kernel_satisfies_printed_matrix_form():
     """Eq. (18): M u'' + C u' + k(t, w) + f_b = f(t) with M row 5 = (0, -m, m, 0, m + m2)
-    (physics-notes section 3) holds for the kernel's accelerations (residual 1e-10 of the
+    (docs/physics.md section 4) holds for the kernel's accelerations (residual 1e-10 of the
     force scale)."""
     P = P0.replace(unbalance1=10e-6).with_normalised_torque(0.0185)
     omega1 = 0.17 * W0
@@ -133,7 +133,7 @@ def test_five_dof_kernel_satisfies_printed_matrix_form():
         f1 = -np.array(brg.force(q[0], q[1], qd[0], qd[1], omega1))
         f2 = -np.array(brg.force(q[3], q[4], qd[3], qd[4], -omega2))
         kg = mesh.stiffness(phi1)
-        from gearfmu.mesh import dead_zone
+        from gearfmu.physics.mesh import dead_zone
         lhs = M @ qdd + np.array([0, 0, P.c_g * qd[2], 0, 0]) + np.array([0, 0, kg * dead_zone(q[2], P.backlash), 0, 0]) \
             + np.array([f1[0], f1[1], 0, f2[0], f2[1]])
         ub = m1 * P.unbalance1 * omega1 ** 2

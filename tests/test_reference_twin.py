@@ -1,7 +1,7 @@
 """gearfmu's right-hand sides against an independent plain-numpy SI twin (exactness, tight).
 
 ``bench/reference_numpy.py`` re-derives eqs. (1)-(12), (15)-(18) and the finite-length
-impedance bearing (physics-notes section 1) directly in SI, without gearfmu's kernels or its
+impedance bearing (docs/physics.md section 2) directly in SI, without gearfmu's kernels or its
 normalisation (eq. 13). Agreement therefore checks the derivation, the normalisation and the
 sign conventions of both at once.
 
@@ -10,7 +10,7 @@ Kinds of test (said per test):
 * **reference twin** (tight): kernel rhs vs twin at random states, to 1e-9 relative per
   component; short trajectories vs the twin integrated by scipy, to the integration error;
 * **twin self-checks**: the twin's five-DOF model is the exact reduction of its six-DOF
-  model; the twin's bearing passes the physical checks of physics-notes section 1 (with the
+  model; the twin's bearing passes the physical checks of docs/physics.md section 2 (with the
   tolerance the short-bearing limit supports);
 * grazing tooth contacts on both flanks vs the twin: regression test for a bug found with
   this twin (a contact beginning and ending inside one integrator step was missed).
@@ -34,9 +34,9 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from gearfmu.models import GearPair5, GearPair6
-from gearfmu.models.rhs import GEARPAIR5, GEARPAIR6, rhs
-from gearfmu.params import GearPairParams, TorqueLaw
+from gearfmu.physics.gearpair import GearPair5, GearPair6
+from gearfmu.physics.rhs import GEARPAIR5, GEARPAIR6, rhs
+from gearfmu.physics.params import GearPairParams, TorqueLaw
 
 _PATH = pathlib.Path(__file__).resolve().parents[1] / "bench" / "reference_numpy.py"
 _spec = importlib.util.spec_from_file_location("reference_numpy", _PATH)
@@ -245,7 +245,7 @@ def test_twin_five_dof_is_exact_reduction_of_six_dof():
 
 
 def test_twin_bearing_physics():
-    """The twin's bearing passes the checks of physics-notes section 1 (validation): pure
+    """The twin's bearing passes the checks of docs/physics.md section 2 (validation): pure
     squeeze dissipates; steady spin gives an attitude angle in (0, 90) deg in the direction
     of rotation; as L/D -> 0 it approaches Ocvirk (attitude to 0.1 deg, W -> pi (L/D)^2 as
     eps -> 0 to 0.2 %; Sommerfeld number within 6 % up to eps = 0.8, the fit's own accuracy)."""

@@ -1,7 +1,7 @@
-"""Reproduction of the paper's study (gearfmu.reproduce, scenarios/paper/).
+"""Reproduction of the paper's study (gearfmu.report, scenarios/paper/).
 
-Validation against the paper (the tolerance its relations support; physics-notes sections 4
-and 6: the nominal set does not reproduce the paper's numbers, so the relations are checked,
+Validation against the paper (the tolerance its relations support; docs/physics.md sections 5
+and 7: the nominal set does not reproduce the paper's numbers, so the relations are checked,
 on a quick reproduction with the scenarios' ``[study.quick]`` ranges):
 * the linearised onset lies where Omega1/2 meets the lowest natural frequency (within 10 %),
   and the lowest mode is the one that loses stability (Fig. 5);
@@ -24,9 +24,8 @@ import shutil
 
 import pytest
 
-from gearfmu.reproduce import (KINDS, default_scenario_dir, load_paper_scenario,
-                               load_paper_scenarios, reproduce, reproduce_command)
-from gearfmu.scenario import ScenarioError
+from gearfmu.report import KINDS, default_scenario_dir, load_paper_scenario, load_paper_scenarios, reproduce, reproduce_command
+from gearfmu.scenario.core import ScenarioError
 
 SCEN = default_scenario_dir()
 

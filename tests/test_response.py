@@ -1,4 +1,4 @@
-"""Analyses of recorded responses (gearfmu.response): orbits, spectra, whirl, mesh force,
+"""Analyses of recorded responses (gearfmu.postprocess): orbits, spectra, whirl, mesh force,
 Poincare sections and the classification of motion.
 
 Exactness (tight; closed forms and known answers):
@@ -26,13 +26,9 @@ import numpy as np
 import pytest
 
 from gearfmu.errors import ParameterError
-from gearfmu.models import GearPair5, GearPair6
-from gearfmu.params import GearPairParams, TorqueLaw
-from gearfmu.response import (Orbit, classify, columns, correlation_dimension, forcing_period, gear_orbits,
-                              hermite_section, hyperplane_section, kernel_points, mesh_angle_section,
-                              mesh_force_ratio, mesh_force_stats, orbit, plot_bifurcation, plot_orbits,
-                              plot_section, plot_spectrum, plot_time_history, spectrum,
-                              static_mesh_force, stroboscopic_samples, stroboscopic_section, whirl)
+from gearfmu.physics.gearpair import GearPair5, GearPair6
+from gearfmu.physics.params import GearPairParams, TorqueLaw
+from gearfmu.postprocess import Orbit, classify, columns, correlation_dimension, forcing_period, gear_orbits, hermite_section, hyperplane_section, kernel_points, mesh_angle_section, mesh_force_ratio, mesh_force_stats, orbit, plot_bifurcation, plot_orbits, plot_section, plot_spectrum, plot_time_history, spectrum, static_mesh_force, stroboscopic_samples, stroboscopic_section, whirl
 
 P0 = GearPairParams()
 W0 = P0.omega0
@@ -359,7 +355,7 @@ def test_gear_pair_oil_whirl_at_Omega1_015():
     forward at a radius of 0.93 Cr with whirl ratio 0.4991; five- and six-DOF models agree.
 
     Tolerances: the ratio must lie in (0.47, 0.5]. The film force depends on the journal
-    velocity relative to the frame turning at phi'/2 (physics-notes section 1), so a
+    velocity relative to the frame turning at phi'/2 (docs/physics.md section 2.1), so a
     circular whirl at exactly half the spin speed carries no film damping; the self-excited
     whirl settles at or just below 0.5 (the paper: "almost half"). The spectral resolution
     (100 revolutions: 0.01 of f_spin, refined by peak interpolation) is far inside that band;
@@ -414,3 +410,21 @@ def test_plot_helpers_return_figures_and_write_png(tmp_path):
                            path=tmp_path / "b.png", failed={"up": [2.0]})
     assert len(fig.axes) == 2 and fig.axes[0].lines[0].get_xdata().size == 3
     assert _is_png(tmp_path / "b.png")
+
+
+def test_whirl_amplitude_is_the_orbit_radius_off_the_frequency_bins():
+    """A whirl of mean radius 0.962 whose radius breathes by 5 % (a real orbit's does), at a
+    frequency between spectral bins (0.49 f_spin over a 0.4 s window), plus a mean offset, a
+    backward component and a mesh ripple. The amplitude is the orbit's mean radius: the
+    least-squares fit leaves the breathing's leakage over its 2.8 cycles in the window,
+    0.05 / (2 pi 2.8) ~ 0.3 %; the spectral peak height (the former estimate) reads 0.983,
+    2.2 % high."""
+    f_spin = 100.0
+    f_w = 0.49 * f_spin
+    t = np.arange(0.0, 0.8, 1e-4)
+    ph = 2 * np.pi * f_w * t + 0.3
+    z = 0.1 + 0.05j + 0.962 * np.exp(1j * ph) * (1 + 0.05 * np.sin(2 * np.pi * 7 * t)) \
+        + 0.05 * np.exp(-1j * ph) + 0.01 * np.exp(1j * 2 * np.pi * 32 * f_spin * t)
+    w = whirl(t, z.real, z.imag, 2 * np.pi * f_spin, t_start=0.4)
+    assert w.direction == "forward" and w.ratio == pytest.approx(0.49, abs=w.resolution)
+    assert w.amplitude == pytest.approx(0.962, rel=5e-3)

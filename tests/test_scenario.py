@@ -22,10 +22,7 @@ import pytest
 
 import toyfmus
 from gearfmu.cosim import simulate
-from gearfmu.scenario import (CausalityError, MissingFMUError, MissingKeyError, Result,
-                              ScenarioError, ScenarioSyntaxError, ScenarioTypeError,
-                              ScenarioValueError, UnknownKeyError, UnknownVariableError,
-                              export_ssp, load_scenario, run_scenario, set_direct_runner)
+from gearfmu.scenario.core import CausalityError, MissingFMUError, MissingKeyError, Result, ScenarioError, ScenarioSyntaxError, ScenarioTypeError, ScenarioValueError, UnknownKeyError, UnknownVariableError, export_ssp, load_scenario, run_scenario, set_direct_runner
 
 BASE = """\
 name = "osc2"
@@ -291,7 +288,7 @@ def test_progress_estimate_leaves_out_the_first_step(monkeypatch, capsys):
     work (numba kernels loaded or compiled). Fake clock: start at 0, first step done at
     100 s, 10 more steps by 111 s -> 1.1 s per step, 89 steps left -> about 98 s (the rate
     since the start would say 898 s)."""
-    import gearfmu.scenario as S
+    import gearfmu.scenario.core as S
 
     clock = iter([0.0, 100.0, 111.0])
     monkeypatch.setattr(S._time, "perf_counter", lambda: next(clock))

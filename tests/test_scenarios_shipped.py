@@ -17,9 +17,9 @@ from pathlib import Path
 
 import pytest
 
-from gearfmu import direct
-from gearfmu.scenario import load_scenario, run_scenario, set_direct_runner
-from gearfmu.scenario_analyses import scenario_analyses
+from gearfmu.scenario import direct
+from gearfmu.scenario.core import load_scenario, run_scenario, set_direct_runner
+from gearfmu.scenario.analyses import scenario_analyses
 
 ROOT = Path(__file__).resolve().parents[1]
 SC = ROOT / "scenarios"
@@ -106,7 +106,7 @@ def test_nominal_results_do_not_depend_on_the_communication_step(tmp_path, fmu_d
 
 
 def test_period_doubling_scenario(tmp_path, fmu_dir, runner):
-    from gearfmu.scenario_sweep import run_scenario_sweep
+    from gearfmu.scenario.sweep import run_scenario_sweep
     sc, s = _run("period-doubling", tmp_path, fmu_dir)
     assert s["poincare"]["kind"] == "periodic" and s["poincare"]["period"] == 2
     res = run_scenario_sweep(sc, tmp_path / "sweep", scheduler="synchronous", progress=False)

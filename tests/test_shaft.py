@@ -1,4 +1,4 @@
-"""Shaft finite elements (gearfmu.shaft): exactness against closed forms.
+"""Shaft finite elements (gearfmu.physics.train.shaft): exactness against closed forms.
 
 Exactness / convergence (tight, closed forms of beam and torsion theory):
 * uniform free-free and pinned-pinned Euler-Bernoulli bending (rotary inertia and shear off)
@@ -16,9 +16,8 @@ import math
 import numpy as np
 from scipy import linalg
 
-from gearfmu.shaft import (STEEL, Disk, Material, Segment, ShaftModel, TrainGeometry,
-                           shear_coefficient)
-from gearfmu.params import GearPairParams
+from gearfmu.physics.train.shaft import STEEL, Disk, Material, Segment, ShaftModel, TrainGeometry, shear_coefficient
+from gearfmu.physics.params import GearPairParams
 
 L = 1.0
 D = 0.05

@@ -27,8 +27,7 @@ import numpy as np
 import pytest
 
 from gearfmu.errors import ParameterError
-from gearfmu.sweep import (GearPair5Point, PointStore, Sweep, SweepError, SweepSpec, run_sweep,
-                           run_sweeps, sweep_values)
+from gearfmu.sweep import GearPair5Point, PointStore, Sweep, SweepError, SweepSpec, run_sweep, run_sweeps, sweep_values
 
 # the point functions below are pickled by value: the workers need not import this module
 cloudpickle.register_pickle_by_value(sys.modules[__name__])
@@ -355,7 +354,7 @@ def test_points_per_task_follow_the_measured_point_time(tmp_path):
     """_Plan.segment: one point until a point is timed, then task_seconds / mean point time
     (at least 1, at most what is left); a branch that lost a multi-point task goes back to
     one point per task."""
-    from gearfmu.sweep import _Plan
+    from gearfmu.sweep.run import _Plan
 
     sw = Sweep(Logistic(n=10), tuple(np.linspace(3.0, 3.5, 40)), tmp_path, 0.3, ("up",))
     plan = _Plan(sw, resume=False, retry_failed=False)

@@ -1,4 +1,4 @@
-"""Flexible train (gearfmu.train + models/train_kernels): exactness and reduced-vs-complete checks.
+"""Flexible train (gearfmu.physics.train + physics/train/kernels): exactness and reduced-vs-complete checks.
 
 Exactness (tight; independent SI assembly or conservation laws):
 * the normalised numba kernel gives the SI accelerations of ``M q'' + (C + omega1 G) q' + K q
@@ -20,13 +20,13 @@ import numpy as np
 import pytest
 from scipy import linalg
 
-from gearfmu.bearing import JournalBearing
+from gearfmu.physics.bearing import JournalBearing
 from gearfmu.errors import BearingContactError
-from gearfmu.mesh import GearMesh
-from gearfmu.models.rhs import rhs
-from gearfmu.params import GearPairParams, TorqueLaw
-from gearfmu.train import (CompleteTrain, ReducedTrain, TrainParams, load_train_scenario,
-                           train_modes_command)
+from gearfmu.physics.mesh import GearMesh
+from gearfmu.physics.rhs import rhs
+from gearfmu.physics.params import GearPairParams, TorqueLaw
+from gearfmu.commands import load_train_scenario, train_modes_command
+from gearfmu.physics.train.model import CompleteTrain, ReducedTrain, TrainParams
 
 P0 = GearPairParams()
 W0 = P0.omega0
@@ -261,8 +261,12 @@ def test_contact_is_reported(models):
 
 
 def test_train_modes_command_writes_csv(tmp_path, capsys):
+    # a system scenario with a FlexibleTrain component gives its parameters; the command's
+    # options come from [analyses.train_modes]
     scen = tmp_path / "s.toml"
-    scen.write_text("[train]\nOmega1 = 0.2\nn_modes = 5\n[train.geometry]\nspan_A = 0.3\n")
+    scen.write_text('name = "s"\nmain = "train"\n[fmus.train]\npath = "FlexibleTrain.fmu"\n'
+                    '[fmus.train.parameters]\nspan_A = 0.3\nn_modes = 5\n'
+                    '[analyses.train_modes]\nOmega1 = 0.2\n')
     params, opts = load_train_scenario(scen)
     assert opts == {"Omega1": 0.2, "n_modes": 5} and params.geometry.span_A == 0.3
     assert train_modes_command(scen, tmp_path / "out") == 0

@@ -17,27 +17,21 @@ Modules
 :mod:`.continuation`
     :func:`continue_orbit` (pseudo-arclength), saddle-node / flip / Hopf detection and
     location, :func:`switch_branch_at_flip`.
-:mod:`.response`
+:mod:`.frequency_response`
     :func:`frequency_response` -> :class:`Branch` (Figs. 4, 8, 9).
-:mod:`.commands`
-    :func:`campbell_command`, :func:`response_command` (CSV, JSON, PNG).
-:mod:`.scenario`
-    :func:`load_scenario` (TOML ``[gearpair]`` + ``[analysis]``).
+:mod:`.fmi_shooting`
+    Periodic orbits of co-simulated FMU systems through FMI only.
+
+The command functions over scenarios are in :mod:`gearfmu.commands`.
 
 All analyses work in the normalised units of eq. (13) on the kernel integrator and report
 normalised speeds Omega1 = omega1 / omega0 and lengths / Cr.
 """
-from .commands import campbell_command, response_command
-from .continuation import (Bifurcation, ContinuationOptions, continue_orbit,
-                           switch_branch_at_flip)
-from .family import ParameterFamily
-from .linearised import (CampbellResult, LinearModel, StaticEquilibrium, campbell,
-                         half_speed_crossing, linear_bearings, linear_model, mass_matrix,
-                         mean_tooth_force, onset_speed, static_equilibrium)
-from .response import Branch, frequency_response
-from .scenario import Scenario, load_scenario
-from .shooting import (FlowMap, OrbitMeasures, PeriodicOrbit, ShootingError, ShootingOptions,
-                       orbit_measures, shoot)
+from gearfmu.analysis.continuation import Bifurcation, ContinuationOptions, continue_orbit, switch_branch_at_flip
+from gearfmu.analysis.family import ParameterFamily
+from gearfmu.analysis.linearised import CampbellResult, LinearModel, StaticEquilibrium, campbell, half_speed_crossing, linear_bearings, linear_model, mass_matrix, mean_tooth_force, onset_speed, static_equilibrium
+from gearfmu.analysis.frequency_response import Branch, frequency_response
+from gearfmu.analysis.shooting import FlowMap, OrbitMeasures, PeriodicOrbit, ShootingError, ShootingOptions, orbit_measures, shoot
 
 __all__ = ["campbell", "onset_speed", "half_speed_crossing", "CampbellResult",
            "static_equilibrium", "StaticEquilibrium", "mean_tooth_force", "mass_matrix",
@@ -45,5 +39,4 @@ __all__ = ["campbell", "onset_speed", "half_speed_crossing", "CampbellResult",
            "ParameterFamily", "shoot", "FlowMap", "PeriodicOrbit", "ShootingOptions",
            "ShootingError", "orbit_measures", "OrbitMeasures",
            "continue_orbit", "ContinuationOptions", "Bifurcation", "switch_branch_at_flip",
-           "frequency_response", "Branch",
-           "campbell_command", "response_command", "Scenario", "load_scenario"]
+           "frequency_response", "Branch"]

@@ -49,8 +49,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..errors import GearfmuError
-from .shooting import FlowMap, PeriodicOrbit, ShootingError, ShootingOptions, sort_multipliers
+from gearfmu.errors import GearfmuError
+from gearfmu.analysis.shooting import FlowMap, PeriodicOrbit, ShootingError, ShootingOptions, sort_multipliers
 
 __all__ = ["ContinuationOptions", "ContinuationResult", "Bifurcation", "BranchPoint",
            "continue_orbit", "switch_branch_at_flip", "test_values", "test_functions",

@@ -102,11 +102,11 @@ the scaled singular values of ``D_0`` span 1e9 to 1e10, so :func:`shoot_simulato
 Exact shooting of the gear pair through FMI needs the :class:`StateInjection` interface in
 the FMU (:func:`gearpair5_injection`): tunable Real parameters ``x0_u1, x0_v1, x0_w,
 x0_u2, x0_v2`` [m] and ``x0_u1_dot, x0_v1_dot, x0_w_dot, x0_u2_dot, x0_v2_dot`` [m/s] (the
-SI state :data:`gearfmu.models.gearpair.STATE5`), the Boolean input ``reset_state`` (rising
+SI state :data:`gearfmu.physics.gearpair.model.STATE5`), the Boolean input ``reset_state`` (rising
 edge at a doStep: ``y := to_kernel(x0)``, ``tau :=`` kernel time of the communication point,
 ``h := 0``, with the last seen value as hidden state), and, optionally, rate outputs
 ``u1_dot, v1_dot, w_dot, u2_dot, v2_dot`` [m/s]. gearfmu's ``GearPair5.fmu`` has it
-(:func:`gearfmu.fmi.gearpair.injection_table`): shot through FMI it gives the kernel
+(:func:`gearfmu.fmus._gearpair.injection_table`): shot through FMI it gives the kernel
 orbit of :func:`gearfmu.analysis.shooting.shoot` at Omega1 = 0.1 (unstable, |mu| = 1.009)
 to 6e-10 Cr and the ten multipliers to 2e-9 observing the five displacements at two delays
 (1e-10 and 1e-9 observing displacements and rates), in 105 runs of one mesh period, 0.3 s
@@ -125,15 +125,15 @@ from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
-from ..errors import GearfmuError
-from ..integrate import Integrator, IntegratorState
-from .shooting import ShootingError, sort_multipliers
+from gearfmu.errors import GearfmuError
+from gearfmu.integrate import Integrator, IntegratorState
+from gearfmu.analysis.shooting import ShootingError, sort_multipliers
 
 __all__ = ["Simulator", "KernelSimulator", "FmuSystemSimulator", "StateInjection",
            "InputPulses", "FmuInterfaceError", "FmiShootingOptions", "FmiPeriodicOrbit",
            "shoot_simulator", "sample_orbit", "GEARPAIR5_STATES", "gearpair5_injection"]
 
-#: SI state components of the five-DOF gear pair (:data:`gearfmu.models.gearpair.STATE5`)
+#: SI state components of the five-DOF gear pair (:data:`gearfmu.physics.gearpair.model.STATE5`)
 GEARPAIR5_STATES = ("u1", "v1", "w", "u2", "v2", "u1_dot", "v1_dot", "w_dot", "u2_dot",
                     "v2_dot")
 
@@ -213,7 +213,7 @@ class KernelSimulator:
     Parameters
     ----------
     model_id : int
-        Model id of :mod:`gearfmu.models.rhs`.
+        Model id of :mod:`gearfmu.physics.rhs`.
     p : ndarray
         Kernel parameter array.
     y0 : ndarray
@@ -348,9 +348,9 @@ def gearpair5_injection(component: str = "gear", params=None, *,
                         outputs: bool = False) -> StateInjection:
     """The state-injection interface a GearPair5 FMU needs (module notes), for the
     instance `component`, with scales ``Cr`` [m] and ``Cr omega0`` [m/s] of
-    :class:`~gearfmu.params.GearPairParams` `params` (default nominal). ``outputs=True``
+    :class:`~gearfmu.physics.params.GearPairParams` `params` (default nominal). ``outputs=True``
     also reads the start guess from the outputs ``u1 ... v2_dot`` (needs the rate outputs)."""
-    from ..params import GearPairParams
+    from gearfmu.physics.params import GearPairParams
 
     P = params if params is not None else GearPairParams()
     Cr, w0 = P.clearance, P.omega0
@@ -413,7 +413,7 @@ class FmuSystemSimulator:
     """
 
     def __init__(self, system, observe, steering):
-        from ..cosim import ConfigurationError
+        from gearfmu.cosim import ConfigurationError
 
         self.system = system
         self.steering = steering

@@ -8,8 +8,8 @@ eqs. 19-20):
 * each journal bearing replaced by its eight coefficients ``K_b, C_b`` (eq. 20) at the
   static journal position, evaluated at its own signed spin: ``+omega1`` for gear 1 and
   ``-omega1 R1/R2`` for gear 2 (the gears counter-rotate);
-* the mass matrix of eq. (18) with row 5 = ``(0, -m, m, 0, m + m2)`` (physics-notes
-  section 3: eliminating phi1, phi2 from eqs. 2, 3, 5, 6, 7 gives it; the printed eq. 17 has
+* the mass matrix of eq. (18) with row 5 = ``(0, -m, m, 0, m + m2)`` (docs/physics.md
+  section 4: eliminating phi1, phi2 from eqs. 2, 3, 5, 6, 7 gives it; the printed eq. 17 has
   a sign slip).
 
 Static equilibrium (time average of eq. 18)
@@ -27,7 +27,7 @@ which is ``M1/R1`` whenever ``M1/R1 = M2/R2`` (the steady state of eq. 27 with a
 ``F = 0``) or ``-b + F/k0`` for ``F < 0``. Rows 1, 2, 4, 5 give the bearing restoring forces
 ``f_b1 = (0, m1 g - F)`` and ``f_b2 = (0, m2 g + F)`` (gravity along +y, the line of action),
 i.e. the journals carry the loads ``(0, m1 g - F)`` and ``(0, m2 g + F)`` in the sense of
-:meth:`gearfmu.bearing.JournalBearing.static_equilibrium`.
+:meth:`gearfmu.physics.bearing.JournalBearing.static_equilibrium`.
 
 Eigenvalues and their reading
 -----------------------------
@@ -63,10 +63,10 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy import optimize
 
-from ..bearing import JournalBearing
-from ..errors import ParameterError
-from ..models.gearpair import LinearBearing
-from ..params import GearPairParams, TorqueLaw
+from gearfmu.physics.bearing import JournalBearing
+from gearfmu.errors import ParameterError
+from gearfmu.physics.gearpair.model import LinearBearing
+from gearfmu.physics.params import GearPairParams, TorqueLaw
 
 __all__ = ["StaticEquilibrium", "LinearModel", "CampbellResult", "static_equilibrium",
            "mean_tooth_force", "mass_matrix", "linear_model", "linear_bearings", "campbell",
@@ -81,7 +81,7 @@ class OnsetWarning(UserWarning):
 
 
 def _mean_torque(law: TorqueLaw, omega: float) -> float:
-    """Time average [N m] of a :class:`~gearfmu.params.TorqueLaw` at constant speed omega:
+    """Time average [N m] of a :class:`~gearfmu.physics.params.TorqueLaw` at constant speed omega:
     the harmonics average to zero unless their frequency (nu, k) is zero."""
     m = law.M0 + law.c1 * omega + law.c2 * omega * omega
     if law.nu == 0.0:
@@ -135,7 +135,7 @@ class StaticEquilibrium:
         return tuple(math.hypot(*j) for j in self.journals)
 
     def state(self) -> np.ndarray:
-        """SI state of :class:`~gearfmu.models.GearPair5` (u1, v1, w, u2, v2, rates = 0)."""
+        """SI state of :class:`~gearfmu.physics.gearpair.GearPair5` (u1, v1, w, u2, v2, rates = 0)."""
         (x1, y1), (x2, y2) = self.journals
         return np.array([x1, y1, self.w, x2, y2, 0, 0, 0, 0, 0], dtype=float)
 
@@ -180,7 +180,7 @@ def static_equilibrium(params: GearPairParams, Omega1: float) -> StaticEquilibri
 
 def mass_matrix(params: GearPairParams) -> np.ndarray:
     """Mass matrix of eq. (18) [kg], coordinates (u1, v1, w, u2, v2), row 5 corrected to
-    (0, -m, m, 0, m + m2) (physics-notes section 3)."""
+    (0, -m, m, 0, m + m2) (docs/physics.md section 4)."""
     P = params
     m, m1, m2 = P.m, P.m1, P.m2
     return np.array([[m1, 0.0, 0.0, 0.0, 0.0],
@@ -192,7 +192,7 @@ def mass_matrix(params: GearPairParams) -> np.ndarray:
 
 def linear_bearings(params: GearPairParams, eq: StaticEquilibrium):
     """The two eight-coefficient bearings (eq. 20) at the equilibrium ``eq``, as
-    :class:`~gearfmu.models.LinearBearing` (restoring force ``F0 + K (x - x0) + C x'``)."""
+    :class:`~gearfmu.physics.gearpair.LinearBearing` (restoring force ``F0 + K (x - x0) + C x'``)."""
     brg = _bearing(params)
     out = []
     for (x, y), s, ld in zip(eq.journals, eq.spins, eq.loads):
@@ -356,7 +356,7 @@ def campbell(params: GearPairParams, Omega1_values, *, decoupled: bool = False) 
 
     Examples
     --------
-    >>> from gearfmu.params import GearPairParams
+    >>> from gearfmu.physics.params import GearPairParams
     >>> r = campbell(GearPairParams(), [0.05, 0.1])
     >>> bool(r.growth[0] < 0 < r.growth[1])     # the onset lies in between (~0.073)
     True

@@ -31,8 +31,8 @@ branch point), through -1 a flip (period doubling), and a complex pair a Neimark
 
 A variational-equation kernel (the 10 x 10 sensitivity integrated with the state, with the
 saltation matrix applied at each backlash switch) would make ``M`` exact and cost one
-integration of 110 equations instead of 20 of 10; it belongs in :mod:`gearfmu.models`
-(a model id in :mod:`gearfmu.models.rhs`), not here.
+integration of 110 equations instead of 20 of 10; it belongs in :mod:`gearfmu.physics.gearpair`
+(a model id in :mod:`gearfmu.physics.rhs`), not here.
 
 References
 ----------
@@ -46,10 +46,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .._jit import jit
-from ..errors import GearfmuError
-from ..integrate import Integrator
-from ..models import kernels as K
+from gearfmu._jit import jit
+from gearfmu.errors import GearfmuError
+from gearfmu.integrate import Integrator
+from gearfmu.physics.gearpair import kernels as K
 
 __all__ = ["ShootingOptions", "ShootingError", "PeriodicOrbit", "FlowMap", "shoot",
            "orbit_measures", "OrbitMeasures"]
@@ -106,7 +106,7 @@ class FlowMap:
     Parameters
     ----------
     model_id : int
-        Model id of :mod:`gearfmu.models.rhs`.
+        Model id of :mod:`gearfmu.physics.rhs`.
     p : ndarray
         Kernel parameter array (copied).
     T : float

@@ -21,14 +21,12 @@ Example
 ...     rec = s.recorder(["a.y", "b.y"])
 ...     s.run()
 """
-from .errors import (AlgebraicLoopWarning, ConfigurationError, CosimError, FMUError, StateError,
-                     StepRejectedError)
-from .graph import Ordering, coupling_order
-from .grid import TimeGrid
-from .master import (ALGORITHMS, ComponentSpec, Connection, MasterOptions, RunStats, System,
-                     SystemState, simulate)
-from .model import FMUInfo, read_info
-from .recorder import Recorder, Recording
+from gearfmu.cosim.errors import AlgebraicLoopWarning, ConfigurationError, CosimError, FMUError, StateError, StepRejectedError
+from gearfmu.cosim.graph import Ordering, coupling_order
+from gearfmu.cosim.grid import TimeGrid
+from gearfmu.cosim.master import ALGORITHMS, ComponentSpec, Connection, MasterOptions, RunStats, System, SystemState, simulate
+from gearfmu.cosim.model import FMUInfo, read_info
+from gearfmu.cosim.recorder import Recorder, Recording
 
 __all__ = [
     "System", "MasterOptions", "ComponentSpec", "Connection", "SystemState", "RunStats",
@@ -41,6 +39,6 @@ __all__ = [
 
 def __getattr__(name):  # lxml is imported only when writing SSP
     if name == "write_ssp":
-        from .ssp import write_ssp
+        from gearfmu.cosim.ssp import write_ssp
         return write_ssp
     raise AttributeError(name)

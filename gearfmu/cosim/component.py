@@ -23,8 +23,8 @@ from ctypes import byref
 import numpy as np
 from fmpy.fmi1 import FMICallException
 
-from .errors import STATUS_NAMES, ConfigurationError, FMUError
-from .model import FMUInfo
+from gearfmu.cosim.errors import STATUS_NAMES, ConfigurationError, FMUError
+from gearfmu.cosim.model import FMUInfo
 
 __all__ = ["Component", "LogMessage"]
 

@@ -17,7 +17,7 @@ simulation time and the FMU's last log messages (captured through the logger cal
 """
 from __future__ import annotations
 
-from ..errors import GearfmuError
+from gearfmu.errors import GearfmuError
 
 __all__ = ["CosimError", "ConfigurationError", "StateError", "FMUError", "StepRejectedError",
            "AlgebraicLoopWarning", "STATUS_NAMES"]

@@ -37,13 +37,12 @@ from pathlib import Path
 
 import numpy as np
 
-from .component import Component, exchange_type
-from .errors import (AlgebraicLoopWarning, ConfigurationError, CosimError, FMUError, StateError,
-                     StepRejectedError)
-from .graph import Ordering, coupling_order
-from .grid import TimeGrid
-from .model import EXCHANGE_TYPES, did_you_mean, read_info
-from .recorder import Recorder, Recording
+from gearfmu.cosim.component import Component, exchange_type
+from gearfmu.cosim.errors import AlgebraicLoopWarning, ConfigurationError, CosimError, FMUError, StateError, StepRejectedError
+from gearfmu.cosim.graph import Ordering, coupling_order
+from gearfmu.cosim.grid import TimeGrid
+from gearfmu.cosim.model import EXCHANGE_TYPES, did_you_mean, read_info
+from gearfmu.cosim.recorder import Recorder, Recording
 
 __all__ = ["MasterOptions", "ComponentSpec", "Connection", "System", "SystemState", "RunStats",
            "simulate", "ALGORITHMS"]

@@ -21,7 +21,7 @@ import os
 import warnings
 from pathlib import Path
 
-from .errors import ConfigurationError
+from gearfmu.cosim.errors import ConfigurationError
 
 __all__ = ["FMUInfo", "read_info", "EXCHANGE_TYPES"]
 

@@ -29,9 +29,9 @@ import xml.etree.ElementTree as ET
 import zipfile
 from pathlib import Path
 
-from .. import __version__
-from .errors import ConfigurationError, CosimError
-from .master import MasterOptions, System
+from gearfmu import __version__
+from gearfmu.cosim.errors import ConfigurationError, CosimError
+from gearfmu.cosim.master import MasterOptions, System
 
 __all__ = ["write_ssp", "NS", "ANNOTATION_TYPE"]
 

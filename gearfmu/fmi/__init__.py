@@ -37,8 +37,8 @@ process
     :func:`~gearfmu.fmi.process.exit_now` and friends: end a process that loaded FMUs
     without the interpreter-exit abort.
 """
-from .slave import FmuSlave, Mode, StepDiscard
-from .variables import Variable, VariableTable, input_, local, output, parameter
+from gearfmu.fmi.slave import FmuSlave, Mode, StepDiscard
+from gearfmu.fmi.variables import Variable, VariableTable, input_, local, output, parameter
 
 __all__ = ["FmuSlave", "Mode", "StepDiscard", "Variable", "VariableTable", "input_",
            "local", "output", "parameter"]

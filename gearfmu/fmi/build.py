@@ -29,7 +29,6 @@ The FMU runs on the machine (and in the Python environment) it was built with.
 """
 from __future__ import annotations
 
-import datetime
 import os
 import platform
 import sys
@@ -44,10 +43,10 @@ from pythonfmu.builder import FmuBuilder
 
 import gearfmu
 
-from . import bundle
-from .cbridge import INNER_NAME, BuildError, compile_shim, libpython_path
-from .model_description import rewrite_model_description
-from .slave import FmuSlave
+from gearfmu.fmi import bundle
+from gearfmu.fmi.cbridge import INNER_NAME, BuildError, compile_shim, libpython_path
+from gearfmu.fmi.model_description import rewrite_model_description
+from gearfmu.fmi.slave import FmuSlave
 
 __all__ = ["REGISTERED_FMUS", "DEFINITIONS_DIR", "build_fmu", "build_all", "BuildError",
            "load_definition"]
@@ -62,8 +61,14 @@ REGISTERED_FMUS: tuple[str, ...] = (
 """FMU definitions :func:`build_all` builds: script names in :data:`DEFINITIONS_DIR`
 without ``.py``. Registering a new FMU is adding its name here."""
 
-DEFINITIONS_DIR = Path(__file__).resolve().parents[2] / "fmus"
-"""Folder of the FMU definition scripts (``fmus/`` of the source tree)."""
+def _definitions_dir() -> Path:
+    import gearfmu.fmus
+    return Path(gearfmu.fmus.__file__).resolve().parent
+
+
+DEFINITIONS_DIR = _definitions_dir()
+"""Folder of the FMU definition scripts: the package :mod:`gearfmu.fmus` (``fmus/`` at the top
+of the source tree, installed with the package)."""
 
 _MODULE_PREFIX = "gearfmu_fmu_"      # pythonfmu's entry script
 _DEFINITION_PREFIX = "gearfmu_def_"  # the definition, copied into resources/
@@ -75,8 +80,8 @@ def _definition_path(definition: str | os.PathLike) -> Path:
         path = DEFINITIONS_DIR / f"{definition}.py"
     if not path.is_file():
         raise BuildError(f"no FMU definition {str(definition)!r}: {path} does not exist "
-                         f"(definitions live in {DEFINITIONS_DIR}; a gearfmu installed "
-                         f"without its source tree cannot build them)")
+                         f"(the shipped definitions are {', '.join(REGISTERED_FMUS)}, in "
+                         f"{DEFINITIONS_DIR})")
     return path
 
 
@@ -93,8 +98,13 @@ def load_definition(definition: str | os.PathLike) -> type[FmuSlave]:
     BuildError
         The file does not exist, or it defines no / several ``FmuSlave`` subclasses.
     """
+    import importlib
     import importlib.util
 
+    if str(definition) in REGISTERED_FMUS:
+        # a shipped definition is a module of the package: imported, not executed from a file
+        module = importlib.import_module(f"gearfmu.fmus.{definition}")
+        return _the_class(module, module.__name__, Path(module.__file__))
     path = _definition_path(definition)
     name = f"_gearfmu_definition_{path.stem}"
     spec = importlib.util.spec_from_file_location(name, path)
@@ -104,6 +114,10 @@ def load_definition(definition: str | os.PathLike) -> type[FmuSlave]:
         spec.loader.exec_module(module)
     finally:
         sys.modules.pop(name, None)
+    return _the_class(module, name, path)
+
+
+def _the_class(module, name: str, path: Path) -> type[FmuSlave]:
     classes = [c for c in vars(module).values() if isinstance(c, type)
                and issubclass(c, FmuSlave) and c is not FmuSlave and c.__module__ == name]
     if len(classes) != 1:
@@ -159,23 +173,27 @@ def _entry_script(model: str, definition_module: str, prologue: str) -> str:
         ""])
 
 
-def _rewrite_zip(raw: Path, final: Path, cls: type[FmuSlave], shim: Path) -> None:
+#: zip entry time of every FMU file (builds are reproducible: same sources, same bytes)
+_ZIP_TIME = (1980, 1, 1, 0, 0, 0)
+
+
+def _rewrite_zip(raw: Path, final: Path, cls: type[FmuSlave], shim: Path,
+                 content: bytes) -> None:
     model = cls.__name__
     with zipfile.ZipFile(raw) as zin, zipfile.ZipFile(final, "w", zipfile.ZIP_DEFLATED) as zout:
         for item in zin.infolist():
             name = item.filename
             data = zin.read(item)
             if name == "modelDescription.xml":
-                data = rewrite_model_description(data, cls)
+                data = rewrite_model_description(data, cls, content)
             elif name.startswith("binaries/") and not name.startswith("binaries/linux64/"):
                 continue
             elif name == f"binaries/linux64/{model}.so":
                 name = f"binaries/linux64/{INNER_NAME}"
-            info = zipfile.ZipInfo(name, date_time=item.date_time)
+            info = zipfile.ZipInfo(name, date_time=_ZIP_TIME)
             info.external_attr = item.external_attr
             zout.writestr(info, data, zipfile.ZIP_DEFLATED)
-        info = zipfile.ZipInfo(f"binaries/linux64/{model}.so",
-                               date_time=datetime.datetime.now().timetuple()[:6])
+        info = zipfile.ZipInfo(f"binaries/linux64/{model}.so", date_time=_ZIP_TIME)
         info.external_attr = 0o755 << 16
         zout.writestr(info, shim.read_bytes(), zipfile.ZIP_DEFLATED)
 
@@ -248,20 +266,25 @@ def _build(cls: type[FmuSlave], path: Path, packages: list[Path], outdir: Path, 
     script.write_text(_entry_script(model, definition.stem,
                                     _prologue(site_dirs, cls.uses_numba)))
     copies = [bundle.copy_package(Path(gearfmu.__file__).parent, project), definition]
+    if not (copies[0] / "fmus").is_dir():
+        # gearfmu.fmus lives in fmus/ at the top of a source tree (editable install)
+        bundle.copy_package(DEFINITIONS_DIR, copies[0])
+        if DEFINITIONS_DIR.name != "fmus":
+            (copies[0] / DEFINITIONS_DIR.name).rename(copies[0] / "fmus")
     copies += [bundle.copy_package(p, project) for p in packages]
     libpython, _ = libpython_path()
     copies.append(bundle.write_manifest(
         project, model=model, definition=str(path), gearfmu_version=gearfmu.__version__,
         gearfmu_hash=bundle.source_hash(copies[0]), pythonfmu_version=pythonfmu.__version__,
         python=platform.python_version(), libpython=libpython, site_packages=site_dirs,
-        uses_numba=cls.uses_numba, packages=[p.name for p in packages],
-        built=datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds")))
+        uses_numba=cls.uses_numba, packages=[p.name for p in packages]))
     sys.path.insert(0, str(project))  # pythonfmu imports the entry script, which imports this
     raw = FmuBuilder.build_FMU(script, dest=tmp / "raw", project_files=copies,
                                needsExecutionTool=False, canGetAndSetFMUstate=True,
                                canSerializeFMUstate=True)
     partial = outdir / f".{model}.fmu.partial"
-    _rewrite_zip(Path(raw), partial, cls, shim)
+    content = (bundle.source_hash(copies[0]) + path.read_text()).encode() + shim.read_bytes()
+    _rewrite_zip(Path(raw), partial, cls, shim, content)
     target = outdir / f"{model}.fmu"
     os.replace(partial, target)  # atomic: readers never see a half-written FMU
     return target

@@ -28,8 +28,15 @@ _IGNORE = shutil.ignore_patterns("__pycache__", "*.pyc", "*.pyo", "*.nbi", "*.nb
                                  ".*")
 
 
+#: subpackages mapped from the top of the source tree (fmus/, scenarios/): outside the
+#: package folder in an editable install, inside it in a wheel, so not hashed
+_MAPPED = ("fmus", "scenarios")
+
+
 def _sources(package_dir: Path):
-    return sorted(p for p in Path(package_dir).rglob("*.py") if "__pycache__" not in p.parts)
+    package_dir = Path(package_dir)
+    return sorted(p for p in package_dir.rglob("*.py") if "__pycache__" not in p.parts
+                  and p.relative_to(package_dir).parts[0] not in _MAPPED)
 
 
 def source_hash(package_dir: str | Path) -> str:

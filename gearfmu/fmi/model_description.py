@@ -18,9 +18,9 @@ import xml.etree.ElementTree as ET
 
 from pythonfmu import __version__ as _pythonfmu_version
 
-from .. import __version__ as _gearfmu_version
-from .units import quantity_of, unit_of
-from .variables import Variable
+from gearfmu import __version__ as _gearfmu_version
+from gearfmu.fmi.units import quantity_of, unit_of
+from gearfmu.fmi.variables import Variable
 
 __all__ = ["build_model_description", "rewrite_model_description", "ModelDescriptionError"]
 
@@ -92,7 +92,21 @@ def _type_definitions(quantities) -> ET.Element:
     return defs
 
 
-def build_model_description(cls, *, guid: str, generation_date: str) -> bytes:
+_GUID_PLACEHOLDER = "{00000000-0000-0000-0000-000000000000}"
+
+
+def content_guid(xml: bytes, content: bytes = b"") -> str:
+    """A GUID from the content: SHA-256 over the model description (written with the
+    placeholder GUID) and ``content`` (the binary's sources), as an RFC 4122 string. Two builds
+    of the same FMU from the same sources get the same GUID; any change gives another."""
+    import hashlib
+    import uuid
+    digest = hashlib.sha256(xml + b"\0" + content).digest()
+    return "{" + str(uuid.UUID(bytes=digest[:16], version=4)) + "}"
+
+
+def build_model_description(cls, *, guid: str | None = None, generation_date: str | None = None,
+                            content: bytes = b"", generation_tool: str | None = None) -> bytes:
     """The complete modelDescription.xml (UTF-8 bytes) of an :class:`FmuSlave` subclass.
 
     Parameters
@@ -100,17 +114,23 @@ def build_model_description(cls, *, guid: str, generation_date: str) -> bytes:
     cls : type
         The slave class (its ``table``, ``description``, ``author``, ``version``,
         ``default_experiment``, ``log_categories``).
-    guid, generation_date : str
-        Kept from pythonfmu's XML (the GUID is what the host passes to fmi2Instantiate).
+    guid : str or None
+        The GUID the host passes to fmi2Instantiate; default :func:`content_guid` of this
+        description and ``content``.
+    generation_date : str or None
+        Written when given (omitted by default, so that builds are reproducible).
+    generation_tool : str or None
+        Default "gearfmu <version> (PythonFMU <version>)".
     """
     table = cls.table
     model = cls.__name__
     root = ET.Element("fmiModelDescription", {k: v for k, v in (
-        ("fmiVersion", "2.0"), ("modelName", model), ("guid", guid),
+        ("fmiVersion", "2.0"), ("modelName", model), ("guid", guid or _GUID_PLACEHOLDER),
         ("description", cls.description or (cls.__doc__ or "").strip().split("\n")[0]),
         ("author", cls.author), ("version", cls.version), ("copyright", cls.copyright),
         ("license", cls.license),
-        ("generationTool", f"gearfmu {_gearfmu_version} (PythonFMU {_pythonfmu_version})"),
+        ("generationTool", generation_tool
+         or f"gearfmu {_gearfmu_version} (PythonFMU {_pythonfmu_version})"),
         ("generationDateAndTime", generation_date),
         ("variableNamingConvention", "structured")) if v})
     ET.SubElement(root, "CoSimulation", {
@@ -168,10 +188,13 @@ def build_model_description(cls, *, guid: str, generation_date: str) -> bytes:
         for v in unknowns:
             unknown(node, v, {index[d] for d in v.depends_on or ()} | params)
     ET.indent(root, space="  ")
-    return b'<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="utf-8") + b"\n"
+    xml = b'<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="utf-8") + b"\n"
+    if guid is None:
+        xml = xml.replace(_GUID_PLACEHOLDER.encode(), content_guid(xml, content).encode())
+    return xml
 
 
-def rewrite_model_description(pythonfmu_xml: bytes, cls) -> bytes:
+def rewrite_model_description(pythonfmu_xml: bytes, cls, content: bytes = b"") -> bytes:
     """Replace pythonfmu's modelDescription.xml by :func:`build_model_description`.
 
     Parameters
@@ -180,6 +203,8 @@ def rewrite_model_description(pythonfmu_xml: bytes, cls) -> bytes:
         The file pythonfmu wrote.
     cls : type
         The slave class the FMU was built from.
+    content : bytes
+        What else determines the FMU (its sources), hashed into the GUID.
 
     Raises
     ------
@@ -193,5 +218,4 @@ def rewrite_model_description(pythonfmu_xml: bytes, cls) -> bytes:
     if sorted(theirs) != ours:
         raise ModelDescriptionError(f"{cls.__name__}: pythonfmu registered {sorted(theirs)}, "
                                     f"the table says {ours}")
-    return build_model_description(cls, guid=old.get("guid"),
-                                   generation_date=old.get("generationDateAndTime"))
+    return build_model_description(cls, content=content)

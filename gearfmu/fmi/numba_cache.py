@@ -28,7 +28,7 @@ import hashlib
 import os
 from pathlib import Path
 
-from . import bundle
+from gearfmu.fmi import bundle
 
 __all__ = ["install", "cache_root", "BundleCacheLocator"]
 
@@ -63,7 +63,7 @@ def _make_locator_class():
         def get_source_stamp(self):
             # every kernel of the bundle is stamped with the hash of all its kernel
             # sources: a cached integrator must not outlive a change in a model it inlines
-            from .._jit import kernel_source_stamp
+            from gearfmu._jit import kernel_source_stamp
             return (super().get_source_stamp(), kernel_source_stamp(str(self._package_root)))
 
         @classmethod

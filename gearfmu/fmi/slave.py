@@ -80,10 +80,10 @@ from pythonfmu import Boolean, Fmi2Slave, Integer, Real, String
 from pythonfmu.default_experiment import DefaultExperiment
 from pythonfmu.enums import Fmi2Causality, Fmi2Initial, Fmi2Status, Fmi2Variability
 
-from .. import __version__ as _gearfmu_version
-from ..errors import BearingContactError, GearfmuError, IntegrationError, ParameterError
-from . import bundle
-from .variables import Variable, VariableTable
+from gearfmu import __version__ as _gearfmu_version
+from gearfmu.errors import BearingContactError, GearfmuError, IntegrationError, ParameterError
+from gearfmu.fmi import bundle
+from gearfmu.fmi.variables import Variable, VariableTable
 
 __all__ = ["FmuSlave", "StepDiscard", "Mode"]
 

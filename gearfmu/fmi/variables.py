@@ -32,8 +32,8 @@ import re
 from dataclasses import dataclass, field
 from collections.abc import Iterable, Sequence
 
-from ..errors import ParameterError
-from .units import QUANTITIES, quantity_of, unit_of
+from gearfmu.errors import ParameterError
+from gearfmu.fmi.units import QUANTITIES, quantity_of, unit_of
 
 __all__ = ["Variable", "VariableTable", "parameter", "input_", "output", "local",
            "TableError"]

@@ -10,9 +10,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import IntegrationError
-from . import dop853
-from .dop853 import STATUS_TEXT
+from gearfmu.errors import IntegrationError
+from gearfmu.integrate import dop853
+from gearfmu.integrate.dop853 import STATUS_TEXT
 
 __all__ = ["Integrator", "IntegratorState", "Event", "StepResult", "STATUS_TEXT"]
 
@@ -72,7 +72,7 @@ _NO_EV_Y = np.zeros((0, 1))
 
 
 class Integrator:
-    """DOP853 integration of model ``model`` (id in :mod:`gearfmu.models.rhs`) with parameter
+    """DOP853 integration of model ``model`` (id in :mod:`gearfmu.physics.rhs`) with parameter
     array ``p``, in the model's own (normalised) units.
 
     Parameters

@@ -7,11 +7,11 @@ order 8, local error controlled per component to ``atol[i] + rtol[i] max(|y_i|, 
 The integrator state is exactly ``(t, y, h)``: every call starts by evaluating f(t, y), so
 the same ``(t, y, h)`` and the same parameters replay bit for bit (the FMUs' rollback and the
 shooting method rely on this). The right-hand side is selected by an integer model id and
-dispatched in :func:`gearfmu.models.rhs.rhs` (numba cannot cache functions that take other
+dispatched in :func:`gearfmu.physics.rhs.rhs` (numba cannot cache functions that take other
 jitted functions as arguments, so the dispatch is static).
 
 Piecewise-smooth models (the backlash dead zone) declare switching surfaces through
-:func:`gearfmu.models.rhs.set_mode` / ``switch_value``: each step is integrated with the
+:func:`gearfmu.physics.rhs.set_mode` / ``switch_value``: each step is integrated with the
 current branch frozen (extended smoothly across its surface), and an accepted step that
 leaves the branch is truncated at the crossing, located on the dense output; integration
 restarts there on the new branch. Steps therefore never straddle a kink: no rejection
@@ -28,9 +28,9 @@ import math
 
 import numpy as np
 
-from .._jit import jit
-from ..models.rhs import clear_mode, rhs, set_mode, switch_value
-from . import _dop853_coefficients as _co
+from gearfmu._jit import jit
+from gearfmu.physics.rhs import clear_mode, rhs, set_mode, switch_value
+from gearfmu.integrate import _dop853_coefficients as _co
 
 N_STAGES = _co.N_STAGES                 # 12
 N_EXT = _co.N_STAGES_EXTENDED           # 16

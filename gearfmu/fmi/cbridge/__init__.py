@@ -23,7 +23,7 @@ import subprocess
 import sysconfig
 from pathlib import Path
 
-from ...errors import GearfmuError
+from gearfmu.errors import GearfmuError
 
 __all__ = ["SOURCE", "INNER_NAME", "compile_shim", "libpython_path", "BuildError"]
 

@@ -1,0 +1,1 @@
+"""FMU definitions of gearfmu (one module per FMU) and the adapters they share."""

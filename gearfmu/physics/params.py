@@ -1,0 +1,275 @@
+"""Parameters of the gear-pair models, in SI, with the normalisation of eq. (13) in one place.
+
+:class:`GearPairParams` is the validated SI parameter object; its defaults are the nominal
+set of ``docs/physics.md`` section 5. Each field carries its unit, valid range, description
+and source ("paper" or "choice") in its metadata (:func:`describe` prints the table); the FMU
+variable tables are generated from the same metadata.
+
+:class:`Normalisation` converts between SI and the normalised quantities of the kernels
+(eq. 13): lengths by x_c = Cr, time by tau = omega0 t with omega0 = sqrt(k0/m),
+m = I1 I2 / (I1 R2^2 + I2 R1^2), forces by k0 Cr, torques on gear i by k0 Cr R_i
+(eq. 27: M_hat = M / (k0 x_c R)).
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+
+from gearfmu.errors import ParameterError
+
+#: standard gravity used by the nominal set [m/s^2] (the paper does not state g)
+G_STANDARD = 9.81
+
+_MODULE = 5e-3                 # gear module [m] (choice)
+_PRESSURE_ANGLE = math.radians(20.0)
+_CR = 76.2e-6                  # radial clearance, 3 mil (paper)
+_M1 = 12.63                    # solid steel disc, pitch radius 80 mm, face 80 mm (choice)
+_M20_NOMINAL = 0.0185          # normalised resisting torque (paper, nominal case)
+_BALANCE_M20 = 0.0163          # paper: tooth load on gear 1 balances its weight at this M20
+
+
+def _info(unit, valid, source, description, check):
+    return {"unit": unit, "valid": valid, "source": source, "description": description,
+            "check": check}
+
+
+def _pos(x):
+    return math.isfinite(x) and x > 0
+
+
+def _nonneg(x):
+    return math.isfinite(x) and x >= 0
+
+
+def _finite(x):
+    return math.isfinite(x)
+
+
+def _f(default, unit, valid, source, description, check):
+    return field(default=default, metadata=_info(unit, valid, source, description, check))
+
+
+@dataclass(frozen=True)
+class TorqueLaw:
+    """An applied torque as a function of time t, rotation angle phi and speed omega [SI]:
+
+    ``M = M0 + c1 omega + c2 omega^2 + A_t cos(nu t) + A_phi cos(k phi)``.
+
+    The load of eq. (27) is ``TorqueLaw(M0=M20, c2=a)``; a DC motor is ``M0 = M_stall,
+    c1 = -M_stall/omega_noload``; a torque ripple is ``A_t, nu`` or ``A_phi, k``.
+    """
+
+    M0: float = 0.0        #: constant part [N m]
+    c1: float = 0.0        #: linear speed coefficient [N m s/rad]
+    c2: float = 0.0        #: quadratic speed coefficient [N m s^2/rad^2] (eq. 27: a)
+    A_t: float = 0.0       #: amplitude of the time harmonic [N m]
+    nu: float = 0.0        #: its angular frequency [rad/s]
+    A_phi: float = 0.0     #: amplitude of the angle harmonic [N m]
+    k: float = 0.0         #: its order per revolution [-]
+
+    def __post_init__(self):
+        for f in dataclasses.fields(self):
+            v = getattr(self, f.name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v)):
+                raise ParameterError(f"TorqueLaw.{f.name}", v, "finite number")
+        if self.nu < 0:
+            raise ParameterError("TorqueLaw.nu", self.nu, ">= 0", "rad/s")
+
+    def __call__(self, t, phi, omega):
+        return (self.M0 + self.c1 * omega + self.c2 * omega * omega
+                + self.A_t * math.cos(self.nu * t) + self.A_phi * math.cos(self.k * phi))
+
+
+@dataclass(frozen=True)
+class GearPairParams:
+    """SI parameters of the spur gear pair on two identical journal bearings (paper sections 2-3).
+
+    Defaults: the nominal set (docs/physics.md section 5). ``describe()`` lists every value with
+    its unit and source. All lengths in m, masses in kg, inertias in kg m^2, torques in N m.
+    Harmonic amplitudes are tuples (p = 1, 2, ...). Raises :class:`~gearfmu.errors.ParameterError`
+    naming the parameter, its value and the valid range.
+    """
+
+    # gears (choice: module 5 mm, 20 deg, solid steel discs, face width 80 mm)
+    n1: int = _f(32, "1", "integer >= 1", "choice", "teeth of the driving gear (mesh harmonics in n1 phi1)",
+                 lambda x: int(x) == x and x >= 1)
+    R1: float = _f(_MODULE * 32 * math.cos(_PRESSURE_ANGLE) / 2, "m", "> 0", "choice",
+                   "base radius of the driving gear", _pos)
+    R2: float = _f(_MODULE * 64 * math.cos(_PRESSURE_ANGLE) / 2, "m", "> 0", "paper (R2 = 2 R1)",
+                   "base radius of the driven gear", _pos)
+    m1: float = _f(_M1, "kg", "> 0", "choice", "mass of the driving gear", _pos)
+    m2: float = _f(50.5, "kg", "> 0", "choice", "mass of the driven gear", _pos)
+    I1: float = _f(0.0404, "kg m2", "> 0", "choice", "polar inertia of the driving gear", _pos)
+    I2: float = _f(0.6465, "kg m2", "> 0", "choice", "polar inertia of the driven gear", _pos)
+    # journal bearings (paper, section 5)
+    length: float = _f(17.145e-3, "m", "> 0", "paper", "bearing length L", _pos)
+    diameter: float = _f(35.56e-3, "m", "> 0", "paper", "bearing diameter D = 2R", _pos)
+    clearance: float = _f(_CR, "m", "0 < Cr < D/2", "paper", "radial clearance Cr (also x_c)", _pos)
+    viscosity: float = _f(68.95e-4, "Pa s", "> 0", "paper", "oil viscosity mu", _pos)
+    eps_contact: float = _f(0.995, "1", "0 < eps_contact <= 1", "choice",
+                            "eccentricity ratio taken as journal contact (minimum film thickness "
+                            "(1 - eps_contact) Cr, 0.38 um nominal); the film model ends there",
+                            lambda x: 0 < x <= 1)
+    bearing_model: str = _f("finite", "", "'finite' or 'short'", "paper",
+                            "film-force theory: finite-length impedance or short (Ocvirk)",
+                            lambda x: x in ("finite", "short"))
+    # mesh
+    k0: float = _f(_M1 * G_STANDARD / (_BALANCE_M20 * _CR), "N/m", "> 0", "choice",
+                   "mean mesh stiffness (fixed by the weight-balance remark: m1 g / (0.0163 Cr))", _pos)
+    k_cos: tuple = _f((0.2,), "1", "finite, sum |k| < 1", "choice",
+                      "mesh-stiffness cosine harmonics k_cp / k0, eq. (10)", None)
+    k_sin: tuple = _f((), "1", "finite, sum |k| < 1", "choice",
+                      "mesh-stiffness sine harmonics k_sp / k0, eq. (10)", None)
+    e0: float = _f(0.0, "m", "finite", "choice", "mean static transmission error e0, eq. (8)", _finite)
+    e_cos: tuple = _f((0.05 * _CR,), "m", "finite", "paper (e_c1 = 0.05 Cr)",
+                      "static transmission error cosine harmonics e_cp, eq. (8)", None)
+    e_sin: tuple = _f((), "m", "finite", "choice", "static transmission error sine harmonics e_sp, eq. (8)", None)
+    zeta_g: float = _f(0.05, "1", "0 <= zeta_g < 1", "paper",
+                       "mesh damping ratio, c_g = 2 zeta_g sqrt(m k0)", lambda x: 0 <= x < 1)
+    backlash: float = _f(1.312 * _CR, "m", ">= 0", "paper (b/Cr = 1.312)",
+                         "half backlash b (total 2b)", _nonneg)
+    mesh_damping: str = _f("linear", "", "'linear' or 'contact'", "paper (Fig. 9)",
+                           "'contact': no mesh damping while the teeth are apart (Fig. 9(b))",
+                           lambda x: x in ("linear", "contact"))
+    # external forces
+    gravity: bool = _f(True, "", "True or False", "choice (along the line of action, +y)",
+                       "include the gear weights m_i g along +y", lambda x: isinstance(x, bool))
+    g: float = _f(G_STANDARD, "m/s2", ">= 0", "choice", "gravitational acceleration", _nonneg)
+    unbalance1: float = _f(0.0, "m", ">= 0, < Cr", "paper Fig. 6(a) uses 10e-6",
+                           "mass eccentricity of the driving gear", _nonneg)
+    unbalance2: float = _f(0.0, "m", ">= 0, < Cr", "choice", "mass eccentricity of the driven gear", _nonneg)
+    # loading (eq. 27 and a general torque law)
+    M1: TorqueLaw = _f(TorqueLaw(M0=_M20_NOMINAL * _M1 * G_STANDARD / (_BALANCE_M20 * _CR) * _CR
+                                 * _MODULE * 32 * math.cos(_PRESSURE_ANGLE) / 2),
+                       "N m", "TorqueLaw", "paper (M10 = M20 = 0.0185)", "driving torque on gear 1", None)
+    M2: TorqueLaw = _f(TorqueLaw(M0=_M20_NOMINAL * _M1 * G_STANDARD / (_BALANCE_M20 * _CR) * _CR
+                                 * _MODULE * 64 * math.cos(_PRESSURE_ANGLE) / 2),
+                       "N m", "TorqueLaw", "paper (M20 = 0.0185, alpha = 0)", "resisting torque on gear 2", None)
+
+    def __post_init__(self):
+        for f in dataclasses.fields(self):
+            v = getattr(self, f.name)
+            chk = f.metadata.get("check")
+            if chk is None:
+                continue
+            ok = False
+            try:
+                ok = bool(chk(v))
+            except (TypeError, ValueError):
+                ok = False
+            if not ok:
+                raise ParameterError(f.name, v, f.metadata["valid"], f.metadata["unit"])
+        if not self.clearance < self.diameter / 2:
+            raise ParameterError("clearance", self.clearance, f"0 < Cr < D/2 = {self.diameter / 2:g}", "m")
+        for name in ("k_cos", "k_sin", "e_cos", "e_sin"):
+            v = getattr(self, name)
+            try:
+                vals = tuple(float(x) for x in v)
+            except (TypeError, ValueError):
+                raise ParameterError(name, v, "sequence of finite numbers") from None
+            if not all(math.isfinite(x) for x in vals):
+                raise ParameterError(name, v, "sequence of finite numbers")
+            object.__setattr__(self, name, vals)
+        if sum(abs(x) for x in self.k_cos + self.k_sin) >= 1:
+            raise ParameterError("k_cos/k_sin", (self.k_cos, self.k_sin),
+                                 "relative amplitudes with sum |k| < 1 (k_g must stay > 0)")
+        for name in ("unbalance1", "unbalance2"):
+            if getattr(self, name) >= self.clearance:
+                raise ParameterError(name, getattr(self, name), f">= 0, < Cr = {self.clearance:g}", "m")
+        for name in ("M1", "M2"):
+            if not isinstance(getattr(self, name), TorqueLaw):
+                raise ParameterError(name, getattr(self, name), "a TorqueLaw")
+
+    # derived quantities -------------------------------------------------------------------
+    @property
+    def m(self) -> float:
+        """Equivalent mesh mass m = I1 I2 / (I1 R2^2 + I2 R1^2) [kg] (eq. 13)."""
+        return self.I1 * self.I2 / (self.I1 * self.R2 ** 2 + self.I2 * self.R1 ** 2)
+
+    @property
+    def omega0(self) -> float:
+        """omega0 = sqrt(k0/m) [rad/s] (eq. 13)."""
+        return math.sqrt(self.k0 / self.m)
+
+    @property
+    def c_g(self) -> float:
+        """Mesh damping c_g = 2 zeta_g sqrt(m k0) [N s/m]."""
+        return 2.0 * self.zeta_g * math.sqrt(self.m * self.k0)
+
+    @property
+    def gear_ratio(self) -> float:
+        """R2/R1: omega2 = omega1 / gear_ratio at rolling without slip."""
+        return self.R2 / self.R1
+
+    @property
+    def norm(self) -> "Normalisation":
+        return Normalisation(self)
+
+    def replace(self, **changes) -> "GearPairParams":
+        """A copy with some fields changed (validated)."""
+        return dataclasses.replace(self, **changes)
+
+    def with_normalised_torque(self, M10: float, M20: float | None = None, alpha: float = 0.0) -> "GearPairParams":
+        """A copy loaded like the paper: constant M1 = M10 k0 Cr R1 and
+        M2 = (M20 + alpha Omega2^2) k0 Cr R2 (eq. 27); M20 defaults to M10."""
+        n = self.norm
+        M20 = M10 if M20 is None else M20
+        return self.replace(M1=TorqueLaw(M0=n.torque_si(M10, 1)),
+                            M2=TorqueLaw(M0=n.torque_si(M20, 2), c2=n.torque_si(alpha, 2) / self.omega0 ** 2))
+
+    @classmethod
+    def nominal(cls) -> "GearPairParams":
+        return cls()
+
+
+def describe(params: GearPairParams | None = None) -> str:
+    """A Markdown table of every parameter: value, unit, source, description."""
+    p = params or GearPairParams()
+    rows = ["| parameter | value | unit | source | description |", "| --- | --- | --- | --- | --- |"]
+    for f in dataclasses.fields(p):
+        v = getattr(p, f.name)
+        rows.append(f"| `{f.name}` | {v!r} | {f.metadata['unit']} | {f.metadata['source']} | "
+                    f"{f.metadata['description']} |")
+    return "\n".join(rows)
+
+
+class Normalisation:
+    """SI <-> normalised conversions of eq. (13) (and eq. 27 for torques), the only place
+    where they are written.
+
+    x_c = Cr, tau = omega0 t, forces / (k0 Cr), torque on gear i / (k0 Cr R_i),
+    speeds Omega = omega / omega0.
+    """
+
+    def __init__(self, p: GearPairParams):
+        self.p = p
+        self.xc = p.clearance
+        self.omega0 = p.omega0
+        self.m = p.m
+        self.force = p.k0 * p.clearance
+
+    def time(self, t_si):
+        return t_si * self.omega0
+
+    def time_si(self, tau):
+        return tau / self.omega0
+
+    def speed(self, omega_si):
+        return omega_si / self.omega0
+
+    def speed_si(self, Omega):
+        return Omega * self.omega0
+
+    def torque(self, M_si, gear: int):
+        return M_si / (self.force * (self.p.R1 if gear == 1 else self.p.R2))
+
+    def torque_si(self, M_hat, gear: int):
+        return M_hat * self.force * (self.p.R1 if gear == 1 else self.p.R2)
+
+    def torque_law(self, law: TorqueLaw, gear: int):
+        """The 7 normalised coefficients of a torque law (kernel order), M_hat(tau, phi, Omega)."""
+        s = 1.0 / (self.force * (self.p.R1 if gear == 1 else self.p.R2))
+        w0 = self.omega0
+        return (law.M0 * s, law.c1 * w0 * s, law.c2 * w0 * w0 * s,
+                law.A_t * s, law.nu / w0, law.A_phi * s, law.k)

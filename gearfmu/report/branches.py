@@ -1,0 +1,320 @@
+"""Study kind 'branches': frequency-response diagrams (paper Figs. 4, 8)."""
+from __future__ import annotations
+import numpy as np
+from gearfmu.scenario.core import ScenarioError
+from gearfmu.report.schema import _Opt, _REQUIRED
+from gearfmu.report.points import ResponsePoint
+from gearfmu.report.jobs import job_branches
+from gearfmu.report.execute import Job, JobFailure, Plan, SweepTask
+from gearfmu.report.common import Headline, _COLORS, _YLAB, _bif_legend, _bifs_text, _failed_points, _figure, _g, _hopf, _plot_branch_data, _pv, _save, _sweep_rows
+from gearfmu.report.kinds import _Kind, _MEASURES, _WHIRL_SWEEP, _whirl_plan, _whirl_summary
+
+
+class Branches(_Kind):
+    """Frequency-response diagrams (module docstring)."""
+
+    options = {"Omega1_range": _Opt("range", _REQUIRED, "speed range [lo, hi]"),
+               "starts": _Opt("pfloats", None, "speeds the branch is started from (default lo)"),
+               "max_period_multiple": _Opt("pint", 2, "deepest period multiple switched onto at flips"),
+               "plot": _Opt("strs", ("U1_amp",), "measures plotted", choices=_MEASURES),
+               "whirl_sweep": _WHIRL_SWEEP}
+    curve_options = {"method": _Opt("str", "continuation", choices=("continuation", "integration")),
+                     "linearised": _Opt("bool", False, "eight-coefficient bearings, b = 0 (Fig. 8(a))"),
+                     "reference": _Opt("bool", False, "drawn thin as the reference (nominal) curve"),
+                     "starts": _Opt("pfloats", None, "this curve's start speeds"),
+                     "speeds": _Opt("linspace", None, "integration: speeds {start, stop, num}"),
+                     "transient": _Opt("int", 3200, "integration: mesh periods discarded"),
+                     "record": _Opt("pint", 640, "integration: mesh periods analysed")}
+    paper_keys = ("hopf_Omega1", "hopf_frequency_ratio", "flips", "saddle_nodes",
+                  "peak_mesh_force", "critical_speed", "hopf_kind", "stable_window", "hopf_trend")
+
+    def validate(self, path, opts, curves):
+        for i, c in enumerate(curves):
+            if c.options["method"] == "integration" and not c.options["speeds"]:
+                raise ScenarioError(path, f"curve[{i}].speeds", "required with method = \"integration\"")
+            if c.options["method"] == "integration" and c.options["linearised"]:
+                raise ScenarioError(path, f"curve[{i}].linearised", "only with method = \"continuation\"")
+
+    def plan(self, sc):
+        o = sc.study
+        lo, _ = o["Omega1_range"]
+        plan = Plan()
+        for i, c in enumerate(sc.curves):
+            co = c.options
+            if co["method"] == "integration":
+                plan.sweeps[f"curve{i}"] = SweepTask(
+                    ResponsePoint(c.params, co["transient"], co["record"]), co["speeds"],
+                    directions=("up",), continuation=True)
+            else:
+                starts = co["starts"] or o["starts"] or (lo,)
+                plan.jobs[f"curve{i}"] = Job(job_branches, (c.params, o["Omega1_range"],
+                                                            tuple(starts), o["max_period_multiple"],
+                                                            co["linearised"]),
+                                             f"{sc.name}: {c.label}")
+        _whirl_plan(sc, o, sc.curves[0].params, plan)
+        return plan
+
+    def finish(self, sc, jobs, sweeps, out_dir, res):
+        o = sc.study
+        keys = o["plot"]
+        fig, axes = _figure(len(keys), 1, (7.5, 2.6 + 2.4 * len(keys)), sharex=True)
+        main = None
+        failed = []
+        nums = res.numbers
+        ci = 0
+        for i, c in enumerate(sc.curves):
+            co = c.options
+            color = "0.55" if co["reference"] else _COLORS[ci % len(_COLORS)]
+            ci += not co["reference"]
+            key = f"curve{i}"
+            if co["method"] == "integration":
+                sw = sweeps[key]
+                if isinstance(sw, JobFailure):
+                    failed.append(f"{c.label}: {sw}")
+                    continue
+                rows = [(v, r) for v, r, lab, ok, _ in _sweep_rows(sw) if ok]
+                bad = _failed_points(sw)
+                if bad:
+                    failed.append(f"{c.label}: {len(bad)} points failed: " + "; ".join(bad[:3]))
+                for ax, k in zip(axes[:, 0], keys):
+                    ax.plot([v for v, _ in rows], [r[k] for _, r in rows], "o", ms=3.5, mfc="none",
+                            color=color, label=f"{c.label} (long-time integration)")
+                nums[c.label] = {"integration": [(v, {k: r[k] for k in _MEASURES}) for v, r in rows]}
+                res.findings.append(
+                    f"**{c.label}** (long-time integration, {len(rows)} speeds, forcing period "
+                    f"{'one revolution' if c.params.unbalance1 > 0 else 'T_M'}): max |U1| "
+                    f"{_g(min(r['U1_amp'] for _, r in rows) if rows else None)} to "
+                    f"{_g(max(r['U1_amp'] for _, r in rows) if rows else None)}; motions "
+                    + _label_runs([(v, lab) for v, r, lab, ok, _ in _sweep_rows(sw) if ok]) + ".")
+                continue
+            d = jobs[key]
+            if isinstance(d, JobFailure):
+                failed.append(f"{c.label}: {d}")
+                continue
+            for ax, k in zip(axes[:, 0], keys):
+                _plot_branch_data(ax, d, k, color, c.label, thin=co["reference"],
+                                  marks=not co["reference"] or len(sc.curves) == 1)
+            if main is None and not co["reference"]:
+                main = (c, d)
+            nums[c.label] = {"bifurcations": d["bifurcations"], "onset": d["onset"],
+                             "half_speed": d["half_speed"], "covered": d["covered"],
+                             "hopf": _hopf(d), "peak_mesh_force": _peak_force(d)}
+            res.findings.append(self._curve_text(c, d, "F_mesh_max" in keys))
+        if main is None:                     # only reference curves: the first of them
+            main = next(((c, jobs[f"curve{i}"]) for i, c in enumerate(sc.curves)
+                         if isinstance(jobs.get(f"curve{i}"), dict)), None)
+        whirl = None
+        if o.get("whirl_sweep"):
+            sw = sweeps["whirl"]
+            if isinstance(sw, JobFailure):
+                failed.append(f"whirl sweep: {sw}")
+            else:
+                onset = nums.get(sc.curves[0].label, {}).get("onset")
+                whirl = _whirl_summary(sw, onset)
+                nums["whirl_sweep"] = whirl
+                for br, m, col in (("up", "^", "tab:blue"), ("down", "v", "tab:red")):
+                    rows = [(v, r) for v, r, lab, ok, _ in _sweep_rows(sw, br) if ok]
+                    for ax, k in zip(axes[:, 0], keys):
+                        ax.plot([v for v, _ in rows], [r[k] for _, r in rows], m, ms=4, color=col,
+                                mfc="none", label=f"integration, speed {br}")
+                res.findings.append(self._whirl_text(whirl, onset))
+        for ax, k in zip(axes[:, 0], keys):
+            ax.set_ylabel(_YLAB[k])
+            ax.grid(alpha=0.3)
+        axes[-1, 0].set_xlabel("Omega1 = omega1 / omega0")
+        axes[0, 0].set_title(sc.title, fontsize=10)
+        _bif_legend(axes[0, 0])
+        res.figures.append(_save(fig, out_dir, sc.name))
+        if failed:
+            res.fail("; ".join(failed), partial=bool(main or whirl))
+        self._headline(sc, res, main, whirl)
+
+    @staticmethod
+    def _curve_text(c, d, mesh_force=False):
+        n1 = [b for b in d["bifurcations"] if b["period_multiple"] == 1]
+        name = "" if c.label == "this set" else f"**{c.label}**: "
+        txt = f"{name}n = 1 branch: {_bifs_text(n1)}"
+        h = _hopf(d)
+        if h is not None and h.get("frequency_over_Omega1") is not None:
+            txt += f" (emerging frequency {_g(h['frequency_over_Omega1'], 3)} Omega1)"
+        cov = ", ".join(f"[{_g(a)}, {_g(b)}]" for a, b in d["covered"])
+        txt += f"; followed over {cov}"
+        higher = [b for b in d["bifurcations"] if b["period_multiple"] > 1]
+        subs = [s for s in d["branches"] if s["period_multiple"] > 1]
+        if subs:
+            txt += (f"; {len(subs)} branch(es) of period 2 T_M or more born at flips, spanning "
+                    + ", ".join(f"[{_g(s['lam_min'])}, {_g(s['lam_max'])}]" for s in subs))
+            if higher:
+                txt += f" ({_bifs_text(higher)} on them)"
+        if d["onset"] is not None:
+            txt += f"; linearised onset {_g(d['onset'])}"
+        win = _stable_window(d)
+        if win is not None:
+            txt += f"; stable n = 1 window between the last flip and the Hopf: [{_g(win[0])}, {_g(win[1])}]"
+        if mesh_force:
+            pk = _peak_force(d)
+            lo = min((float(np.nanmin(x["rows"]["F_mesh_max"])) for x in d["branches"]
+                      if x["period_multiple"] == 1), default=float("nan"))
+            if pk is not None:
+                txt += (f"; peak mesh force on the stable n = 1 motions {_g(pk[0], 3)} M10/R1 (at "
+                        f"{_g(pk[1])}), {_g(h['F_mesh_max'], 3) if h else 'n/a'} at the Hopf point, "
+                        f"never below {_g(lo, 3)} on the n = 1 branch")
+        if d["errors"]:
+            txt += " (" + "; ".join(d["errors"]) + ")"
+        return txt + "."
+
+    @staticmethod
+    def _whirl_text(w, onset):
+        s = (f"**Periodic (whirl) motions by integration** up and down in speed (steps "
+             f"{_g(w['spacing'], 2)}): settled periodic motions are found from {_g(w['first_up'])} "
+             f"going up and down to {_g(w['last_down'])} going down; linearised onset (Hopf point of "
+             f"the constant solutions) {_g(onset)}. ")
+        if w["subcritical"]:
+            s += ("A settled periodic motion coexists with the stable constant solution below the "
+                  "onset: the Hopf point is subcritical, with hysteresis, as in the paper.")
+        else:
+            s += ("No settled periodic motion persists below the onset at this resolution: the Hopf "
+                  "point is not found subcritical here (any hysteresis is narrower than the step)")
+            if w["amp_near_onset"] is not None:
+                v, a = w["amp_near_onset"]
+                s += (f"; the motion grows steeply, to {_g(a, 2)} Cr at {_g(v)}, "
+                      f"{_g(v - onset, 2)} above the onset")
+            if w["sqrt_law"] is not None:
+                a, spread, n = w["sqrt_law"]
+                s += (f"; close above the onset the settled amplitudes follow a sqrt(Omega1 - "
+                      f"onset) with a = {_g(a, 3)} (spread {_g(100 * spread, 2)} % over {n} speeds), "
+                      "the signature of a supercritical Hopf point")
+            s += "."
+        if w["hysteresis"] is not None:
+            s += (f" The settled up and down motions differ over [{_g(w['hysteresis'][0])}, "
+                  f"{_g(w['hysteresis'][1])}] (two coexisting periodic motions).")
+        s += f" Largest amplitude {_g(w['max_amp'], 3)} Cr (distance from the static position)"
+        if w["ratio_near_onset"] is not None:
+            s += f"; frequency {_g(w['ratio_near_onset'], 3)} Omega1 just above the onset"
+        return s + "."
+
+    def _headline(self, sc, res, main, whirl):
+        p = sc.paper
+        if main is None:
+            return
+        c, d = main
+        h = _hopf(d)
+        tag = sc.title.split(":")[0]
+        who = tag if c.label == "this set" else f"{tag}, {c.label}"
+        if "hopf_Omega1" in p:
+            on = d["onset"]
+            extra = (f"{_g(100 * (h['Omega1'] / on - 1), 2)} % above the linear onset {_g(on)}"
+                     if h and on else "")
+            res.headline.append(Headline(3, f"Hopf point of the periodic branch ({who})",
+                                         _g(h["Omega1"]) if h else "not found", _pv(sc, "hopf_Omega1"),
+                                         extra))
+        if "hopf_frequency_ratio" in p:
+            res.headline.append(Headline(4, f"frequency of the emerging motion / Omega1 at the Hopf point ({tag})",
+                                         _g(h.get("frequency_over_Omega1"), 3) if h else "not found",
+                                         _pv(sc, "hopf_frequency_ratio"), ""))
+        flips = sorted(b["Omega1"] for b in d["bifurcations"] if b["kind"] == "flip"
+                       and b["period_multiple"] == 1)
+        sns = sorted(b["Omega1"] for b in d["bifurcations"] if b["kind"] == "saddle-node"
+                     and b["period_multiple"] == 1)
+        M20 = f"M20 = {_g(sc.base['torque']['M20'], 5)}"
+        if "flips" in p:
+            res.headline.append(Headline(8, f"{tag} ({M20})", _g(flips) if flips else "none",
+                                         f"{tag}: {_pv(sc, 'flips')}",
+                                         "the flips do not disappear at the highest torque in this set"
+                                         if flips and "elim" in str(p["flips"]) else "",
+                                         group="flip bifurcations of the n = 1 branch, Omega1"))
+        if "saddle_nodes" in p:
+            res.headline.append(Headline(8.1, f"{tag} ({M20})", _g(sns) if sns else "none",
+                                         f"{tag}: {_pv(sc, 'saddle_nodes')}",
+                                         _contradicts(p["saddle_nodes"], sns, tag),
+                                         group="saddle-node points of the n = 1 branch, Omega1"))
+        if "stable_window" in p:
+            win = _stable_window(d)
+            res.headline.append(Headline(8.2, f"{tag} ({M20})",
+                                         f"[{_g(win[0])}, {_g(win[1])}]" if win else "none",
+                                         f"{tag}: {_pv(sc, 'stable_window')}",
+                                         _contradicts(p["stable_window"], win, tag),
+                                         group="stable n = 1 window between the right flip and the Hopf point"))
+        if "hopf_trend" in p:
+            res.headline.append(Headline(5, M20, _g(h["Omega1"]) if h else "not found",
+                                         _pv(sc, "hopf_trend"), "",
+                                         group="Hopf point against torque (Fig. 4), Omega1"))
+        if "peak_mesh_force" in p:
+            pk = _peak_force(d)
+            res.headline.append(Headline(12, f"peak mesh force / static value M10/R1 on the stable "
+                                         f"periodic motions ({who})",
+                                         f"{_g(pk[0], 3)} (at Omega1 = {_g(pk[1])})" if pk else "n/a",
+                                         _pv(sc, "peak_mesh_force"), ""))
+        if "critical_speed" in p:
+            parts = []
+            for label, nm in res.numbers.items():
+                if isinstance(nm, dict) and "onset" in nm:
+                    hh = nm["hopf"]
+                    parts.append(f"{label}: onset {_g(nm['onset'])}, Hopf "
+                                 f"{_g(hh['Omega1']) if hh else 'none'}")
+            res.headline.append(Headline(9, f"critical speed against viscosity ({tag})",
+                                         "; ".join(parts), _pv(sc, "critical_speed"), ""))
+        if "hopf_kind" in p and whirl is not None:
+            law = whirl["sqrt_law"]
+            res.headline.append(Headline(6, f"Hopf point of the constant solutions ({tag})",
+                                         f"at {_g(d['onset'])} (= linear onset), "
+                                         + ("subcritical" if whirl["subcritical"] else
+                                            "supercritical: amplitude "
+                                            f"{_g(law[0], 3)} sqrt(Omega1 - {_g(d['onset'])}) Cr, no "
+                                            "periodic motion below the onset" if law else
+                                            "not subcritical at the sweep's resolution "
+                                            f"({_g(whirl['spacing'], 2)})")
+                                         + (f"; hysteresis over [{_g(whirl['hysteresis'][0])}, "
+                                            f"{_g(whirl['hysteresis'][1])}]" if whirl["hysteresis"] else ""),
+                                         _pv(sc, "hopf_kind"),
+                                         "" if whirl["subcritical"] else
+                                         "a difference: no hysteresis; the amplitude rises so steeply "
+                                         "that the motion nears the clearance within 0.01 of the onset"))
+
+
+def _contradicts(paper_text, ours, tag=""):
+    """A note when the paper says something vanishes and this set has it."""
+    t = str(paper_text).lower()
+    if ours and ("elim" in t or "disappear" in t):
+        return f"{tag + ': ' if tag else ''}present in this set, a difference from the paper"
+    return ""
+
+
+def _label_runs(pairs):
+    """'period-1 0.015-0.03, chaotic 0.031-0.04' from (value, label) in order."""
+    out = []
+    for v, lab in pairs:
+        lab = lab or "?"
+        if out and out[-1][0] == lab:
+            out[-1][2] = v
+        else:
+            out.append([lab, v, v])
+    return ", ".join(f"{lab} {_g(a)}" + (f"-{_g(b)}" if b != a else "") for lab, a, b in out) or "none"
+
+
+def _peak_force(d):
+    """(max F_mesh_max, Omega1) over the stable points of the n = 1 branches."""
+    best = None
+    for sub in d["branches"]:
+        if sub["period_multiple"] != 1:
+            continue
+        r = sub["rows"]
+        ok = np.asarray(r["stable"], bool) & np.isfinite(r["F_mesh_max"])
+        if ok.any():
+            i = int(np.argmax(np.where(ok, r["F_mesh_max"], -np.inf)))
+            if best is None or r["F_mesh_max"][i] > best[0]:
+                best = (float(r["F_mesh_max"][i]), float(r["Omega1"][i]))
+    return best
+
+
+def _stable_window(d):
+    """Stable n = 1 interval ending at the (first) Hopf point and starting at the flip
+    before it, or None."""
+    h = _hopf(d)
+    if h is None:
+        return None
+    flips = [b["Omega1"] for b in d["bifurcations"] if b["kind"] == "flip"
+             and b["period_multiple"] == 1 and b["Omega1"] < h["Omega1"]]
+    if not flips:
+        return None
+    return (max(flips), h["Omega1"])

@@ -1,0 +1,303 @@
+"""Study kinds 'orbits' (long-time integration: Figs. 6, 7, 9, 11, 12) and 'six_vs_five' (Fig. 3)."""
+from __future__ import annotations
+import numpy as np
+from gearfmu.scenario.core import ScenarioError
+from gearfmu.report.schema import _Opt, _REQUIRED
+from gearfmu.report.points import ResponsePoint, SixFivePoint
+from gearfmu.report.jobs import job_branches
+from gearfmu.report.execute import Job, JobFailure, Plan, SweepTask
+from gearfmu.report.common import Headline, _COLORS, _bifs_text, _failed_points, _figure, _g, _pv, _save, _sweep_rows
+from gearfmu.report.kinds import _Kind
+from gearfmu.report.branches import _label_runs
+
+
+class Orbits(_Kind):
+    """Orbits by long-time integration (module docstring)."""
+
+    options = {"Omega1": _Opt("pfloats", _REQUIRED, "speeds of the orbits"),
+               "expect": _Opt("strs", None, "expected motion per speed (period-n, quasi-periodic, chaotic)"),
+               "transient": _Opt("int", 3000, "mesh periods discarded"),
+               "section_points": _Opt("pint", 256, "stroboscopic points (mesh periods recorded)"),
+               "record": _Opt("pint", 64, "mesh periods of orbit drawn"),
+               "samples": _Opt("pint", 32, "samples per mesh period"),
+               "branch": _Opt("table", None, "continuation across the range", sub={
+                   "Omega1_range": _Opt("range", _REQUIRED),
+                   "max_period_multiple": _Opt("pint", 2)}),
+               "diagram": _Opt("table", None, "bifurcation diagram (sweep up in speed)", sub={
+                   "Omega1": _Opt("linspace", _REQUIRED), "transient": _Opt("int", 1000),
+                   "points": _Opt("pint", 128)})}
+    paper_keys = ("cascade", "orbit_speeds", "whirl")
+
+    def validate(self, path, opts, curves):
+        e = opts["expect"]
+        if e is not None and len(e) != len(opts["Omega1"]):
+            raise ScenarioError(path, "study.expect", f"one entry per speed ({len(opts['Omega1'])})")
+
+    def plan(self, sc):
+        o = sc.study
+        plan = Plan()
+        plan.sweeps["orbits"] = SweepTask(
+            ResponsePoint(sc.params, o["transient"], o["section_points"], o["samples"], 0.0, True),
+            o["Omega1"], continuation=False)
+        if o["branch"]:
+            b = o["branch"]
+            plan.jobs["branch"] = Job(job_branches, (sc.params, b["Omega1_range"],
+                                                     (b["Omega1_range"][0],), b["max_period_multiple"],
+                                                     False), f"{sc.name}: continuation")
+        if o["diagram"]:
+            from gearfmu.sweep import GearPair5Point
+            dg = o["diagram"]
+            plan.sweeps["diagram"] = SweepTask(
+                GearPair5Point("Omega1", sc.params, n_points=dg["points"], transient=dg["transient"]),
+                dg["Omega1"], directions=("up",), continuation=True)
+        return plan
+
+    def finish(self, sc, jobs, sweeps, out_dir, res):
+        o = sc.study
+        sw = sweeps["orbits"]
+        if isinstance(sw, JobFailure):
+            return res.fail(f"orbits: {sw}", partial=False)
+        rows = sorted(_sweep_rows(sw), key=lambda r: r[0])
+        n = len(rows)
+        dg = sweeps.get("diagram")
+        have_dg = dg is not None and not isinstance(dg, JobFailure)
+        ncol = min(n, 3)
+        nrow = -(-n // ncol) + have_dg
+        fig = _figure(1, 1, (3.2 * ncol + 0.5, 3.1 * nrow + 0.4))[0]
+        fig.clf()
+        gs = fig.add_gridspec(nrow, ncol)
+        th = np.linspace(0, 2 * np.pi, 361)
+        s = o["samples"]
+        out_rows = []
+        exp = dict(zip(o["Omega1"], o["expect"] or [None] * n))
+        for i, (v, r, lab, ok, err) in enumerate(rows):
+            ax = fig.add_subplot(gs[i // ncol, i % ncol])
+            if ok:
+                U, V = r["U"][-o["record"] * s - 1:], r["V"][-o["record"] * s - 1:]
+                ax.plot(U, V, lw=0.6, color="tab:blue")
+                if lab.startswith("period-") or o["record"] <= 64:
+                    # the stroboscopic points at t = k T_M: n of them on a period-n orbit
+                    ax.plot(U[::s], V[::s], ".", color="tab:red", ms=4)
+                ax.ticklabel_format(useOffset=False)
+                ax.locator_params(nbins=5)
+                if max(np.ptp(U), np.ptp(V)) > 0.8:          # a whirl: show the clearance
+                    ax.plot(np.cos(th), np.sin(th), color="0.7", lw=0.6)
+                    ax.set_aspect("equal", adjustable="box")
+                ax.margins(0.08)
+                ax.set_title(f"Omega1 = {v:g}: {lab}", fontsize=9)
+            else:
+                ax.text(0.5, 0.5, f"Omega1 = {v:g}\nFAILED", ha="center", transform=ax.transAxes)
+            ax.set_xlabel("U1 = u1/Cr", fontsize=8)
+            ax.set_ylabel("V1 = v1/Cr", fontsize=8)
+            ax.tick_params(labelsize=7)
+            out_rows.append({"Omega1": v, "label": lab if ok else "failed", "expected": exp.get(v),
+                             "ecc_max": r.get("ecc_max") if ok else None,
+                             "amp": r.get("amp") if ok else None,
+                             "radius": r.get("radius") if ok else None,
+                             "whirl_ratio": r.get("whirl_ratio") if ok else None,
+                             # a whirl only when that line dominates the motion
+                             "whirl": bool(ok and r.get("whirl_fraction", 0) > 0.5),
+                             "F_mesh_max": r.get("F_mesh_max") if ok else None, "error": err})
+        if have_dg:
+            ax = fig.add_subplot(gs[nrow - 1, :])
+            xs, ys = [], []
+            for rec in dg.records:
+                if rec.ok and rec.points is not None:
+                    xs.append(np.full(rec.points.shape[0], rec.value))
+                    ys.append(rec.points[:, 0])
+            if xs:
+                ax.plot(np.concatenate(xs), np.concatenate(ys), ".", ms=1.2, color="tab:blue")
+            for v in o["Omega1"]:
+                ax.axvline(v, color="0.75", lw=0.6)
+            ax.set_xlabel("Omega1 (sweep up, continuation)")
+            ax.set_ylabel("U1 at t = k T_M")
+            ax.grid(alpha=0.3)
+        fig.suptitle(sc.title, fontsize=10)
+        res.figures.append(_save(fig, out_dir, sc.name))
+        nums = res.numbers
+        nums["orbits"] = out_rows
+        txt = "; ".join(
+            f"{_g(r['Omega1'])}: {r['label']}" + (f" (expected {r['expected']})" if r["expected"] and
+                                                  r["expected"] != r["label"] else "")
+            + (f", max eccentricity {_g(r['ecc_max'], 3)}" if r["ecc_max"] is not None else "")
+            + (f", whirl at {_g(r['whirl_ratio'], 3)} of the spin frequency" if r["whirl"] else "")
+            for r in out_rows)
+        res.findings.append(f"Orbits of the driving-gear centre after {o['transient']} mesh periods, "
+                            f"classified from {o['section_points']} stroboscopic points at T_M: {txt}.")
+        mism = [r for r in out_rows if r["expected"] and r["expected"] != r["label"]]
+        nums["expected_ok"] = not mism
+        bad = [r for r in out_rows if r["label"] == "failed"]
+        if bad:
+            res.fail("; ".join(f"Omega1 = {_g(r['Omega1'])}: {r['error']}" for r in bad),
+                     partial=len(bad) < len(out_rows))
+        br = jobs.get("branch")
+        if isinstance(br, dict):
+            nums["branch"] = br
+            flips = {}
+            for b in br["bifurcations"]:
+                if b["kind"] == "flip":
+                    flips.setdefault(b["period_multiple"], []).append(b["Omega1"])
+            nums["flips"] = {k: sorted(v) for k, v in flips.items()}
+            c = self.cascade(br)
+            nums["cascade"] = c
+            txt = (f"Continuation over [{_g(br['covered'][0][0])}, {_g(br['covered'][0][1])}]: "
+                   + _bifs_text(br["bifurcations"], 1) + " on the n = 1 branch")
+            for k in sorted(flips):
+                if k > 1:
+                    txt += f"; flips of the period-{k} branches at {_g(sorted(flips[k]))}"
+            if c["steps"]:
+                txt += "; cascade " + ", ".join(f"{k} at {_g(v)}" for k, v in c["steps"].items())
+            for a, b, k in c["bubbles"]:
+                txt += f"; a period-{k} bubble over [{_g(a)}, {_g(b)}] that closes again"
+            if c.get("feigenbaum") is not None:
+                txt += (f"; the doubling intervals shrink by {_g(c['feigenbaum'], 3)} "
+                        "(Feigenbaum's limit 4.67)")
+            res.findings.append(txt + ".")
+        elif isinstance(br, JobFailure):
+            res.fail(f"continuation: {br}")
+        if have_dg:
+            labs = [(r.value, r.label) for r in dg.records]
+            nums["diagram"] = labs
+            chaos = [v for v, lab in labs if lab == "chaotic"]
+            nums["first_chaos"] = min(chaos) if chaos else None
+            res.findings.append("Bifurcation diagram (sweep up with continuation): " + _label_runs(labs) + ".")
+        elif isinstance(dg, JobFailure):
+            res.fail(f"diagram: {dg}")
+        self._headline(sc, res)
+
+    @staticmethod
+    def cascade(br):
+        """The period-doubling cascade of a job_branches result: for each step k -> 2k the
+        flip where the period-2k branch that carries the cascade on (the one with flips of
+        its own) is born, after the previous step; the last step from the flips of the
+        period-k branch when no period-2k branch was followed. Branches of period 2k that
+        rejoin without flips of their own are doubling bubbles, listed apart."""
+        subs = br["branches"]
+        own = {s["label"]: sorted(b["Omega1"] for b in br["bifurcations"]
+                                  if b["kind"] == "flip" and b["branch"] == s["label"]) for s in subs}
+        steps, bubbles, last, k = {}, [], 0.0, 1
+        while True:
+            kids = [s for s in subs if s["period_multiple"] == 2 * k and s["rows"]["Omega1"][0] > last]
+            if kids:
+                cont = [s for s in kids if own[s["label"]]]
+                pick = min(cont or kids, key=lambda s: s["rows"]["Omega1"][0])
+                bubbles += [(s["lam_min"], s["lam_max"], 2 * k) for s in kids
+                            if s is not pick and not own[s["label"]]]
+                at = float(pick["rows"]["Omega1"][0])
+            else:
+                fl = [f for s in subs if s["period_multiple"] == k for f in own[s["label"]] if f > last]
+                if not fl:
+                    break
+                at = min(fl)
+            steps[f"{k}->{2 * k}"] = at
+            last, k = at, 2 * k
+        v = list(steps.values())
+        feig = (v[1] - v[0]) / (v[2] - v[1]) if len(v) >= 3 and v[2] > v[1] else None
+        return {"steps": steps, "bubbles": bubbles, "feigenbaum": feig}
+
+    def _headline(self, sc, res):
+        nums, p = res.numbers, sc.paper
+        tag = sc.title.split(":")[0]
+        if "cascade" in p:
+            c = nums.get("cascade", {}).get("steps", {})
+            txt = ", ".join(f"{k} at {_g(v)}" for k, v in c.items()) or "not computed"
+            if nums.get("first_chaos") is not None:
+                txt += f"; chaos from {_g(nums['first_chaos'])}"
+            res.headline.append(Headline(10, f"period-doubling cascade, Omega1 ({tag})", txt,
+                                         _pv(sc, "cascade") if not isinstance(p["cascade"], list)
+                                         else f"{_g(p['cascade'][0])}-{_g(p['cascade'][-1])}",
+                                         "at lower speed, with everything else, in this set"))
+        if "orbit_speeds" in p:
+            txt = ", ".join(f"{_g(r['Omega1'])} {r['label']}" for r in nums["orbits"])
+            res.headline.append(Headline(11, f"orbits at the speeds of {tag} (period 1, 2, 4, 8, chaos)",
+                                         txt, ", ".join(_g(x) for x in p["orbit_speeds"])
+                                         if isinstance(p["orbit_speeds"], list) else str(p["orbit_speeds"]),
+                                         "all as expected" if nums.get("expected_ok") else
+                                         "differs from the expectation"))
+        if "whirl" in p:
+            big = [r for r in nums["orbits"] if r["amp"] is not None and r["whirl"]]
+            if big:
+                r = max(big, key=lambda r: r["Omega1"])
+                res.headline.append(Headline(11.5, f"motion above the Hopf point ({tag})",
+                                             f"whirl of radius {_g(r['radius'], 3)} Cr about its centre "
+                                             f"(max eccentricity {_g(r['ecc_max'], 3)}) at "
+                                             f"{_g(r['whirl_ratio'], 3)} of the spin frequency, Omega1 = "
+                                             f"{_g(r['Omega1'])}; peak mesh force "
+                                             f"{_g(r['F_mesh_max'], 3)} M10/R1",
+                                             _pv(sc, "whirl"), ""))
+
+
+class SixVsFive(_Kind):
+    """Fig. 3: six- against five-DOF model with a speed-dependent load (module docstring)."""
+
+    options = {"alpha": _Opt("floats", _REQUIRED, "alpha values of eq. (27), > 0"),
+               "Omega1": _Opt("linspace", _REQUIRED, "mean speeds {start, stop, num}"),
+               "transient": _Opt("int", 1500, "mesh periods discarded"),
+               "record": _Opt("pint", 500, "mesh periods analysed")}
+    paper_keys = ("coincide",)
+
+    def validate(self, path, opts, curves):
+        if any(a <= 0 for a in opts["alpha"]):
+            raise ScenarioError(path, "study.alpha", "values > 0 (alpha = 0 leaves the free "
+                                "rotation of the six-DOF model without a steady speed)")
+
+    def plan(self, sc):
+        o = sc.study
+        M20 = sc.base["torque"]["M20"]
+        plan = Plan()
+        for a in o["alpha"]:
+            plan.sweeps[f"alpha={a:g}"] = SweepTask(
+                SixFivePoint(sc.params, M20, a, o["transient"], o["record"]), o["Omega1"],
+                continuation=False)
+        return plan
+
+    def finish(self, sc, jobs, sweeps, out_dir, res):
+        fig, axes = _figure(2, 1, (7.5, 7.0), sharex=True)
+        failed, worst = [], []
+        for i, (key, sw) in enumerate(sweeps.items()):
+            col = _COLORS[(i + 1) % len(_COLORS)]
+            if isinstance(sw, JobFailure):
+                failed.append(f"{key}: {sw}")
+                continue
+            rows = sorted([(v, r) for v, r, lab, ok, _ in _sweep_rows(sw) if ok], key=lambda t: t[0])
+            bad = _failed_points(sw)
+            if bad:
+                failed.append(f"{key}: {len(bad)} points failed: " + "; ".join(bad[:3]))
+            x = [v for v, _ in rows]
+            for ax, q in zip(axes[:, 0], ("U1", "V1")):
+                ax.plot(x, [r[f"{q}_5"] for _, r in rows], "-", color=col, lw=1.2,
+                        label=f"{key}: five-DOF (eq. 18)")
+                ax.plot(x, [r[f"{q}_6"] for _, r in rows], "o", color=col, ms=4, mfc="none",
+                        label=f"{key}: six-DOF (eq. 12)")
+            if rows:
+                dU = max(abs(r["U1_6"] - r["U1_5"]) for _, r in rows)
+                dV = max(abs(r["V1_6"] - r["V1_5"]) for _, r in rows)
+                dw = max(abs(r["speed_ratio"] - 1) for _, r in rows)
+                med = float(np.median([abs(r["U1_6"] - r["U1_5"]) for _, r in rows]))
+                labels = {v: lab for v, r, lab, ok, _ in _sweep_rows(sw) if ok}
+                worst_at = max(rows, key=lambda t: abs(t[1]["U1_6"] - t[1]["U1_5"]))[0]
+                worst.append((key, dU, dV, med, dw, worst_at, labels.get(worst_at, "")))
+                res.numbers[key] = {"max_dU1": dU, "max_dV1": dV, "median_dU1": med,
+                                    "max_speed_dev": dw, "points": len(rows)}
+        for ax, q in zip(axes[:, 0], ("U1", "V1")):
+            ax.set_ylabel(f"max |{q}| ({q[0].lower()}1 / Cr)")
+            ax.grid(alpha=0.3)
+        axes[0, 0].legend(fontsize=7, ncol=2)
+        axes[0, 0].set_title(sc.title, fontsize=10)
+        axes[1, 0].set_xlabel("mean speed Omega1 = omega1 / omega0")
+        res.figures.append(_save(fig, out_dir, sc.name))
+        for key, dU, dV, med, dw, at, lab in worst:
+            res.findings.append(
+                f"**{key}** (M10 = M20 + alpha Omega2^2 makes each speed steady): six- and five-DOF "
+                f"max |U1| differ by at most {_g(dU, 2)} Cr (median {_g(med, 2)}; largest at Omega1 = "
+                f"{_g(at)}, where the five-DOF motion is {lab or 'unclassified'}), max |V1| by "
+                f"{_g(dV, 2)} Cr; the six-DOF mean speed stays within {_g(dw, 2)} of the set speed.")
+        if failed:
+            res.fail("; ".join(failed), partial=bool(worst))
+        if worst and "coincide" in sc.paper:
+            med = max(w[3] for w in worst)
+            res.headline.append(Headline(15, "six-DOF (free rotation) against five-DOF model, alpha > 0 "
+                                         "(Fig. 3)", f"max |U1| agree to a median {_g(med, 2)} Cr, at worst "
+                                         f"{_g(max(w[1] for w in worst), 2)} Cr", _pv(sc, "coincide"),
+                                         "the largest differences are in irregular (chaotic or "
+                                         "quasi-periodic) ranges, where a long-time maximum is not unique"))

@@ -1,0 +1,254 @@
+"""The reproduction: every paper scenario run, and the Markdown report."""
+from __future__ import annotations
+import os
+import tempfile
+import time
+import traceback
+from dataclasses import dataclass
+from pathlib import Path
+from gearfmu.scenario.core import ScenarioError
+from gearfmu.report.schema import load_paper_scenarios
+from gearfmu.report.execute import _execute, _say
+from gearfmu.report.common import Headline, StudyResult, _g
+from gearfmu.report.branches import Branches
+from gearfmu.report.campbell import Campbell
+from gearfmu.report.orbits import Orbits, SixVsFive
+from gearfmu.report.train import TrainModes, TrainResponse
+
+
+KINDS = {"branches": Branches(), "campbell": Campbell(), "orbits": Orbits(),
+         "six_vs_five": SixVsFive(), "train_modes": TrainModes(), "train_response": TrainResponse()}
+
+
+# ==========================================================================================
+# the reproduction and its report
+# ==========================================================================================
+@dataclass
+class Reproduction:
+    """Outcome of :func:`reproduce`.
+
+    Attributes
+    ----------
+    results : dict
+        Scenario name -> :class:`StudyResult`, in report order.
+    report : Path
+        ``report.md``.
+    wall_time : float
+        Seconds, loading to report.
+    command : str
+        The command line equivalent of the call.
+    quick : bool
+    """
+
+    results: dict
+    report: Path
+    wall_time: float
+    command: str
+    quick: bool = False
+
+    @property
+    def failed(self) -> list:
+        """Names of the scenarios marked FAILED."""
+        return [n for n, r in self.results.items() if r.status == "FAILED"]
+
+
+def _command(out, only, quick):
+    cmd = f"gearfmu reproduce --out {out}"
+    if only:
+        cmd += " --only " + " ".join(only)
+    if quick:
+        cmd += " --quick"
+    return cmd
+
+
+def reproduce(out="docs/report", only=None, quick: bool = False, *, scenario_dir=None,
+              scheduler=None, progress: bool = True) -> Reproduction:
+    """Run the scenarios of ``scenario_dir`` (default ``scenarios/paper/``) and write
+    ``out/report.md`` with the figures beside it.
+
+    Parameters
+    ----------
+    out : path
+        Report directory (created). Only ``report.md`` and ``<scenario>.png`` are written.
+    only : list of str, optional
+        Scenario names or shell patterns (``fig8*``); default all.
+    quick : bool
+        Apply each scenario's ``[study.quick]`` overrides (coarse ranges, for tests).
+    scenario_dir : path, optional
+    scheduler : None, "synchronous", address or distributed.Client
+        None: a local cluster of 2 single-threaded worker processes for the run.
+    progress : bool
+        Progress lines and bars on stderr.
+
+    Returns
+    -------
+    Reproduction
+        A scenario that fails to load or to run is marked FAILED there and in the report;
+        the others are reported normally.
+    """
+    t0 = time.perf_counter()
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    cmd = _command(out, only, quick)
+    loaded = load_paper_scenarios(scenario_dir, only=only, quick=quick)
+    results, plans, scs = {}, {}, {}
+    for name, sc in loaded:
+        if isinstance(sc, ScenarioError):
+            results[name] = StudyResult(name, name, "FAILED", f"invalid scenario: {sc}")
+            continue
+        scs[name] = sc
+        try:
+            plans[name] = KINDS[sc.kind].plan(sc)
+        except Exception as e:  # noqa: BLE001
+            results[name] = StudyResult(name, sc.title, "FAILED", f"{type(e).__name__}: {e}", scenario=sc)
+    with tempfile.TemporaryDirectory(prefix="gearfmu-reproduce-") as wd:
+        jobs, sweeps, secs = _execute(plans, scheduler, progress, Path(wd))
+    for name in plans:
+        sc = scs[name]
+        png = out / f"{name}.png"
+        if png.exists():
+            png.unlink()                 # a failed scenario must not show an old figure
+        r = StudyResult(name, sc.title, scenario=sc, seconds=secs[name])
+        try:
+            KINDS[sc.kind].finish(sc, jobs[name], sweeps[name], out, r)
+        except Exception as e:  # noqa: BLE001 - reported, the rest of the report is written
+            r.status, r.error = "FAILED", f"{type(e).__name__}: {e}"
+            r.numbers["traceback"] = traceback.format_exc()
+        if r.status == "FAILED":          # nothing to show: no figure of empty panels
+            for fn in r.figures:
+                (out / fn).unlink(missing_ok=True)
+            r.figures = []
+        results[name] = r
+    ordered = {n: results[n] for n, _ in loaded if n in results}
+    wall = time.perf_counter() - t0
+    path = out / "report.md"
+    path.write_text(_report(ordered, wall, cmd, quick, scheduler, secs.get("", 0.0)))
+    _say(f"wrote {path} and {sum(len(r.figures) for r in ordered.values())} figures "
+         f"({wall:.0f} s; {len([r for r in ordered.values() if r.status == 'FAILED'])} failed)",
+         progress)
+    return Reproduction(ordered, path, wall, cmd, quick)
+
+
+def reproduce_command(out="docs/report", only=None, quick: bool = False, **kw) -> int:
+    """``gearfmu reproduce [--out DIR] [--only NAME ...] [--quick]``: :func:`reproduce`;
+    returns 0, or 1 when a scenario failed (the report is written either way)."""
+    rep = reproduce(out, only, quick, **kw)
+    return 1 if rep.failed else 0
+
+
+_WHY = """The paper prints only the bearing data, M20 = 0.0185, alpha = 0, zeta_g = 0.05,
+b/Cr = 1.312, e_c1 = 0.05 Cr and R2 = 2 R1. The gears (module 5 mm, 32/64 teeth, solid steel
+discs 80 mm wide), the mesh stiffness (k0 = m1 g / (0.0163 Cr), from the paper's remark that
+the tooth load balances the driving gear's weight at M20 = 0.0163) and the train geometry
+are this project's documented choice (the project's physics notes, section 4;
+`python -c "from gearfmu.physics.params import describe; print(describe())"`). With them the
+nominal tooth load F = 0.0185 k0 Cr nearly cancels the weight of the driving gear, so its
+journal bearing carries only {load} m1 g: a lightly loaded journal whirls early, and every
+speed of the study (onset, Hopf point, cascade) sits lower than the paper's, by a factor of
+about 2.6. A search over 171 plausible steel gear designs under the paper's constraints found
+none that reaches the paper's onset 0.195 at the nominal torque (physics notes, section 4):
+the numbers below are this set's, not tuned to the paper, and the comparison is of the
+relations and shapes (physics notes, section 6): onset where Omega1/2 meets the lowest
+natural frequency, Hopf frequency near Omega1/2, cascade to chaos at low speed, jump to
+near-clearance whirl above the Hopf point, mesh force well above its static value, reduced
+train matching the complete one. Where a relation itself does not hold, the row says so."""
+
+
+def _md(text):
+    return " ".join(str(text).split())
+
+
+def _cell(text):
+    """Text for a Markdown table cell (a literal | would end the cell)."""
+    return _md(text).replace("|", "\\|")
+
+
+def _merge_groups(rows):
+    """Rows sharing a group become one row: the group is the quantity, the parts are joined."""
+    out, groups = [], {}
+    for h in rows:
+        if not h.group:
+            out.append(h)
+            continue
+        if h.group not in groups:
+            groups[h.group] = []
+            out.append(h.group)
+        groups[h.group].append(h)
+
+    def join(parts):
+        seen = []
+        for x in parts:
+            if x and x not in seen:
+                seen.append(x)
+        return "; ".join(seen)
+
+    return [x if isinstance(x, Headline) else
+            Headline(groups[x][0].order, x, join(f"{h.quantity}: {h.ours}" for h in groups[x]),
+                     join(h.paper for h in groups[x]), join(h.comment for h in groups[x]))
+            for x in out]
+
+
+def _report(results: dict, wall, cmd, quick, scheduler, core) -> str:
+    import datetime
+    import platform
+
+    n_ok = sum(r.status == "ok" for r in results.values())
+    n_part = sum(r.status == "partial" for r in results.values())
+    n_fail = sum(r.status == "FAILED" for r in results.values())
+    where = ("in the calling process" if isinstance(scheduler, str) and scheduler == "synchronous"
+             else "on a local dask cluster of 2 worker processes" if scheduler is None
+             else "on the given dask scheduler")
+    L = ["# Reproduction of Theodossiades & Natsiavas (2001), sections 5-6, on the nominal set", ""]
+    L.append(f"Generated by `{cmd}` on {datetime.date.today().isoformat()} "
+             f"({platform.machine()}, {os.cpu_count()} cores): wall time **{wall / 60:.1f} min** "
+             f"({wall:.0f} s) {where}; {core:.0f} core-seconds of computation.")
+    if quick:
+        L += ["", "**Quick run** (`--quick`): coarse ranges for the tests; the numbers are not "
+              "the study's."]
+    L += ["", f"Scenarios: {len(results)} ({n_ok} ok, {n_part} partial, {n_fail} FAILED); "
+          "sources in `scenarios/paper/`, code in `gearfmu/report/`.", ""]
+    load = next((r.numbers.get("pinion_load_fraction") for r in results.values()
+                 if r.numbers.get("pinion_load_fraction") is not None), None)
+    L += ["## Why our numbers differ from the paper's", "",
+          _md(_WHY.format(load=_g(load, 3) if load is not None else "a small fraction of")), ""]
+    rows = _merge_groups(sorted((h for r in results.values() for h in r.headline),
+                                key=lambda h: h.order))
+    L += ["## Headline numbers", "", "| quantity | this set | paper | note |", "| --- | --- | --- | --- |"]
+    for h in rows:
+        L.append("| " + " | ".join(_cell(x) for x in (h.quantity, h.ours, h.paper, h.comment)) + " |")
+    failed = [r for r in results.values() if r.status != "ok"]
+    if failed:
+        L += ["", "Not shown or incomplete: " + "; ".join(
+            f"**{r.name}** {r.status}" for r in failed) + " (see the scenario status at the end)."]
+    L += ["", "## Figures", ""]
+    for name, r in results.items():
+        sc = r.scenario
+        L.append(f"### {r.title}" if sc else f"### {name}")
+        L.append("")
+        if r.status != "ok":
+            L += [f"**{r.status}**: {_md(r.error)}", ""]
+        for fn in r.figures:
+            L += [f"![{name}]({fn})", ""]
+        if sc is not None:
+            L += [f"**The paper** ({sc.title.split(':')[0]}): *{_md(sc.report['caption'])}* "
+                  f"{_md(sc.report['paper'])}", ""]
+            if r.findings:
+                L += ["**Ours** (`scenarios/paper/" + sc.path.name + "`):", ""]
+                for f in r.findings:
+                    if "\n|" in f:                         # a finding with a table
+                        head, table = f.split("\n\n", 1)
+                        L += [f"- {_md(head)}", "", table, ""]
+                    else:
+                        L.append(f"- {_md(f)}")
+                L.append("")
+            if sc.report["differs"]:
+                L += [f"**Why ours differs:** {_md(sc.report['differs'])}", ""]
+    L += ["## Scenario status", "", "Compute time per scenario in core-seconds (a computation shared "
+          "by several scenarios, such as the nominal branch, runs once and counts in each).", "",
+          "| scenario | kind | status | compute [core s] | note |",
+          "| --- | --- | --- | --- | --- |"]
+    for name, r in results.items():
+        kind = r.scenario.kind if r.scenario else "—"
+        L.append(f"| {name} | {kind} | {r.status} | {r.seconds:.1f} | {_cell(_md(r.error)[:300])} |")
+    L.append("")
+    return "\n".join(L)

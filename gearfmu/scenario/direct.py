@@ -1,0 +1,190 @@
+"""``mode = "direct"`` scenarios: the co-simulated drivetrain integrated monolithically.
+
+A scenario of one gear-pair component (model ``GearPair6`` or ``GearPair5``) whose torque
+inputs are connected to a ``Motor`` and a ``Load`` component (or left at their values) is
+the same physical system as one :class:`~gearfmu.physics.gearpair.GearPair6` with the motor and load
+laws as :class:`~gearfmu.physics.params.TorqueLaw` s: integrated by the package's kernels with no
+FMU boundary and no zero-order hold of the torques. Comparing the two runs measures the
+coupling error of the co-simulation.
+
+Supported: Motor laws 1 (constant) and 2 (linear DC characteristic), Load ``M20 + a w^2``.
+The Kloss law is not a TorqueLaw: such a scenario is rejected with a ScenarioError.
+"""
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from gearfmu.fmus._gearpair import params_from_values
+from gearfmu.physics.gearpair.model import PORTS, GearPair5, GearPair6
+from gearfmu.physics.params import TorqueLaw
+
+__all__ = ["run_direct", "install"]
+
+#: first guess of section crossings per mesh period at the start speed (more: run again)
+_SECTION_ROOM = 1.5
+
+
+def _defaults(model: str) -> dict:
+    from gearfmu.fmi.build import load_definition
+    cls = load_definition(model)
+    return {v.name: v.start for v in cls.table if v.causality in ("parameter", "input")}
+
+
+def _torque_law(scenario, entry, values):
+    from gearfmu.scenario.core import ScenarioValueError
+    if entry.model == "Motor":
+        law = int(values["law"])
+        if law == 1:
+            return TorqueLaw(M0=values["M0"])
+        if law == 2:
+            return TorqueLaw(M0=values["M_stall"], c1=-values["M_stall"] / values["omega_noload"])
+        raise ScenarioValueError(scenario.file, f"fmus.{entry.name}.parameters.law",
+                                 "direct mode supports motor laws 1 (constant) and 2 (linear); "
+                                 "the Kloss curve (3) needs mode = 'cosim'")
+    if entry.model == "Load":
+        return TorqueLaw(M0=values["M20"], c2=values["a"])
+    raise ScenarioValueError(scenario.file, f"fmus.{entry.name}",
+                             f"direct mode: model {entry.model!r} cannot drive a gear input "
+                             "(Motor or Load expected)")
+
+
+def run_direct(scenario, *, progress: bool = True):
+    """Integrate a scenario's drivetrain with the kernels; returns a :class:`Result` with the
+    same FMU-qualified names and time grid as the co-simulation would record."""
+    from gearfmu.scenario.core import Result, ScenarioValueError
+    gears = [e for e in scenario.fmus.values() if e.model in ("GearPair6", "GearPair5")]
+    if len(gears) != 1:
+        raise ScenarioValueError(scenario.file, "fmus", "direct mode needs exactly one "
+                                 "GearPair6 or GearPair5 component")
+    gear = gears[0]
+    gvals = {**_defaults(gear.model), **gear.parameters}
+    laws = {}
+    for c in scenario.connections:
+        src, dst = str(c.source), str(c.target)
+        if dst.startswith(gear.name + ".") and dst.split(".", 1)[1] in ("M1", "M2"):
+            comp = scenario.fmus[src.split(".", 1)[0]]
+            vals = {**_defaults(comp.model), **comp.parameters}
+            laws[dst.split(".", 1)[1]] = _torque_law(scenario, comp, vals)
+    P = params_from_values(gvals)
+    P = P.replace(M1=laws.get("M1", TorqueLaw(M0=gvals["M1"])),
+                  M2=laws.get("M2", TorqueLaw(M0=gvals["M2"])))
+    r = scenario.run
+    # the start state is the static equilibrium under the torques at the start speed, as the
+    # FMUs compute it from the torques the master hands them during initialisation
+    if gear.model == "GearPair6":
+        model = GearPair6(P, rtol=gvals["rtol"], atol=gvals["atol"])
+        om1, ph1 = gvals["omega1_start"], gvals["phi1_start"]
+    else:
+        model = GearPair5(P, omega1=gvals["omega1"], rtol=gvals["rtol"], atol=gvals["atol"])
+        om1, ph1 = gvals["omega1"], 0.0
+    om2 = om1 / P.gear_ratio
+    M1s = P.M1(r.start, ph1, om1)
+    M2s = P.M2(r.start, (P.R1 * ph1) / P.R2, om2)
+    F = model.tooth_force_of(M1s, M2s)
+    x0 = model.static_state(om1, ph1, F) if gear.model == "GearPair6" else model.static_state(F)
+    n = int(round((r.stop - r.start) / r.step))
+    grid = r.start + np.arange(n + 1) * r.step
+    keep = grid >= r.start + r.transient - 1e-12 * r.step
+    # the grid points the co-simulation's recorder keeps: k % record_every == 0
+    t_eval = grid[keep & (np.arange(n + 1) % r.record_every == 0)]
+    six = gear.model == "GearPair6"
+    # what the gear FMUs report besides their ports: mesh-force statistics over the last
+    # communication step [t_k - h, t_k] (samples at its ends and round(mesh_samples h / T_M)
+    # points; direct mode takes T_M at the start speed, the FMU at the speed at the start of
+    # each step: the same count while the speed stays within 3 %) and the Poincare section
+    # n1 phi1 = 0 (mod 2 pi) from the integrator's event location (GearPair6)
+    h = r.step
+    T_M0 = 2 * np.pi / (P.n1 * om1)
+    m = max(1, int(round(int(gvals.get("mesh_samples", 16)) * h / T_M0)))
+    starts = t_eval - h
+    samples = starts[:, None] + h * np.arange(m + 1)[None, :] / m
+    samples[:, -1] = t_eval
+    samples = samples[starts >= r.start - 1e-12 * h]
+    t_all = np.unique(np.concatenate([t_eval, samples.ravel()]))
+    event = None
+    if six:
+        cap = int(_SECTION_ROOM * (grid[-1] - r.start) / T_M0) + 100
+        event = model.mesh_section_event(capacity=cap)
+    t0 = time.perf_counter()
+    sol = model.simulate(x0, (r.start, grid[-1]), t_eval=t_all, event=event)
+    if six and sol.stats["n_events"] > len(sol.t_events):
+        # more crossings than room for them (the speed rose during the run): again, with room
+        event = model.mesh_section_event(capacity=int(1.2 * sol.stats["n_events"]) + 100)
+        sol = model.simulate(x0, (r.start, grid[-1]), t_eval=t_all, event=event)
+    wall = time.perf_counter() - t0
+    Y = model.to_kernel(sol.x)
+    tau = model.norm.time(sol.t)
+    out = np.empty(len(PORTS))
+    scales = model.output_scales()
+    cols_all = np.empty((len(sol.t), len(PORTS)))
+    for k in range(len(sol.t)):
+        model.port_outputs(tau[k], Y[k], out)
+        cols_all[k] = out * scales
+    at = np.searchsorted(sol.t, t_eval)
+    cols = cols_all[at]
+    extra = {}
+    # the step statistics (both gear FMUs)
+    F_all = cols_all[:, PORTS.index("F_mesh")]
+    F_max, F_min, loss = (cols[:, PORTS.index("F_mesh")].copy() for _ in range(3))
+    loss = (loss <= 0.0).astype(float)
+    first = len(t_eval) - samples.shape[0]          # record points without a full step
+    Fs = F_all[np.searchsorted(sol.t, samples)]
+    F_max[first:], F_min[first:] = Fs.max(axis=1), Fs.min(axis=1)
+    loss[first:] = np.mean(Fs <= 0.0, axis=1)
+    extra.update(F_mesh_max=F_max, F_mesh_min=F_min, contact_loss=loss)
+    if six:
+        from gearfmu.fmus._gearpair import SECTION_STATES
+        te, xe = sol.t_events, sol.x_events
+        cnt = np.searchsorted(te, t_eval, side="right")
+        extra["n_section"] = cnt.astype(float)
+        for suffix, back in (("", 1), ("_prev", 2)):
+            j = cnt - back
+            has = j >= 0
+            jj = np.maximum(j, 0)
+            extra[f"t_section{suffix}"] = np.where(has, te[jj] if len(te) else r.start, r.start)
+            for o, st in SECTION_STATES:
+                i = model.state_names.index(st)
+                x_start = float(x0[i])
+                extra[o + suffix] = np.where(has, xe[jj, i] if len(te) else x_start, x_start)
+    t_rec = sol.t[at]
+    # the torque inputs as the FMU sees them: the laws at the recorded speeds (GearPair5:
+    # the laws at the prescribed speed)
+    if six:
+        c = {p: cols[:, PORTS.index(p)] for p in ("phi1", "phi2", "omega1", "omega2")}
+        extra["M1"] = np.array([P.M1(t, a, w) for t, a, w in zip(t_rec, c["phi1"], c["omega1"])])
+        extra["M2"] = np.array([P.M2(t, a, w) for t, a, w in zip(t_rec, c["phi2"], c["omega2"])])
+    else:
+        extra["M1"] = np.array([P.M1(t, om1 * t, om1) for t in t_rec])
+        extra["M2"] = np.array([P.M2(t, om2 * t, om2) for t in t_rec])
+    # default: what the FMU's default record holds (its outputs, then the torque inputs)
+    record = r.record or (tuple(f"{gear.name}.{p}" for p in PORTS
+                                if six or p not in ("phi1", "phi2", "omega1", "omega2"))
+                          + tuple(f"{gear.name}.{p}" for p in extra))
+    values = {}
+    for name in record:
+        comp, var = name.split(".", 1)
+        if comp == gear.name and var in extra:
+            values[name] = extra[var]
+            continue
+        if comp == gear.name and var in model.state_names and var not in PORTS:
+            values[name] = sol.x[at, model.state_names.index(var)]   # e.g. GearPair5's u1_dot
+            continue
+        if comp != gear.name or var not in PORTS:
+            raise ScenarioValueError(scenario.file, "run.record",
+                                     f"direct mode records the gear's outputs only, not {name!r}")
+        values[name] = cols[:, PORTS.index(var)]
+    summary = {"scenario": scenario.name, "file": str(scenario.file), "mode": "direct",
+               "description": scenario.description, "start": r.start, "stop": float(grid[-1]),
+               "transient": r.transient, "wall_time_s": wall, "integrator": sol.stats,
+               "recorded": list(values), "samples": len(t_rec)}
+    if progress:
+        print(f"gearfmu run {scenario.name} (direct): {len(t_rec)} samples, {wall:.2f} s", flush=True)
+    return Result(scenario, t_rec, values, summary)
+
+
+def install():
+    """Register :func:`run_direct` as the scenario module's direct runner."""
+    from gearfmu.scenario.core import set_direct_runner
+    set_direct_runner(run_direct)

@@ -1,0 +1,1 @@
+"""The scenarios shipped with gearfmu (TOML files; `gearfmu scenarios` lists them)."""

@@ -1,0 +1,1 @@
+"""One scenario per figure and table of the study (`gearfmu reproduce`)."""
