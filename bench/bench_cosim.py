@@ -108,10 +108,8 @@ def _fmus(fmu_dir, tmp):
 def bench_cosim(args, tmp):
     import numpy as np
 
-    from gearfmu.scenario import direct
-    from gearfmu.physics.gearpair import GearPair6
     from gearfmu.physics.params import GearPairParams
-    from gearfmu.scenario.core import load_scenario, run_scenario, set_direct_runner
+    from gearfmu.scenario.core import load_scenario, run_scenario
 
     # the FMUs log that this process imported a gearfmu tree differing from the bundled copy
     # when files change during the run (colleagues editing); not a result of the benchmark
@@ -156,38 +154,34 @@ def bench_cosim(args, tmp):
             slave.step(t, t_next - t)
             t = t_next
         best_adv = min(best_adv, time.perf_counter() - t0)
-    direct.install()
-    try:
-        sd = scen("direct", mode="direct", frac=F)
-        warm = tmp / "warm.toml"           # extract the FMUs, load the kernels: 20 periods
-        warm.write_text(_scenario_text("cosim", fmus, TM, 20, F))
-        run(load_scenario(warm), "warm-cosim")
-        run(sd, "warm-direct")
-        best_d = None
-        for _ in range(max(3, args.repeat)):
-            w, r = run(sd, "direct")
-            if best_d is None or r.summary["wall_time_s"] < best_d[1].summary["wall_time_s"]:
-                best_d = (w, r)
-        cases = [(f"{_label(F)} (default)", dict(frac=F)),
-                 (f"{_label(F)}, max_rejections = 0", dict(frac=F, max_rej=0)),
-                 (f"{_label(F)}, Jacobi", dict(frac=F, algorithm="jacobi"))]
-        cases += [(_label(f), dict(frac=f)) for f in (2 * F, 4 * F, 16 * F)]
-        scs = [scen(f"cosim-{kw['frac']}-{kw.get('max_rej', 4)}-{kw.get('algorithm', 'gs')}",
-                    mode="cosim", **kw) for _, kw in cases]
-        best = [None] * len(cases)
-        # rounds over all cases (and direct mode again), best per case: a passing load on the
-        # machine then affects one round of every case, not all runs of one case
-        for _ in range(args.repeat):
-            for k, sc in enumerate(scs):
-                w, r = run(sc, "cosim")
-                if best[k] is None or r.summary["step_time_s"] < best[k][1].summary["step_time_s"]:
-                    best[k] = (w, r)
-            w, r = run(sd, "direct")
-            if r.summary["wall_time_s"] < best_d[1].summary["wall_time_s"]:
-                best_d = (w, r)
-        rows = [(label, kw, b) for (label, kw), b in zip(cases, best)]
-    finally:
-        set_direct_runner(None)
+    sd = scen("direct", mode="direct", frac=F)
+    warm = tmp / "warm.toml"           # extract the FMUs, load the kernels: 20 periods
+    warm.write_text(_scenario_text("cosim", fmus, TM, 20, F))
+    run(load_scenario(warm), "warm-cosim")
+    run(sd, "warm-direct")
+    best_d = None
+    for _ in range(max(3, args.repeat)):
+        w, r = run(sd, "direct")
+        if best_d is None or r.summary["wall_time_s"] < best_d[1].summary["wall_time_s"]:
+            best_d = (w, r)
+    cases = [(f"{_label(F)} (default)", dict(frac=F)),
+             (f"{_label(F)}, max_rejections = 0", dict(frac=F, max_rej=0)),
+             (f"{_label(F)}, Jacobi", dict(frac=F, algorithm="jacobi"))]
+    cases += [(_label(f), dict(frac=f)) for f in (2 * F, 4 * F, 16 * F)]
+    scs = [scen(f"cosim-{kw['frac']}-{kw.get('max_rej', 4)}-{kw.get('algorithm', 'gs')}",
+                mode="cosim", **kw) for _, kw in cases]
+    best = [None] * len(cases)
+    # rounds over all cases (and direct mode again), best per case: a passing load on the
+    # machine then affects one round of every case, not all runs of one case
+    for _ in range(args.repeat):
+        for k, sc in enumerate(scs):
+            w, r = run(sc, "cosim")
+            if best[k] is None or r.summary["step_time_s"] < best[k][1].summary["step_time_s"]:
+                best[k] = (w, r)
+        w, r = run(sd, "direct")
+        if r.summary["wall_time_s"] < best_d[1].summary["wall_time_s"]:
+            best_d = (w, r)
+    rows = [(label, kw, b) for (label, kw), b in zip(cases, best)]
 
 
     # what the master does before every macro step when rollback is possible: save the state

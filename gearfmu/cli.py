@@ -114,7 +114,6 @@ def _scenarios() -> int:
 
 
 def _run(scenario, out, fmu_dir, progress, scheduler) -> int:
-    from gearfmu.scenario import direct
     from gearfmu.scenario.catalog import resolve_scenario
     from gearfmu.scenario.core import run_scenario
     from gearfmu.scenario.analyses import scenario_analyses
@@ -123,7 +122,6 @@ def _run(scenario, out, fmu_dir, progress, scheduler) -> int:
         from gearfmu.report import reproduce_command
         return reproduce_command(out or f"results/{path.stem}", [path.stem],
                                  scenario_dir=path.parent)
-    direct.install()
     sc = _load_building(path, fmu_dir)
     out = Path(out) if out else Path("results") / sc.name
     run_scenario(sc, out, progress=progress, analyses=scenario_analyses(sc))

@@ -67,19 +67,13 @@ def fmu_dir(fmu_path):
 
 
 def test_cosim_equals_direct_for_constant_torques(tmp_path, fmu_dir):
-    from gearfmu.scenario import direct
     from gearfmu.scenario.core import run_scenario
     from gearfmu.scenario.analyses import scenario_analyses
     from gearfmu.scenario.core import load_scenario
-    from gearfmu.scenario.core import set_direct_runner
-    direct.install()
     res = {}
-    try:
-        for mode in ("cosim", "direct"):
-            sc = load_scenario(_scenario(tmp_path, fmu_dir, mode))
-            res[mode] = run_scenario(sc, tmp_path / mode, progress=False, analyses=scenario_analyses(sc))
-    finally:
-        set_direct_runner(None)       # other tests check the unregistered case
+    for mode in ("cosim", "direct"):      # the scenario's mode chooses the runner
+        sc = load_scenario(_scenario(tmp_path, fmu_dir, mode))
+        res[mode] = run_scenario(sc, tmp_path / mode, progress=False, analyses=scenario_analyses(sc))
     a, b = res["cosim"], res["direct"]
     assert np.array_equal(a.time, b.time)
     Cr = 76.2e-6

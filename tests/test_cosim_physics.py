@@ -42,16 +42,8 @@ PERIODS = 20
 def env(fmu_path, tmp_path_factory):
     """Built FMUs, a work directory, a stable unzip directory; the direct runner
     registered for the module (and the previous runner restored afterwards)."""
-    import gearfmu.scenario.core as scenario_mod
-    from gearfmu.scenario import direct
-
     fmus = {n: fmu_path(n) for n in ("GearPair6", "Motor", "Load")}
-    previous = scenario_mod._DIRECT_RUNNER
-    direct.install()
-    try:
-        yield {"fmus": fmus, "dir": tmp_path_factory.mktemp("cosim-physics")}
-    finally:
-        scenario_mod.set_direct_runner(previous)
+    yield {"fmus": fmus, "dir": tmp_path_factory.mktemp("cosim-physics")}
 
 
 def _run(env, name, *, mode="cosim", step, stop, system=COUPLED, algorithm="gauss-seidel",

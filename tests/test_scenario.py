@@ -22,7 +22,7 @@ import pytest
 
 import toyfmus
 from gearfmu.cosim import simulate
-from gearfmu.scenario.core import CausalityError, MissingFMUError, MissingKeyError, Result, ScenarioError, ScenarioSyntaxError, ScenarioTypeError, ScenarioValueError, UnknownKeyError, UnknownVariableError, export_ssp, load_scenario, run_scenario, set_direct_runner
+from gearfmu.scenario.core import CausalityError, MissingFMUError, MissingKeyError, Result, ScenarioError, ScenarioSyntaxError, ScenarioTypeError, ScenarioValueError, UnknownKeyError, UnknownVariableError, export_ssp, load_scenario, run_scenario
 
 BASE = """\
 name = "osc2"
@@ -195,19 +195,13 @@ step = 1e-5
     assert sc.mode == "direct" and sc.fmus["gear"].model == "GearPair6"
     assert sc.fmus["motor"].path is None and sc.fmus["motor"].model == "Motor"
     assert sc.fmus["gear"].parameters == {"k_g": 1.0e8} and sc.run.record == ()
-    with pytest.raises(ScenarioError, match="direct runner") as ei:
-        run_scenario(sc, tmp_path / "out")
-    assert ei.value.key == "mode"
 
     def fake(scenario, *, progress):
         t = np.linspace(0.0, 0.01, 3)
         return Result(scenario, t, {"gear.u1": 2 * t}, {"scenario": scenario.name, "steps": 2})
 
-    set_direct_runner(fake)
-    try:
-        res = run_scenario(sc, tmp_path / "out", progress=False)
-    finally:
-        set_direct_runner(None)
+    # a runner given to run_scenario replaces the one the mode chooses
+    res = run_scenario(sc, tmp_path / "out", progress=False, runner=fake)
     assert (tmp_path / "out" / "timeseries.csv").read_text().splitlines()[0] == "time,gear.u1"
     assert json.loads((tmp_path / "out" / "summary.json").read_text())["steps"] == 2
     assert res.out_dir == tmp_path / "out"

@@ -17,8 +17,7 @@ from pathlib import Path
 
 import pytest
 
-from gearfmu.scenario import direct
-from gearfmu.scenario.core import load_scenario, run_scenario, set_direct_runner
+from gearfmu.scenario.core import load_scenario, run_scenario
 from gearfmu.scenario.analyses import scenario_analyses
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -34,9 +33,8 @@ def fmu_dir(fmu_path):
 
 @pytest.fixture
 def runner():
-    direct.install()
+    """(The scenario's mode chooses its runner; nothing to install.)"""
     yield
-    set_direct_runner(None)
 
 
 def _run(name, out, fmu_dir):

@@ -80,7 +80,7 @@ from gearfmu.errors import GearfmuError
 
 __all__ = [
     "Scenario", "FMUEntry", "RunConfig", "SweepConfig", "Result",
-    "load_scenario", "run_scenario", "export_ssp", "set_direct_runner",
+    "load_scenario", "run_scenario", "export_ssp",
     "ScenarioError", "ScenarioSyntaxError", "UnknownKeyError", "MissingKeyError",
     "ScenarioTypeError", "ScenarioValueError", "MissingFMUError", "UnknownVariableError",
     "CausalityError", "MODES", "ANALYSES", "SWEEP_DIRECTIONS",
@@ -716,18 +716,11 @@ class Result:
         return tuple(self.values)
 
 
-_DIRECT_RUNNER: Callable | None = None
-
-
-def set_direct_runner(runner: Callable | None) -> None:
-    """Register the runner of ``mode = "direct"`` scenarios.
-
-    ``runner(scenario, *, progress: bool) -> Result`` integrates the scenario's system
-    monolithically and returns a :class:`Result` (``out_dir`` unset); :func:`run_scenario`
-    then writes the files and runs the analyses exactly as for a co-simulation.
-    """
-    global _DIRECT_RUNNER
-    _DIRECT_RUNNER = runner
+def _direct_runner(scenario, *, progress: bool):
+    """``mode = "direct"``: :func:`gearfmu.scenario.direct.run_direct` (imported when used:
+    it needs the kernels, which a co-simulation does not)."""
+    from gearfmu.scenario.direct import run_direct
+    return run_direct(scenario, progress=progress)
 
 
 class _Progress:
@@ -859,7 +852,8 @@ def _write_timeseries(out: Path, result: Result) -> None:
 
 
 def run_scenario(path, out_dir=None, *, fmu_dir=None, progress: bool = True,
-                 analyses: Sequence[Callable] = (), unzip_dir=None) -> Result:
+                 analyses: Sequence[Callable] = (), unzip_dir=None,
+                 runner: Callable | None = None) -> Result:
     """Run a scenario and write ``timeseries.csv`` and ``summary.json``.
 
     Parameters
@@ -879,6 +873,12 @@ def run_scenario(path, out_dir=None, *, fmu_dir=None, progress: bool = True,
         there is an error).
     unzip_dir : path-like or None
         Stable directory to extract the FMUs into (reused across runs).
+    runner : callable or None
+        ``runner(scenario, *, progress) -> Result`` instead of the one the scenario's ``mode``
+        chooses (``"cosim"``: the co-simulation master; ``"direct"``:
+        :func:`gearfmu.scenario.direct.run_direct`, the same drivetrain integrated
+        monolithically); :func:`run_scenario` then writes the files and runs the analyses
+        exactly as for those.
 
     Returns
     -------
@@ -887,16 +887,15 @@ def run_scenario(path, out_dir=None, *, fmu_dir=None, progress: bool = True,
     Raises
     ------
     ScenarioError
-        The scenario is invalid (or ``mode = "direct"`` with no registered runner).
+        The scenario is invalid.
     gearfmu.cosim.CosimError
         The co-simulation failed (typed: FMU, time, log).
     """
     scenario = path if isinstance(path, Scenario) else load_scenario(path, fmu_dir=fmu_dir)
-    if scenario.mode == "direct":
-        if _DIRECT_RUNNER is None:
-            raise ScenarioError(scenario.file, "mode", "'direct' scenarios need the direct runner "
-                                "(gearfmu.scenario.set_direct_runner), which is not registered")
-        result = _DIRECT_RUNNER(scenario, progress=progress)
+    if runner is not None:
+        result = runner(scenario, progress=progress)
+    elif scenario.mode == "direct":
+        result = _direct_runner(scenario, progress=progress)
     else:
         result = _run_cosim(scenario, progress=progress, unzip_dir=unzip_dir)
     out = Path(out_dir) if out_dir is not None else Path("results") / scenario.name

@@ -20,7 +20,7 @@ from gearfmu.fmus._gearpair import params_from_values
 from gearfmu.physics.gearpair.model import PORTS, GearPair5, GearPair6
 from gearfmu.physics.params import TorqueLaw
 
-__all__ = ["run_direct", "install"]
+__all__ = ["run_direct"]
 
 #: first guess of section crossings per mesh period at the start speed (more: run again)
 _SECTION_ROOM = 1.5
@@ -182,9 +182,3 @@ def run_direct(scenario, *, progress: bool = True):
     if progress:
         print(f"gearfmu run {scenario.name} (direct): {len(t_rec)} samples, {wall:.2f} s", flush=True)
     return Result(scenario, t_rec, values, summary)
-
-
-def install():
-    """Register :func:`run_direct` as the scenario module's direct runner."""
-    from gearfmu.scenario.core import set_direct_runner
-    set_direct_runner(run_direct)
