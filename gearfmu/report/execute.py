@@ -96,19 +96,13 @@ def _execute(plans: dict, scheduler, progress: bool, workdir: Path):
                                 name=f"{name}-{key}"))
             owners.append((name, key))
     n_pts = sum(len(s.values) * (len(s.directions) if s.continuation else 1) for s in sweeps)
-    client = cluster = None
+    client = conn = None
     sync = isinstance(scheduler, str) and scheduler == "synchronous"
     if not sync:
-        from distributed import Client, LocalCluster
-        if scheduler is None:
-            cluster = LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                                   dashboard_address=":0", silence_logs=logging.ERROR)
-            client = Client(cluster)
-        elif isinstance(scheduler, Client):
-            client = scheduler
-        else:
-            client = Client(scheduler)
-    nw = 1 if sync else len(client.scheduler_info().get("workers", {})) or 1
+        from gearfmu.sweep.cluster import DaskConnection
+        conn = DaskConnection(scheduler, {"silence_logs": logging.ERROR})
+        client = conn.client
+    nw = 1 if sync else conn.n_workers
     _say(f"gearfmu reproduce: {len(plans)} scenarios, {len(unique)} jobs, {len(sweeps)} sweeps "
          f"({n_pts} points) on {'the calling process' if sync else f'{nw} dask workers'}",
          progress)
@@ -155,9 +149,8 @@ def _execute(plans: dict, scheduler, progress: bool, workdir: Path):
                 except Exception as e:  # noqa: BLE001 - e.g. a worker died
                     results[h] = ("failed", JobFailure(f"{type(e).__name__}: {e}"), 0.0)
     finally:
-        if cluster is not None:
-            client.close()
-            cluster.close()
+        if conn is not None:
+            conn.close()
     for h, job in unique.items():
         if results[h][0] != "ok":
             _say(f"  {job.label}: failed: {results[h][1]}", progress)

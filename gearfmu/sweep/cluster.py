@@ -55,27 +55,46 @@ class _SyncExecutor:
         pass
 
 
-class _DaskExecutor:
-    def __init__(self, scheduler, cluster_options):
+class DaskConnection:
+    """The one place gearfmu sets up dask: ``scheduler`` None starts a local cluster of two
+    single-threaded worker processes (``cluster_options`` update its LocalCluster arguments);
+    an address, a cluster or a :class:`distributed.Client` connects to it. ``close()`` closes
+    what this connection opened (a Client given by the caller stays open)."""
+
+    def __init__(self, scheduler=None, cluster_options=None):
         from distributed import Client, LocalCluster
 
-        self._cluster = None
+        self.cluster = None
         self._own_client = True
         if scheduler is None:
             opts = {"n_workers": 2, "threads_per_worker": 1, "processes": True,
                     "dashboard_address": ":0", "silence_logs": logging.WARNING}
             opts.update(cluster_options or {})
-            self._cluster = LocalCluster(**opts)
-            self.client = Client(self._cluster)
+            self.cluster = LocalCluster(**opts)
+            self.client = Client(self.cluster)
         elif isinstance(scheduler, Client):
             self.client = scheduler
             self._own_client = False
-        elif isinstance(scheduler, str):
-            self.client = Client(scheduler)
-        elif hasattr(scheduler, "scheduler_address"):
+        elif isinstance(scheduler, str) or hasattr(scheduler, "scheduler_address"):
             self.client = Client(scheduler)
         else:
             raise ParameterError("scheduler", scheduler, "None, 'synchronous', an address, a Client or a cluster")
+
+    @property
+    def n_workers(self) -> int:
+        return len(self.client.scheduler_info().get("workers", {})) or 1
+
+    def close(self):
+        if self._own_client:
+            self.client.close()
+        if self.cluster is not None:
+            self.cluster.close()
+
+
+class _DaskExecutor:
+    def __init__(self, scheduler, cluster_options):
+        self._conn = DaskConnection(scheduler, cluster_options)
+        self.client = self._conn.client
 
     def submit(self, fn, *args, key=None):
         return self.client.submit(fn, *args, key=key, pure=False)
@@ -86,10 +105,7 @@ class _DaskExecutor:
         return as_completed()
 
     def close(self):
-        if self._own_client:
-            self.client.close()
-        if self._cluster is not None:
-            self._cluster.close()
+        self._conn.close()
 
 
 def _executor(scheduler, cluster_options):
