@@ -46,6 +46,11 @@ def _parser():
     s.add_argument("scenario")
     s.add_argument("-o", "--output", required=True, help="the .ssp file to write")
     s.add_argument("--fmu-dir", default=None)
+    s.add_argument("--exact-ns-step", action="store_true",
+                   help="round the step to a whole number of nanoseconds (libcosim's clock) "
+                   "and the stop time to the same number of steps")
+    s.add_argument("--osp", default=None, metavar="DIR",
+                   help="also write libcosim's OspSystemStructure.xml and the FMUs into DIR")
     c = sub.add_parser("campbell", help="eigenvalues of the linearised model vs speed, onset of "
                        "instability (paper Figs. 5, 7)")
     c.add_argument("scenario", nargs="?", default=None, help="scenario TOML (default: nominal set)")
@@ -108,8 +113,10 @@ def main(argv=None) -> int:
             return _run(a.scenario, a.out, a.fmu_dir, not a.no_progress, a.scheduler)
         if a.cmd == "export-ssp":
             from .scenario import export_ssp
-            export_ssp(a.scenario, a.output, fmu_dir=a.fmu_dir)
-            print(f"wrote {a.output}")
+            export_ssp(a.scenario, a.output, fmu_dir=a.fmu_dir,
+                       exact_ns_step=a.exact_ns_step, osp_dir=a.osp)
+            print(f"wrote {a.output}" + (f" and {Path(a.osp) / 'OspSystemStructure.xml'}"
+                                         if a.osp else ""))
             return 0
         if a.cmd == "campbell":
             from .analysis.commands import campbell_command

@@ -914,10 +914,13 @@ def run_scenario(path, out_dir=None, *, fmu_dir=None, progress: bool = True,
     return result
 
 
-def export_ssp(scenario, path, *, fmu_dir=None) -> Path:
-    """Write the scenario's system as an SSP 1.0 archive (FMUs, connections, an SSV
-    parameter set bound at the system level, start/stop, and the master settings as an
-    annotation). See :mod:`gearfmu.cosim.ssp`.
+def export_ssp(scenario, path, *, fmu_dir=None, exact_ns_step: bool = False,
+               osp_dir=None) -> Path:
+    """Write the scenario's system as an SSP 1.0 archive: the FMUs, the connectors with
+    units, the connections, one SSV parameter set per component (bound at the component,
+    where libcosim and Ecos read them), start/stop as ``DefaultExperiment`` with the step as
+    the OSP ``FixedStepAlgorithm`` annotation that libcosim reads, and the master settings
+    as an annotation. See :mod:`gearfmu.cosim.ssp`.
 
     Parameters
     ----------
@@ -926,9 +929,19 @@ def export_ssp(scenario, path, *, fmu_dir=None) -> Path:
         The ``.ssp`` file.
     fmu_dir : path-like or None
         As for :func:`load_scenario` (when `scenario` is a path).
+    exact_ns_step : bool
+        Round the step to a whole number of nanoseconds (libcosim's clock) and the stop
+        time to the same number of steps (:func:`gearfmu.cosim.ssp.ns_exact_options`).
+    osp_dir : path-like or None
+        Also write libcosim's ``OspSystemStructure.xml`` and copies of the FMUs into this
+        directory (:func:`gearfmu.cosim.ssp.write_osp_config`).
     """
-    from .cosim.ssp import write_ssp
+    from .cosim.ssp import write_osp_config, write_ssp
 
     sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario, fmu_dir=fmu_dir)
-    return write_ssp(path, sc.component_specs(), sc.connections, name=sc.name,
-                     options=sc.master_options())
+    out = write_ssp(path, sc.component_specs(), sc.connections, name=sc.name,
+                    options=sc.master_options(), exact_ns_step=exact_ns_step)
+    if osp_dir is not None:
+        write_osp_config(osp_dir, sc.component_specs(), sc.connections,
+                         options=sc.master_options(), exact_ns_step=exact_ns_step)
+    return out

@@ -256,6 +256,7 @@ def test_run_scenario_writes_what_the_master_computes(tmp_path, fmu_dir, monkeyp
 def test_export_ssp_round_trip_and_fmpy_simulation(tmp_path, fmu_dir):
     from fmpy.ssp.ssd import read_ssd
     from fmpy.ssp.simulation import simulate_ssp
+    from gearfmu.cosim.ssp import parameter_set_for_fmpy
 
     # x(0) = 0 for both: fmpy's simulate_ssp starts every connector at 0.0, not at the
     # FMUs' initial outputs, so only then do the first steps see the same inputs
@@ -267,7 +268,17 @@ def test_export_ssp_round_trip_and_fmpy_simulation(tmp_path, fmu_dir):
     assert [e.name for e in system.elements] == ["a", "b"]
     assert {(c.startElement, c.startConnector, c.endElement, c.endConnector)
             for c in system.connections} == {("a", "x", "b", "x_in"), ("b", "x", "a", "x_in")}
-    pset = system.parameterBindings[0].parameterValues[0]
+    # one binding per component, variable names of the FMU (where libcosim and Ecos look);
+    # none at the system level
+    assert system.parameterBindings == []
+    for el in system.elements:
+        (b,) = el.parameterBindings
+        assert b.source == f"resources/osc2.{el.name}.ssv"
+        (ps,) = b.parameterValues
+        assert ps.name == "osc2"
+        assert {p.name: (p.type, float(p.value)) for p in ps.parameters} == {
+            k: ("Real", v) for k, v in sc.fmus[el.name].parameters.items()}
+    pset = parameter_set_for_fmpy(ssd)          # the system-level form fmpy applies
     got = {p.name: (p.type, float(p.value)) for p in pset.parameters}
     want = {f"{n}.{k}": ("Real", v) for n, e in sc.fmus.items() for k, v in e.parameters.items()}
     assert got == want
