@@ -28,7 +28,7 @@ Running
 ``ssp`` / ``osp`` (ssp/osp) the file
 ``step``        communication step [s]; for the ssp route None means: libcosim takes it from
                 the archive's OSP annotation; for Ecos (whose API needs a step) it is read
-                from the archive by :func:`gearfmu.cosim.ssp.read_experiment`
+                from the archive by :func:`read_experiment`
 ``steps``       number of macro steps (default: (stop - start) / step of the archive)
 ``read``        variables to read at the end
 ``parameter_set`` (Ecos, ssp route) name of the set applied at init (default: the SSD's
@@ -47,6 +47,9 @@ SSP's ``baseStepSize``) to whole nanoseconds: T_M = 313429.83 ns runs as 313429 
 600 steps end 499 ns (2.7e-6 relative) before the scenario's stop time. Export with
 ``gearfmu export-ssp --exact-ns-step`` for a step it represents exactly. Ecos takes the
 step as a double and accumulates ``t += h``.
+
+This module imports nothing from gearfmu, so that it runs as a plain file in a child
+process (:func:`run_subprocess`) that has not imported the package.
 """
 from __future__ import annotations
 
@@ -60,7 +63,8 @@ import time as _time
 from pathlib import Path
 
 __all__ = ["PeerUnavailable", "setup_ecos", "setup_libcosim", "tbb_library_dir",
-           "child_environment", "ecos_proxy_problem", "run", "run_subprocess", "ENGINES",
+           "child_environment", "ecos_proxy_problem", "run", "run_subprocess",
+           "read_experiment", "ENGINES",
            "RESULT_MARK"]
 
 ENGINES = ("libcosim", "ecos")
@@ -201,9 +205,16 @@ def _connections(connections) -> list[tuple[str, str, str, str]]:
     return out
 
 
+def _md_types(md_bytes: bytes) -> dict[str, str]:
+    import xml.etree.ElementTree as ET
+    md = ET.fromstring(md_bytes)
+    return {sv.get("name"): next(iter(sv)).tag for sv in md.iter("ScalarVariable")}
+
+
 def _fmu_types(path) -> dict[str, str]:
-    from fmpy import read_model_description
-    return {v.name: v.type for v in read_model_description(os.fspath(path)).modelVariables}
+    import zipfile
+    with zipfile.ZipFile(path) as z:
+        return _md_types(z.read("modelDescription.xml"))
 
 
 def _ssp_types(ssp) -> dict[str, dict[str, str]]:
@@ -218,9 +229,33 @@ def _ssp_types(ssp) -> dict[str, dict[str, str]]:
         for el in root.iter():
             if el.tag.endswith("}Component") and el.get("source"):
                 with zipfile.ZipFile(io.BytesIO(zf.read(el.get("source")))) as fz:
-                    md = ET.fromstring(fz.read("modelDescription.xml"))
-                out[el.get("name")] = {
-                    sv.get("name"): next(iter(sv)).tag for sv in md.iter("ScalarVariable")}
+                    out[el.get("name")] = _md_types(fz.read("modelDescription.xml"))
+    return out
+
+
+def read_experiment(path) -> dict:
+    """Start, stop and step of an SSP archive written by :func:`gearfmu.cosim.write_ssp`:
+    ``{"start": float, "stop": float or None, "step": float or None}``, the step from the
+    OSP ``FixedStepAlgorithm`` annotation of ``DefaultExperiment``. For hosts whose API
+    needs the step as an argument (Ecos: ``EcosSimulation(step_size, ssp_path=...)``)."""
+    import xml.etree.ElementTree as ET
+    import zipfile
+
+    ssd, ssc = ("{http://ssp-standard.org/SSP1/SystemStructureDescription}",
+                "{http://ssp-standard.org/SSP1/SystemStructureCommon}")
+    osp = "{http://opensimulationplatform.com/SSP/OSPAnnotations}"
+    with zipfile.ZipFile(path) as zf:
+        root = ET.fromstring(zf.read("SystemStructure.ssd"))
+    out = {"start": 0.0, "stop": None, "step": None}
+    de = root.find(f"{ssd}DefaultExperiment")
+    if de is not None:
+        out["start"] = float(de.get("startTime", 0.0))
+        if de.get("stopTime") is not None:
+            out["stop"] = float(de.get("stopTime"))
+        fs = de.find(f"{ssd}Annotations/{ssc}Annotation[@type='com.opensimulationplatform']/"
+                     f"{osp}Algorithm/{osp}FixedStepAlgorithm")
+        if fs is not None:
+            out["step"] = float(fs.get("baseStepSize"))
     return out
 
 
@@ -283,7 +318,6 @@ def _run_libcosim(spec: dict) -> dict:
             keep.append(s)
             index[c["name"]] = ex.add_local_slave(s)
     elif route == "ssp":
-        from .cosim.ssp import read_experiment
         e = read_experiment(spec["ssp"])
         start, stop = e["start"], e["stop"]
         if step is None:
@@ -390,7 +424,6 @@ def _run_ecos(spec: dict) -> dict:
         import xml.etree.ElementTree as ET
         import zipfile
 
-        from .cosim.ssp import read_experiment
         if proxy:
             raise ValueError("the Ecos ssp route loads the FMUs itself (no proxy option)")
         e = read_experiment(spec["ssp"])
@@ -425,25 +458,33 @@ def _run_ecos(spec: dict) -> dict:
             "initialized": initialized, "stepped": True, "wall_time": wall}
 
 
-def run_subprocess(spec: dict, *, timeout: float = 600.0,
-                   env: dict | None = None) -> tuple[int, dict | None, str]:
-    """Run `spec` in a child ``python -m gearfmu.peers run`` (see :func:`run`).
+def run_subprocess(spec: dict | list, *, timeout: float = 600.0,
+                   env: dict | None = None) -> tuple[int, dict | list | None, str]:
+    """Run `spec` in a child Python that runs this file (see :func:`run`); a list of
+    specs runs one after another in the same child.
+
+    The child does not import the gearfmu package (this file needs only the standard library
+    and the engines), as in a user's host that has only the engine: an FMU then never sees
+    a gearfmu of another version already imported.
 
     Returns
     -------
-    (returncode, result or None, output)
-        `output` is the child's stdout and stderr (the engines' and FMUs' messages);
-        `result` is None when the child did not report one (crashed, aborted, failed).
+    (returncode, result, output)
+        `result`: the result dict, None when the child did not report one (crashed,
+        aborted, failed); for a list of specs, the list of results reported. `output`: the
+        child's stdout and stderr (the engines' and the FMUs' messages).
     """
-    p = subprocess.run([sys.executable, "-m", "gearfmu.peers", "run", "-"],
+    code = ("import runpy, sys; sys.argv = ['gearfmu-peers'] + sys.argv[1:]; "
+            f"runpy.run_path({str(Path(__file__).resolve())!r}, run_name='__main__')")
+    p = subprocess.run([sys.executable, "-c", code, "run", "-"],
                        input=json.dumps(spec, default=os.fspath), capture_output=True,
                        text=True, timeout=timeout, env=child_environment(env))
     out = p.stdout + p.stderr
-    result = None
-    for line in p.stdout.splitlines():
-        if line.startswith(RESULT_MARK):
-            result = json.loads(line[len(RESULT_MARK):])
-    return p.returncode, result, out
+    results = [json.loads(line[len(RESULT_MARK):]) for line in p.stdout.splitlines()
+               if line.startswith(RESULT_MARK)]
+    if not isinstance(spec, list):
+        return p.returncode, (results[0] if results else None), out
+    return p.returncode, results, out
 
 
 def main(argv=None) -> int:
@@ -467,12 +508,32 @@ def main(argv=None) -> int:
         return 0
     text = sys.stdin.read() if a.spec == "-" else Path(a.spec).read_text()
     spec = json.loads(text)
-    res = run(spec)
-    sys.stdout.flush()
-    print(RESULT_MARK + json.dumps(res), flush=True)
+    for one in (spec if isinstance(spec, list) else [spec]):  # a list: one after another
+        res = run(one)
+        sys.stdout.flush()
+        print(RESULT_MARK + json.dumps(res), flush=True)
     return 0
 
 
+def _main_and_exit():
+    """Run :func:`main` and end with ``os._exit`` after flushing: processes that loaded
+    pythonfmu FMUs could abort in interpreter finalisation (see gearfmu.fmi.process, whose
+    :func:`~gearfmu.fmi.process.run_and_exit` this mirrors without importing gearfmu)."""
+    import traceback
+    try:
+        status = main()
+    except SystemExit as e:
+        status = e.code if isinstance(e.code, int) else (0 if e.code is None else 1)
+    except BaseException:  # noqa: BLE001 - report and exit non-zero
+        traceback.print_exc()
+        status = 1
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except Exception:  # noqa: BLE001
+            pass
+    os._exit(int(status or 0) & 0xFF)
+
+
 if __name__ == "__main__":
-    from .fmi.process import run_and_exit
-    run_and_exit(main)
+    _main_and_exit()

@@ -57,7 +57,7 @@ from .errors import ConfigurationError, CosimError
 from .master import MasterOptions, System
 
 __all__ = ["write_ssp", "write_osp_config", "ns_exact_options", "parameter_set_for_fmpy",
-           "read_experiment", "NS", "ANNOTATION_TYPE", "OSP_ANNOTATION_TYPE", "OSP_CONFIG_NS"]
+           "NS", "ANNOTATION_TYPE", "OSP_ANNOTATION_TYPE", "OSP_CONFIG_NS"]
 
 NS = {
     "ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
@@ -340,27 +340,6 @@ def parameter_set_for_fmpy(ssd):
                 for p in pset.parameters:
                     out.parameters.append(Parameter(name=f"{el.name}.{p.name}", type=p.type,
                                                     value=p.value))
-    return out
-
-
-def read_experiment(path) -> dict:
-    """Start, stop and step of an SSP archive written by :func:`write_ssp`:
-    ``{"start": float, "stop": float or None, "step": float or None}`` (the step from the
-    OSP ``FixedStepAlgorithm`` annotation). For hosts that need the step as an argument
-    (Ecos: ``EcosSimulation(step_size, ssp_path=...)``)."""
-    with zipfile.ZipFile(path) as zf:
-        root = ET.fromstring(zf.read("SystemStructure.ssd"))
-    out = {"start": 0.0, "stop": None, "step": None}
-    de = root.find(_q("ssd", "DefaultExperiment"))
-    if de is not None:
-        out["start"] = float(de.get("startTime", 0.0))
-        if de.get("stopTime") is not None:
-            out["stop"] = float(de.get("stopTime"))
-        fs = de.find(f"{_q('ssd', 'Annotations')}/{_q('ssc', 'Annotation')}"
-                     f"[@type='{OSP_ANNOTATION_TYPE}']/{_q('osp', 'Algorithm')}/"
-                     f"{_q('osp', 'FixedStepAlgorithm')}")
-        if fs is not None:
-            out["step"] = float(fs.get("baseStepSize"))
     return out
 
 
