@@ -35,6 +35,8 @@ Running
                 name, which is what :func:`gearfmu.cosim.ssp.write_ssp` names every set)
 ``proxy``       (Ecos) load each FMU out of process through ``proxyfmu``
 ``log_level``   engine log level (default ``"warning"``)
+``observe``     (libcosim) ``"last"``: attach the last-value observer only for the last step
+                (it reads every variable of every FMU after each step it observes)
 
 :func:`run_subprocess` runs a spec in a child process (``python -m gearfmu.peers run``):
 libcosim aborts the process on some FMU errors (exit 134) and segfaulted on an SSP without a
@@ -366,10 +368,17 @@ def _run_libcosim(spec: dict) -> dict:
                 raise RuntimeError(f"libcosim refused the connection {sc}.{sv} -> {tc}.{tv}: "
                                    f"{get_last_error_message()}")
     obs = CosimObserver.create_last_value()
-    ex.add_observer(obs)
     n = _steps(spec, start, stop, step)
+    late = spec.get("observe") == "last" and n > 1
+    if not late:
+        ex.add_observer(obs)
     w0 = _time.perf_counter()
-    ok = ex.step(n)
+    if late:  # the last-value observer reads every variable of every FMU after each step
+        ok = ex.step(n - 1)
+        ex.add_observer(obs)
+        ok = ex.step(1) and ok
+    else:
+        ok = ex.step(n)
     wall = _time.perf_counter() - w0
     t_end = ex.status().current_time * 1e-9
     getters = {0: obs.last_real_values, 1: obs.last_integer_values,
