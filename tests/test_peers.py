@@ -383,3 +383,36 @@ def test_bad_parameter_message_and_engine_reaction(engine, fmus):
         rc, res, out = peers.run_subprocess({**spec, "log_level": "debug"})
         assert rc == 0 and BAD_MESSAGE in out
         assert "fmi2DoStep is not allowed in error state" in out
+
+
+def test_ecos_command_line_runs_the_exported_ssp(tmp_path, fmus, nominal):
+    """The ``ecos`` program that ecospy installs (exec bit and LD_LIBRARY_PATH from
+    gearfmu.peers), as in docs/other-tools.md: the SSP with ``--parameterSet nominal``
+    applies the scenario's parameters (without it Ecos applies none) and writes a CSV."""
+    problem = _engine_problem("ecos")
+    if problem:
+        pytest.skip(f"ecos does not run here: {problem}")
+    ssp = _export(NOMINAL, tmp_path / "nominal.ssp", fmus)
+    exe = Path(peers._ecos_binaries()) / "ecos"
+    h = nominal.run.step
+    env = peers.child_environment()
+    for pset in ("nominal", None):
+        cwd = tmp_path / f"run-{pset}"
+        cwd.mkdir()
+        p = subprocess.run([str(exe), "simulate", "--path", str(ssp), "--stepSize", repr(h),
+                            "--stopTime", repr(10 * h), "-l", "debug"]
+                           + (["--parameterSet", pset] if pset else []),
+                           cwd=cwd, env=env, capture_output=True, text=True, timeout=300)
+        assert p.returncode == 0, p.stdout + p.stderr
+        (csv,) = cwd.glob("*.csv")
+        head, *rows = csv.read_text().splitlines()
+        cols = [c.strip() for c in head.split(",")]
+        last = dict(zip(cols, (c.strip() for c in rows[-1].split(","))))
+        m0 = float(last["motor::M0[REAL]"])
+        if pset:
+            assert "Parameterset 'nominal' applied to 3 instances" in p.stdout + p.stderr
+            assert m0 == pytest.approx(nominal.fmus["motor"].parameters["M0"], abs=1e-6)
+        else:
+            assert "applied to" not in p.stdout + p.stderr
+            assert m0 == pytest.approx(10.57, abs=1e-6)           # the FMU's default
+        assert float(last["gear::u1[REAL]"]) != 0.0
