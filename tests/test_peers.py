@@ -416,3 +416,27 @@ def test_ecos_command_line_runs_the_exported_ssp(tmp_path, fmus, nominal):
             assert "applied to" not in p.stdout + p.stderr
             assert m0 == pytest.approx(10.57, abs=1e-6)           # the FMU's default
         assert float(last["gear::u1[REAL]"]) != 0.0
+
+
+def test_libcosim_without_the_step_annotation_crashes(tmp_path, fmus):
+    """Why the export writes the OSP step annotation: the same SSP without it, loaded by
+    libcosim with no step given, ends the process with a segmentation fault and no message
+    (exit 139 in a shell, -11 from subprocess)."""
+    import re
+    problem = _engine_problem("libcosim")
+    if problem:
+        pytest.skip(f"libcosim does not run here: {problem}")
+    ssp = _export(NOMINAL, tmp_path / "n.ssp", fmus)
+    bare = tmp_path / "no-step.ssp"
+    with zipfile.ZipFile(ssp) as a, zipfile.ZipFile(bare, "w") as b:
+        for n in a.namelist():
+            d = a.read(n)
+            if n == "SystemStructure.ssd":
+                d = re.sub(rb"<ssd:DefaultExperiment ([^>]*)>.*?</ssd:DefaultExperiment>",
+                           rb"<ssd:DefaultExperiment \1/>", d, flags=re.S)
+                assert b"FixedStepAlgorithm" not in d
+            b.writestr(n, d)
+    assert peers.read_experiment(bare)["step"] is None
+    rc, res, out = peers.run_subprocess(dict(engine="libcosim", route="ssp", ssp=str(bare),
+                                             steps=3, read=["gear.u1"]))
+    assert rc in (-11, 139) and res is None, (rc, out[-2000:])
