@@ -6,7 +6,10 @@
                                   ``scenarios/nominal.toml``; writes ``results/<name>/``;
                                   a ``[sweep]`` section also runs the sweep on dask
                                   (``--scheduler ADDRESS``) into ``results/<name>/sweep/``
-``gearfmu export-ssp SCENARIO``   write the scenario's system as an SSP 1.0 archive
+``gearfmu export-ssp SCENARIO -o FILE.ssp [--exact-ns-step] [--osp DIR]``  write the
+                                  scenario's system as an SSP 1.0 archive that libcosim and
+                                  Ecos run as the scenario means (docs/other-tools.md);
+                                  ``--osp``: also libcosim's OspSystemStructure.xml
 ``gearfmu campbell [SCENARIO]``   linearised eigenvalues vs speed, onset (Figs. 5, 7)
 ``gearfmu frequency-response [SCENARIO]``  periodic branches, Floquet stability (Figs. 4, 8, 9)
 ``gearfmu train-modes [SCENARIO]``  reduced vs complete natural frequencies (paper Table 1)
