@@ -440,3 +440,33 @@ def test_libcosim_without_the_step_annotation_crashes(tmp_path, fmus):
     rc, res, out = peers.run_subprocess(dict(engine="libcosim", route="ssp", ssp=str(bare),
                                              steps=3, read=["gear.u1"]))
     assert rc in (-11, 139) and res is None, (rc, out[-2000:])
+
+
+def test_ecos_setup_restores_the_exec_bit_and_library_path():
+    """ecospy installs binaries/proxyfmu without its exec bit and needs libtbb.so.12 from the
+    tbb package, which is not on the loader's path: gearfmu.peers.setup_ecos() sets the bit
+    (when the file is writable) and prepends the tbb directory to LD_LIBRARY_PATH."""
+    import os
+    import stat
+    problem = _engine_problem("ecos")
+    if problem:
+        pytest.skip(f"ecos does not run here: {problem}")
+    d = peers.tbb_library_dir()
+    assert (d / "libtbb.so.12").exists()
+    assert peers.child_environment({"LD_LIBRARY_PATH": "/x"})["LD_LIBRARY_PATH"] == f"{d}:/x"
+    proxy = Path(peers._ecos_binaries()) / "proxyfmu"
+    if not os.access(proxy, os.W_OK):
+        pytest.skip(f"{proxy} is not writable here")
+    mode = proxy.stat().st_mode
+    proxy.chmod(mode & ~(stat.S_IXUSR | stat.S_IXGRP | stat.S_IXOTH))   # as pip installs it
+    try:
+        p = subprocess.run([sys.executable, "-c", "import gearfmu.peers as p; p.setup_ecos(); "
+                            "import os; print(os.environ['LD_LIBRARY_PATH']); "
+                            "print(p.ecos_proxy_problem())"],
+                           capture_output=True, text=True, timeout=120,
+                           env={k: v for k, v in os.environ.items() if k != "LD_LIBRARY_PATH"})
+        assert p.returncode == 0, p.stderr
+        assert p.stdout.split() == [str(d), "None"]
+        assert proxy.stat().st_mode & stat.S_IXUSR
+    finally:
+        proxy.chmod(proxy.stat().st_mode | (mode & (stat.S_IXUSR | stat.S_IXGRP | stat.S_IXOTH)))

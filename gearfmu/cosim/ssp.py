@@ -30,6 +30,8 @@ when no step is given (``ssc:Annotation type="com.opensimulationplatform"`` insi
 ``DefaultExperiment`` with ``osp:Algorithm/osp:FixedStepAlgorithm baseStepSize``). libcosim's
 clock counts whole nanoseconds (it rounds the step to the nearest nanosecond);
 ``exact_ns_step=True`` writes a step that it represents exactly (see :func:`ns_exact_options`).
+:func:`gearfmu.peers.read_experiment` reads start, stop and step back (for Ecos, whose API
+needs the step as an argument).
 The master settings of gearfmu (algorithm, step, max_rejections) are also written as an
 ``ssc:Annotation`` of type ``org.gearfmu.master``.
 
