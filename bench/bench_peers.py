@@ -17,10 +17,12 @@ communication step per mesh period T_M), ``--steps`` macro steps, in one run:
 * **Ecos**: the same SSP, ``EcosSimulation(step_size, ssp_path=...)`` (fixed-step Jacobi);
 * **Ecos proxyfmu**: Ecos's API with each FMU in its own process.
 
-Each engine runs in a child process (:func:`gearfmu.peers.run_subprocess`). Timed: the
-stepping loop only (after instantiation and initialisation), best of ``--repeat`` runs;
-"process" is the child's whole wall time (Python start, FMU extraction, numba kernels
-loaded or compiled, initialisation). With constant torques the Jacobi and Gauss-Seidel
+Each engine runs in a child process (:func:`gearfmu.peers.run_subprocess`). Timed: steps
+2 to N, best of ``--repeat`` runs; the first macro step apart (median): libcosim
+initialises the FMUs inside it, and the engines extract the FMUs into fresh directories,
+where the FMUs' numba kernels are compiled again on first use (gearfmu's master reuses its
+extraction and the kernels' cache). "process" is the child's whole wall time (Python
+start, FMU extraction, initialisation, all steps), median. With constant torques the Jacobi and Gauss-Seidel
 schemes give the same results; the table's last column is the difference of u1 at the end
 from gearfmu's master at the engine's own step.
 """
@@ -61,35 +63,39 @@ def main() -> int:
     read = ["gear.u1", "gear.omega1"]
 
     def master(step):
-        best, end = float("inf"), None
+        best, first, end = float("inf"), [], None
         for _ in range(a.repeat):
             with sc.system(step=step, stop=None) as system:
                 rec = system.recorder(read)
                 t0 = time.perf_counter()
-                for _k in range(n):
+                system.step()
+                t1 = time.perf_counter()
+                for _k in range(n - 1):
                     system.step()
-                best = min(best, time.perf_counter() - t0)
+                best = min(best, time.perf_counter() - t1)
+                first.append(t1 - t0)
                 end = float(rec.recording()["gear.u1"][-1])
-        return best, end
+        return best, end, statistics.median(first)
 
     rows = []
-    t_master, u1_master = master(h)
-    rows.append(("gearfmu master (fmpy, Gauss-Seidel)", t_master, None, 0.0))
-    ref_ns = {}
+    t_master, u1_master, first_master = master(h)
+    rows.append(("gearfmu master (fmpy, Gauss-Seidel)", t_master, first_master, None, 0.0))
+    ref_ns = {h: u1_master}
 
     def engine_row(label, spec, ref_step):
-        walls, procs, res = [], [], None
+        walls, firsts, procs, res = [], [], [], None
         for _ in range(a.repeat):
             w0 = time.perf_counter()
-            rc, res, out = peers.run_subprocess(spec)
+            rc, res, out = peers.run_subprocess(spec, cwd=tmp)   # proxyfmu writes logs/
             procs.append(time.perf_counter() - w0)
             if rc != 0 or res is None:
                 print(f"{label}: failed (exit {rc})\n{out[-2000:]}", file=sys.stderr)
                 return
             walls.append(res["wall_time"])
+            firsts.append(res["first_step_time"])
         if ref_step not in ref_ns:
             ref_ns[ref_step] = master(ref_step)[1]
-        rows.append((label, min(walls), statistics.median(procs),
+        rows.append((label, min(walls), statistics.median(firsts), statistics.median(procs),
                      res["values"]["gear.u1"] - ref_ns[ref_step]))
 
     ns = int(h * 1e9) * 1e-9        # libcosim truncates the SSP's step to whole nanoseconds
@@ -115,12 +121,12 @@ def main() -> int:
 
     print(f"nominal drivetrain (Motor + GearPair6 + Load), {n} macro steps of T_M = "
           f"{h * 1e6:.4f} us, best of {a.repeat}\n")
-    print("| host | stepping [s] | per macro step [us] | ratio to gearfmu | process [s] "
-          "| u1 at end minus master at the same step [m] |")
-    print("| --- | --- | --- | --- | --- | --- |")
-    for label, wall, proc, du in rows:
-        print(f"| {label} | {wall:.3f} | {wall / n * 1e6:.0f} | {wall / t_master:.2f} | "
-              f"{'-' if proc is None else f'{proc:.1f}'} | {du:.1e} |")
+    print(f"| host | steps 2-{n} [s] | per macro step [us] | ratio to gearfmu | first step [s] "
+          "| process [s] | u1 at end minus master at the same step [m] |")
+    print("| --- | --- | --- | --- | --- | --- | --- |")
+    for label, wall, first, proc, du in rows:
+        print(f"| {label} | {wall:.3f} | {wall / (n - 1) * 1e6:.0f} | {wall / t_master:.2f} | "
+              f"{first:.2f} | {'-' if proc is None else f'{proc:.1f}'} | {du:.1e} |")
     return 0
 
 

@@ -33,7 +33,8 @@ Running
 ``read``        variables to read at the end
 ``parameter_set`` (Ecos, ssp route) name of the set applied at init (default: the SSD's
                 name, which is what :func:`gearfmu.cosim.ssp.write_ssp` names every set)
-``proxy``       (Ecos) load each FMU out of process through ``proxyfmu``
+``proxy``       (Ecos) load each FMU out of process through ``proxyfmu`` (it writes
+                ``logs/<instance>.txt`` into the working directory)
 ``log_level``   engine log level (default ``"warning"``)
 ``observe``     (libcosim) ``"last"``: attach the last-value observer only for the last step
                 (it reads every variable of every FMU after each step it observes)
@@ -287,7 +288,9 @@ def run(spec: dict) -> dict:
     dict
         ``{"engine", "route", "time": end time [s], "steps": macro steps taken,
         "values": {name: value}, "initialized": bool, "stepped": bool,
-        "wall_time": seconds of stepping}``
+        "first_step_time": seconds of the first macro step (libcosim initialises the FMUs
+        in it; the FMUs' numba kernels are loaded in it), "wall_time": seconds of the
+        other steps}``
     """
     engine = spec["engine"]
     if engine == "libcosim":
@@ -372,14 +375,20 @@ def _run_libcosim(spec: dict) -> dict:
     late = spec.get("observe") == "last" and n > 1
     if not late:
         ex.add_observer(obs)
+    # libcosim initialises the FMUs in the first step() call: timed apart
     w0 = _time.perf_counter()
+    ok = ex.step(1) if n > 1 else True
+    w1 = _time.perf_counter()
+    rest = n - 1 if n > 1 else n
     if late:  # the last-value observer reads every variable of every FMU after each step
-        ok = ex.step(n - 1)
+        if rest > 1:
+            ok = ex.step(rest - 1) and ok
         ex.add_observer(obs)
         ok = ex.step(1) and ok
     else:
-        ok = ex.step(n)
-    wall = _time.perf_counter() - w0
+        ok = ex.step(rest) and ok
+    wall = _time.perf_counter() - w1
+    first = w1 - w0
     t_end = ex.status().current_time * 1e-9
     getters = {0: obs.last_real_values, 1: obs.last_integer_values,
                2: obs.last_string_values, 3: obs.last_boolean_values}
@@ -390,7 +399,8 @@ def _run_libcosim(spec: dict) -> dict:
         val = getters[v.type](index[comp], [v.reference])[0]
         values[name] = val.decode() if isinstance(val, bytes) else val
     return {"engine": "libcosim", "route": route, "time": t_end, "steps": n, "values": values,
-            "initialized": True, "stepped": bool(ok), "wall_time": wall}
+            "initialized": True, "stepped": bool(ok), "first_step_time": first,
+            "wall_time": wall}
 
 
 def _run_ecos(spec: dict) -> dict:
@@ -451,8 +461,11 @@ def _run_ecos(spec: dict) -> dict:
         initialized = bool(sim.init(start, parameter_set=pset))
         n = _steps(spec, start, stop, step)
         w0 = _time.perf_counter()
-        t_end = sim.step(n)
-        wall = _time.perf_counter() - w0
+        t_end = sim.step(1) if n > 1 else None
+        w1 = _time.perf_counter()
+        t_end = sim.step(n - 1 if n > 1 else n)
+        wall = _time.perf_counter() - w1
+        first = w1 - w0
         values = {}
         for name in spec.get("read", ()):
             comp, vname = _split(name)
@@ -464,11 +477,12 @@ def _run_ecos(spec: dict) -> dict:
     finally:
         sim.free()
     return {"engine": "ecos", "route": route, "time": t_end, "steps": n, "values": values,
-            "initialized": initialized, "stepped": True, "wall_time": wall}
+            "initialized": initialized, "stepped": True, "first_step_time": first,
+            "wall_time": wall}
 
 
-def run_subprocess(spec: dict | list, *, timeout: float = 600.0,
-                   env: dict | None = None) -> tuple[int, dict | list | None, str]:
+def run_subprocess(spec: dict | list, *, timeout: float = 600.0, env: dict | None = None,
+                   cwd=None) -> tuple[int, dict | list | None, str]:
     """Run `spec` in a child Python that runs this file (see :func:`run`); a list of
     specs runs one after another in the same child.
 
@@ -482,12 +496,15 @@ def run_subprocess(spec: dict | list, *, timeout: float = 600.0,
         `result`: the result dict, None when the child did not report one (crashed,
         aborted, failed); for a list of specs, the list of results reported. `output`: the
         child's stdout and stderr (the engines' and the FMUs' messages).
+
+    `cwd`: the child's working directory (Ecos's proxyfmu writes ``logs/<instance>.txt``
+    there); relative paths in `spec` are relative to it.
     """
     code = ("import runpy, sys; sys.argv = ['gearfmu-peers'] + sys.argv[1:]; "
             f"runpy.run_path({str(Path(__file__).resolve())!r}, run_name='__main__')")
     p = subprocess.run([sys.executable, "-c", code, "run", "-"],
                        input=json.dumps(spec, default=os.fspath), capture_output=True,
-                       text=True, timeout=timeout, env=child_environment(env))
+                       text=True, timeout=timeout, env=child_environment(env), cwd=cwd)
     out = p.stdout + p.stderr
     results = [json.loads(line[len(RESULT_MARK):]) for line in p.stdout.splitlines()
                if line.startswith(RESULT_MARK)]

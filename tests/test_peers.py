@@ -307,14 +307,15 @@ def _nominal_api(nominal, **kw):
                 connections=[str(c) for c in nominal.connections], read=list(STATES), **kw)
 
 
-def test_ecos_proxyfmu_equals_in_process(nominal):
+def test_ecos_proxyfmu_equals_in_process(nominal, tmp_path):
     """Ecos's out-of-process FMUs (proxyfmu, after gearfmu.peers set its exec bit and
     LD_LIBRARY_PATH) give the in-process results bit for bit."""
     problem = _engine_problem("ecos")
     if problem:
         pytest.skip(f"ecos does not run here: {problem}")
     a = _run(dict(engine="ecos", **_nominal_api(nominal)))
-    b = _run(dict(engine="ecos", proxy=True, **_nominal_api(nominal)))
+    b = _run(dict(engine="ecos", proxy=True, **_nominal_api(nominal)), cwd=tmp_path)
+    assert (tmp_path / "logs" / "gear.txt").is_file()     # proxyfmu's log, in the cwd
     assert a["values"] == b["values"] and a["time"] == b["time"]
     assert a["values"]["gear.u1"] != 0.0
 
