@@ -8,14 +8,17 @@
                                   ``results/<name>/``; a ``[sweep]`` section also runs the
                                   sweep on dask (``--scheduler ADDRESS``) into
                                   ``results/<name>/sweep/``
-
-A SCENARIO is a file, or the name of a shipped scenario (``whirl``, ``paper/fig5``); FMUs a
-co-simulation scenario needs and cannot find are built into ``./fmus`` (or ``--fmu-dir``).
-``gearfmu export-ssp SCENARIO``   write the scenario's system as an SSP 1.0 archive
+``gearfmu export-ssp SCENARIO -o FILE.ssp [--exact-ns-step] [--osp DIR]``  write the
+                                  scenario's system as an SSP 1.0 archive that libcosim and
+                                  Ecos run as the scenario means (docs/other-tools.md);
+                                  ``--osp``: also libcosim's OspSystemStructure.xml
 ``gearfmu campbell [SCENARIO]``   linearised eigenvalues vs speed, onset (Figs. 5, 7)
 ``gearfmu frequency-response [SCENARIO]``  periodic branches, Floquet stability (Figs. 4, 8, 9)
 ``gearfmu train-modes [SCENARIO]``  reduced vs complete natural frequencies (paper Table 1)
 ``gearfmu reproduce [--out DIR] [--only NAME ...] [--quick]``  every figure and table of the study
+
+A SCENARIO is a file, or the name of a shipped scenario (``whirl``, ``paper/fig5``); FMUs a
+co-simulation scenario needs and cannot find are built into ``./fmus`` (or ``--fmu-dir``).
 
 Every command ends the process through :func:`gearfmu.fmi.process.run_and_exit`, so a
 process that loaded pythonfmu FMUs exits with its own status (no interpreter-exit abort).
@@ -52,6 +55,11 @@ def _parser():
     s.add_argument("scenario")
     s.add_argument("-o", "--output", required=True, help="the .ssp file to write")
     s.add_argument("--fmu-dir", default=None)
+    s.add_argument("--exact-ns-step", action="store_true",
+                   help="round the step to a whole number of nanoseconds (libcosim's clock) "
+                   "and the stop time to the same number of steps")
+    s.add_argument("--osp", default=None, metavar="DIR",
+                   help="also write libcosim's OspSystemStructure.xml and the FMUs into DIR")
     c = sub.add_parser("campbell", help="eigenvalues of the linearised model vs speed, onset of "
                        "instability (paper Figs. 5, 7)")
     c.add_argument("scenario", nargs="?", default=None, help="scenario TOML (default: nominal set)")
@@ -170,8 +178,10 @@ def main(argv=None) -> int:
         if a.cmd == "export-ssp":
             from gearfmu.scenario.catalog import resolve_scenario
             from gearfmu.scenario.core import export_ssp
-            export_ssp(_load_building(resolve_scenario(a.scenario), a.fmu_dir), a.output)
-            print(f"wrote {a.output}")
+            export_ssp(_load_building(resolve_scenario(a.scenario), a.fmu_dir), a.output,
+                       exact_ns_step=a.exact_ns_step, osp_dir=a.osp)
+            print(f"wrote {a.output}" + (f" and {Path(a.osp) / 'OspSystemStructure.xml'}"
+                                         if a.osp else ""))
             return 0
         if a.cmd == "campbell":
             from gearfmu.commands import campbell_command
