@@ -59,6 +59,9 @@ class Motor(FmuSlave):
                   min_open=True, description="Synchronous speed, where M = 0 (law 3)"),
     )
 
+    #: the torque law (the native backend compiles this same function)
+    torque_law = staticmethod(motor_torque)
+
     @property
     def M(self) -> float:
         return motor_torque(self.law, self.omega, self.M0, self.M_stall, self.omega_noload,

@@ -32,6 +32,10 @@ def _parser():
     sub = ap.add_subparsers(dest="cmd", required=True)
     b = sub.add_parser("build", help="build the FMUs (GearPair6, GearPair5, Motor, Load)")
     b.add_argument("--out", default="fmus", help="output directory (default fmus/)")
+    b.add_argument("--backend", choices=("native", "pythonfmu"), default="native",
+                   help="native (default): the numba kernels compiled to machine code, no "
+                        "Python at run time; pythonfmu: Python plugins that run in the "
+                        "build environment")
     r = sub.add_parser("run", help="run a scenario and write results/<name>/")
     r.add_argument("scenario", nargs="?", default=DEFAULT_SCENARIO,
                    help=f"scenario TOML (default {DEFAULT_SCENARIO})")
@@ -95,8 +99,8 @@ def main(argv=None) -> int:
     try:
         if a.cmd == "build":
             from .fmi.build import build_all
-            for path in build_all(a.out):
-                print(f"built {path}")
+            for path in build_all(a.out, backend=a.backend):
+                print(f"built {path} ({a.backend})")
             return 0
         if a.cmd == "demo":
             from .fmi.build import REGISTERED_FMUS, build_all

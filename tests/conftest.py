@@ -13,8 +13,12 @@ Process exit
 Fixtures
 --------
 fmu_path (session)
-    ``fmu_path("Motor") -> Path``: a registered FMU (``gearfmu.fmi.build.REGISTERED_FMUS``)
-    built once per session into a temporary directory.
+    ``fmu_path("Motor", backend="native") -> Path``: a registered FMU
+    (``gearfmu.fmi.build.REGISTERED_FMUS``) built once per session and backend into a
+    temporary directory (``backend="pythonfmu"``: the Python-plugin FMU).
+backend
+    ``"native"`` and ``"pythonfmu"``: for tests that run on both backends
+    (``fmu_path(name, backend)``).
 open_fmu
     ``open_fmu(path, instance_name="inst") -> (FMU2Slave, log)``: an instantiated fmpy
     slave whose log messages are collected in ``log`` as ``(status, category, message)``
@@ -49,15 +53,22 @@ def pytest_unconfigure(config):
 def fmu_path(tmp_path_factory):
     from gearfmu.fmi.build import build_fmu
 
-    outdir = tmp_path_factory.mktemp("fmus")
+    outdirs = {}
     built = {}
 
-    def get(name: str):
-        if name not in built:
-            built[name] = build_fmu(name, outdir)
-        return built[name]
+    def get(name: str, backend: str = "native"):
+        if (name, backend) not in built:
+            if backend not in outdirs:
+                outdirs[backend] = tmp_path_factory.mktemp(f"fmus_{backend}")
+            built[name, backend] = build_fmu(name, outdirs[backend], backend=backend)
+        return built[name, backend]
 
     return get
+
+
+@pytest.fixture(params=["native", "pythonfmu"])
+def backend(request):
+    return request.param
 
 
 @pytest.fixture(scope="session")

@@ -110,7 +110,7 @@ def stepper_source(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def stepper_fmu(stepper_source, tmp_path_factory):
-    return build_fmu(stepper_source, tmp_path_factory.mktemp("stepper"))
+    return build_fmu(stepper_source, tmp_path_factory.mktemp("stepper"), backend="pythonfmu")
 
 
 def init(slave, **reals):
@@ -503,7 +503,8 @@ def cache_fmus(tmp_path_factory):
         (src / package / "__init__.py").write_text(CACHE_KERNELS)
         (src / f"{name}.py").write_text(CACHE_DEFINITION.format(
             name=name, package=package, uses_numba=uses_numba))
-        fmus[name] = build_fmu(src / f"{name}.py", out, packages=[src / package])
+        fmus[name] = build_fmu(src / f"{name}.py", out, packages=[src / package],
+                               backend="pythonfmu")
     return fmus
 
 

@@ -72,7 +72,8 @@ def x_exact(t):
 def osc_fmu(tmp_path_factory):
     from gearfmu.fmi.build import build_fmu
 
-    return build_fmu(HERE / "ShootingOscillator.py", tmp_path_factory.mktemp("fmi_shooting"))
+    return build_fmu(HERE / "ShootingOscillator.py", tmp_path_factory.mktemp("fmi_shooting"),
+                     backend="pythonfmu")
 
 
 @contextlib.contextmanager

@@ -157,7 +157,7 @@ def decay_fmu(tmp_path_factory):
     (src / "gft_c_host_kernels" / "__init__.py").write_text(KERNELS)
     (src / "Decay.py").write_text(DEFINITION)
     return build_fmu(src / "Decay.py", tmp_path_factory.mktemp("decay"),
-                     packages=[src / "gft_c_host_kernels"])
+                     packages=[src / "gft_c_host_kernels"], backend="pythonfmu")
 
 
 def test_numpy_and_numba_fmu_in_c_host_exits_cleanly(run_host, decay_fmu):

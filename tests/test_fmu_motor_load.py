@@ -4,7 +4,8 @@ Exactness tests: outputs against the closed-form torque laws written out here (i
 of ``fmus/Motor.py``), tolerance 1e-13 relative (the laws are a few floating-point
 operations; the Kloss curve is evaluated in a rearranged form inside the FMU). Interface
 tests: modelDescription content and ``fmpy validate``, parameter checks, causality
-enforcement, FMU state, independence of instances.
+enforcement, FMU state, independence of instances. Every test runs on both backends (native
+and pythonfmu: the ``backend`` fixture), with the same expected values and messages.
 """
 from __future__ import annotations
 
@@ -24,6 +25,12 @@ ERROR, DISCARD = 3, 2
 # value references = positions in the variable tables of fmus/Motor.py and fmus/Load.py
 OMEGA, M, LAW, M0, M_STALL, OMEGA_NOLOAD, M_K, S_K, OMEGA_SYNC = range(9)
 M20, A = 2, 3
+
+
+@pytest.fixture
+def fmu_path(fmu_path, backend):
+    """The session's FMU builder bound to this test's backend."""
+    return lambda name: fmu_path(name, backend)
 
 
 def motor_law(law, omega, M0=10.57, M_stall=21.14, omega_noload=1671.0, M_k=26.425,
@@ -59,7 +66,7 @@ def test_fmpy_validate_reports_no_problems(fmu_path, name):
 
 
 @pytest.mark.parametrize("name", ["Motor", "Load"])
-def test_model_description_is_complete(fmu_path, name):
+def test_model_description_is_complete(fmu_path, name, backend):
     md = read_model_description(str(fmu_path(name)))
     cs = md.coSimulation
     assert (cs.needsExecutionTool, cs.canGetAndSetFMUstate, cs.canSerializeFMUstate) == (
@@ -87,7 +94,11 @@ def test_model_description_is_complete(fmu_path, name):
         assert root.find("ModelStructure/Outputs/Unknown").get("dependenciesKind") == "dependent"
         names = set(z.namelist())
     assert f"binaries/linux64/{name}.so" in names
-    assert "resources/gearfmu/__init__.py" in names and f"resources/gearfmu_fmu_{name}.py" in names
+    if backend == "pythonfmu":
+        assert "resources/gearfmu/__init__.py" in names
+        assert f"resources/gearfmu_fmu_{name}.py" in names
+    else:  # the binary is all there is
+        assert names == {"modelDescription.xml", f"binaries/linux64/{name}.so"}
     assert not any("__pycache__" in n for n in names)
 
 

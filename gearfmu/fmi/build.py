@@ -49,7 +49,7 @@ from .cbridge import INNER_NAME, BuildError, compile_shim, libpython_path
 from .model_description import rewrite_model_description
 from .slave import FmuSlave
 
-__all__ = ["REGISTERED_FMUS", "DEFINITIONS_DIR", "build_fmu", "build_all", "BuildError",
+__all__ = ["BACKENDS", "REGISTERED_FMUS", "DEFINITIONS_DIR", "build_fmu", "build_all", "BuildError",
            "load_definition"]
 
 REGISTERED_FMUS: tuple[str, ...] = (
@@ -180,9 +180,14 @@ def _rewrite_zip(raw: Path, final: Path, cls: type[FmuSlave], shim: Path) -> Non
         zout.writestr(info, shim.read_bytes(), zipfile.ZIP_DEFLATED)
 
 
+BACKENDS = ("native", "pythonfmu")
+"""FMU backends: ``native`` (the default; :mod:`gearfmu.fmi.native`: the kernels compiled to
+machine code, no Python at run time) and ``pythonfmu`` (the steps of the module docstring)."""
+
+
 def build_fmu(definition: str | os.PathLike, outdir: str | os.PathLike = "fmus", *,
               packages: Iterable[str | os.PathLike] = (),
-              shim: str | os.PathLike | None = None) -> Path:
+              shim: str | os.PathLike | None = None, backend: str = "native") -> Path:
     """Build one FMU.
 
     Parameters
@@ -197,7 +202,9 @@ def build_fmu(definition: str | os.PathLike, outdir: str | os.PathLike = "fmus",
         Their module names must not clash with other FMUs' packages.
     shim : path-like or None
         A shim compiled with :func:`gearfmu.fmi.cbridge.compile_shim` (reused by
-        :func:`build_all`); default: compile one.
+        :func:`build_all`); default: compile one (pythonfmu backend).
+    backend : {"native", "pythonfmu"}
+        See :data:`BACKENDS`.
 
     Returns
     -------
@@ -209,9 +216,16 @@ def build_fmu(definition: str | os.PathLike, outdir: str | os.PathLike = "fmus",
     BuildError
         Missing definition, no C compiler, or a table inconsistent with pythonfmu's XML.
     """
+    if backend not in BACKENDS:
+        raise BuildError(f"backend {backend!r} is not one of {BACKENDS}")
     path = _definition_path(definition)
-    packages = [Path(p).resolve() for p in packages]
     outdir = Path(outdir)
+    if outdir.exists() and not outdir.is_dir():
+        raise BuildError(f"--out {outdir}: not a directory")
+    if backend == "native":
+        from .native.build import build_native_fmu
+        return build_native_fmu(load_definition(path), path, outdir)
+    packages = [Path(p).resolve() for p in packages]
     outdir.mkdir(parents=True, exist_ok=True)
     saved_path = list(sys.path)
     saved_modules = set(sys.modules)
@@ -268,7 +282,7 @@ def _build(cls: type[FmuSlave], path: Path, packages: list[Path], outdir: Path, 
 
 
 def build_all(outdir: str | os.PathLike = "fmus", *,
-              names: Iterable[str] | None = None) -> list[Path]:
+              names: Iterable[str] | None = None, backend: str = "native") -> list[Path]:
     """Build every registered FMU (or the given `names`) into `outdir`.
 
     Parameters
@@ -276,6 +290,7 @@ def build_all(outdir: str | os.PathLike = "fmus", *,
     outdir : str or path-like
     names : iterable of str or None
         Subset of :data:`REGISTERED_FMUS`; default all.
+    backend : {"native", "pythonfmu"}
 
     Returns
     -------
@@ -283,6 +298,8 @@ def build_all(outdir: str | os.PathLike = "fmus", *,
         The FMU files, in registration order.
     """
     names = REGISTERED_FMUS if names is None else tuple(names)
+    if backend == "native":
+        return [build_fmu(name, outdir, backend="native") for name in names]
     with tempfile.TemporaryDirectory(prefix="gearfmu_shim_") as tmp:
         shim = compile_shim(Path(tmp) / "shim.so")
-        return [build_fmu(name, outdir, shim=shim) for name in names]
+        return [build_fmu(name, outdir, shim=shim, backend="pythonfmu") for name in names]

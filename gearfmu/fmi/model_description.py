@@ -92,7 +92,8 @@ def _type_definitions(quantities) -> ET.Element:
     return defs
 
 
-def build_model_description(cls, *, guid: str, generation_date: str) -> bytes:
+def build_model_description(cls, *, guid: str, generation_date: str,
+                            backend: str = "pythonfmu") -> bytes:
     """The complete modelDescription.xml (UTF-8 bytes) of an :class:`FmuSlave` subclass.
 
     Parameters
@@ -102,7 +103,14 @@ def build_model_description(cls, *, guid: str, generation_date: str) -> bytes:
         ``default_experiment``, ``log_categories``).
     guid, generation_date : str
         Kept from pythonfmu's XML (the GUID is what the host passes to fmi2Instantiate).
+    backend : {"pythonfmu", "native"}
+        The binary this description goes with (:mod:`gearfmu.fmi.native`: the generation
+        tool says so, and the binary uses the host's memory callbacks).
     """
+    if backend not in ("pythonfmu", "native"):
+        raise ValueError(f"backend {backend!r} is not 'pythonfmu' or 'native'")
+    tool = (f"gearfmu {_gearfmu_version} (native: numba kernels compiled ahead of time)"
+            if backend == "native" else f"gearfmu {_gearfmu_version} (PythonFMU {_pythonfmu_version})")
     table = cls.table
     model = cls.__name__
     root = ET.Element("fmiModelDescription", {k: v for k, v in (
@@ -110,7 +118,7 @@ def build_model_description(cls, *, guid: str, generation_date: str) -> bytes:
         ("description", cls.description or (cls.__doc__ or "").strip().split("\n")[0]),
         ("author", cls.author), ("version", cls.version), ("copyright", cls.copyright),
         ("license", cls.license),
-        ("generationTool", f"gearfmu {_gearfmu_version} (PythonFMU {_pythonfmu_version})"),
+        ("generationTool", tool),
         ("generationDateAndTime", generation_date),
         ("variableNamingConvention", "structured")) if v})
     ET.SubElement(root, "CoSimulation", {
@@ -121,7 +129,7 @@ def build_model_description(cls, *, guid: str, generation_date: str) -> bytes:
         "maxOutputDerivativeOrder": "0",
         "canRunAsynchronuously": "false",
         "canBeInstantiatedOnlyOncePerProcess": "false",
-        "canNotUseMemoryManagementFunctions": "true",
+        "canNotUseMemoryManagementFunctions": "false" if backend == "native" else "true",
         "canGetAndSetFMUstate": "true",
         "canSerializeFMUstate": "true",
         "providesDirectionalDerivative": "false",

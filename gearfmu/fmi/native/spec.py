@@ -1,0 +1,99 @@
+"""What a native FMU adds to its FMU definition: :class:`NativeSpec`.
+
+An *adapter* (a function ``adapter(cls) -> NativeSpec``, registered in :data:`ADAPTERS` by
+model name) says how big the kernels' work array is, which message templates the kernels
+use, which parameters the native build fixes, and gives the kernels themselves as plain
+Python functions that numba compiles to C-ABI functions (``numba.cfunc``) in the build's
+compile step (:mod:`gearfmu.fmi.native.compile`). The kernel ABI is described in
+``fmi2_layer.c``:
+
+* ``enter(r, i, w, info) -> int32``: at fmi2EnterInitializationMode;
+* ``init(r, i, w, info) -> int32``: at fmi2ExitInitializationMode, after the C layer has
+  checked every parameter and input against the table's ranges;
+* ``step(r, i, w, t, h, info) -> int32``: fmi2DoStep from t to t + h;
+* ``calc(r, i, w, info) -> int32``: outputs with direct feedthrough (before every
+  fmi2GetReal, after init and after every step).
+
+``r`` holds the Real values and ``i`` the Integer and Boolean values, both indexed by value
+reference (length NV = the table's length); ``w`` the work array (length ``n_work``);
+``info`` 16 doubles: ``info[0]`` a message number into ``messages``, ``info[1:]`` its
+arguments. Return 0 = OK, 1 = discard (the C layer restores r, i, w as before the step),
+2 = error.
+"""
+from __future__ import annotations
+
+import importlib
+from dataclasses import dataclass, field
+from collections.abc import Callable
+
+__all__ = ["NativeSpec", "Layout", "ADAPTERS", "adapter_for", "OK", "DISCARD", "ERROR",
+           "NINFO"]
+
+OK, DISCARD, ERROR = 0, 1, 2
+NINFO = 16
+
+#: model name -> "module:function" of its adapter
+ADAPTERS = {
+    "Motor": "gearfmu.fmi.native_simple:motor_adapter",
+    "Load": "gearfmu.fmi.native_simple:load_adapter",
+    "GearPair6": "gearfmu.fmi.native_gearpair:gearpair6_adapter",
+    "GearPair5": "gearfmu.fmi.native_gearpair:gearpair5_adapter",
+    "FlexibleTrain": "gearfmu.fmi.native_gearpair:train_adapter",
+}
+
+
+@dataclass(frozen=True)
+class NativeSpec:
+    """A native FMU's kernels and what the generated C layer needs to know about them.
+
+    Attributes
+    ----------
+    n_work : int
+        Length of the work array (saved and restored with the FMU state).
+    kernels : callable
+        ``kernels() -> {"init": fn, "step": fn, ...}``: plain Python functions with the
+        signatures of the module docstring (called only in the compile step).
+    messages : tuple of str
+        Message templates, indexed by ``info[0]``: ``{k}`` is argument k (``info[1 + k]``)
+        written like Python's ``repr``, ``{k:FMT}`` with printf format ``%FMT`` (``d``: as an
+        integer).
+    frozen : tuple of str
+        Parameters whose value is fixed in the native build (their start value); a set to
+        another value is refused with a message naming the parameter and `frozen_reason`.
+    """
+
+    n_work: int
+    kernels: Callable[[], dict]
+    messages: tuple = ("internal error",)
+    frozen: tuple = ()
+    frozen_reason: str = ""
+    sources: tuple = field(default=())   # extra files whose content enters the GUID
+
+
+class Layout:
+    """Value references and Python-side facts of a table, for writing kernels."""
+
+    def __init__(self, cls):
+        self.table = cls.table
+        self.nv = len(cls.table)
+
+    def __getitem__(self, name: str) -> int:
+        return self.table.index(name)
+
+    def get(self, name: str, default=-1) -> int:
+        try:
+            return self.table.index(name)
+        except KeyError:
+            return default
+
+
+def adapter_for(cls) -> NativeSpec:
+    """The :class:`NativeSpec` of FMU class `cls` (by its name in :data:`ADAPTERS`)."""
+    from ..cbridge import BuildError
+
+    key = getattr(cls, "native_adapter", None) or ADAPTERS.get(cls.__name__)
+    if key is None:
+        raise BuildError(f"{cls.__name__}: no native adapter (gearfmu.fmi.native.spec."
+                         f"ADAPTERS); build it with --backend pythonfmu")
+    module, _, func = key.partition(":")
+    return getattr(importlib.import_module(module), func)(cls)
