@@ -5,7 +5,8 @@ Exactness: the FMU integrates the same kernels with the same DOP853, chunked at 
 communication points; its outputs equal a direct ``simulate`` of the same model to the
 integrator tolerance (1e-9 in Cr units -> a few 1e-8 Cr over the runs here, the chunking
 changing the step sequence). Rollback and serialisation replay bit for bit (same code,
-same state).
+same state). Every test runs on both backends (native and pythonfmu) with the same expected
+values and messages.
 """
 from __future__ import annotations
 
@@ -27,6 +28,12 @@ CR = P.clearance
 OMEGA1 = round(0.15 * W0, 6)          # the FMUs' default start speed
 TM = 2 * math.pi / (P.n1 * OMEGA1)
 ERROR, DISCARD = 3, 2
+
+
+@pytest.fixture
+def fmu_path(fmu_path, backend):
+    """The session's FMU builder bound to this test's backend."""
+    return lambda name: fmu_path(name, backend)
 
 
 def vrs(path):

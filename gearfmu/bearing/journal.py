@@ -271,10 +271,13 @@ class JournalBearing:
         Solves ``force(x, y, 0, 0, spin) + load = 0``. Because the bearing is isotropic, the
         steady force magnitude depends on ``eps`` only (and is monotonic in it) and its
         direction relative to the eccentricity vector too. So: (1) ``eps`` from the load
-        magnitude by bracketing on ``[0, EPS_MAX]`` and :func:`scipy.optimize.brentq`; (2) the
-        attitude by rotating the force computed at ``(eps, 0)`` onto ``-load``; (3) one or two
-        Newton steps (:func:`scipy.optimize.root`, ``hybr``) to polish; (4) a check that
-        ``|F + load| / |load| < EQUILIBRIUM_RTOL`` (1e-9). This works for any load direction,
+        magnitude by bisection on ``[0, EPS_MAX]`` to the last bit; (2) the attitude by
+        rotating the force computed at ``(eps, 0)`` onto ``-load``; (3) Newton steps to polish
+        while they lower the residual; (4) a check that ``|F + load| / |load| <
+        EQUILIBRIUM_RTOL`` (1e-9). The solver is the numba kernel
+        :func:`gearfmu.bearing.kernels.static_equilibrium_nd`, which the native FMUs run too
+        (so both backends and the direct model start from the same state, bit for bit);
+        :meth:`_static_equilibrium_scipy` is the scipy solution it is tested against. This works for any load direction,
         both spin signs and eccentricities up to ``EPS_MAX``, where a root finder from a fixed
         guess fails (physics-notes section 4).
 
@@ -298,6 +301,31 @@ class JournalBearing:
         EquilibriumError
             If the force balance is not met to ``EQUILIBRIUM_RTOL``.
         """
+        Wx, Wy = _vector2("load", load, "N")
+        spin = _finite("spin", spin, "rad/s")
+        Wmag = math.hypot(Wx, Wy)
+        if Wmag == 0.0:
+            return 0.0, 0.0
+        if spin == 0.0:
+            raise ParameterError("spin", spin, "!= 0 for a nonzero load (a bearing that does not "
+                                 "spin carries no steady load)", "rad/s")
+        st, X, Y, res = kernels.static_equilibrium_nd(self._kid, self._DL, spin, Wx / self._fs,
+                                                      Wy / self._fs, EPS_MAX, EQUILIBRIUM_RTOL,
+                                                      COEF_STEP)
+        if st == kernels.EQ_OVERLOAD:
+            raise ParameterError(
+                "load", tuple(load),
+                f"|load| < {X * self._fs:.6g} N at spin = {spin:.6g} rad/s "
+                f"(eccentricity ratio < {EPS_MAX})", "N")
+        if st != kernels.EQ_OK:
+            raise EquilibriumError(
+                f"JournalBearing.static_equilibrium(load={tuple(load)!r}, spin={spin!r}) did "
+                f"not balance the load", res)
+        return float(X) * self._Cr, float(Y) * self._Cr
+
+    def _static_equilibrium_scipy(self, load, spin):
+        """The scipy solution of :meth:`static_equilibrium` (brentq on eps, then
+        ``scipy.optimize.root``), the reference its numba kernel is tested against."""
         Wx, Wy = _vector2("load", load, "N")
         spin = _finite("spin", spin, "rad/s")
         Wmag = math.hypot(Wx, Wy)

@@ -293,3 +293,95 @@ def film_force_nd(model, X, Y, Xd, Yd, Om, DL):
     elif model == SHORT:
         return short_force_nd(X, Y, Xd, Yd, Om, DL)
     return math.nan, math.nan
+
+
+# ---- static equilibrium (the numba twin of JournalBearing.static_equilibrium) -------------
+EQ_OK = 0           #: balanced to the required residual
+EQ_NO_SPIN = 1      #: nonzero load and spin == 0: no steady film force
+EQ_OVERLOAD = 2     #: the film cannot carry the load below eps_max (X holds |g(eps_max)|)
+EQ_UNBALANCED = 3   #: the force balance was not reached to rtol
+
+
+@jit
+def _g_mag(model, eps, Om, DL):
+    gx, gy = film_force_nd(model, eps, 0.0, 0.0, 0.0, Om, DL)
+    return math.hypot(gx, gy)
+
+
+@jit
+def _eq_residual(model, X, Y, Om, DL, tx, ty, target):
+    gx, gy = film_force_nd(model, X, Y, 0.0, 0.0, Om, DL)
+    return math.hypot((gx - tx) / target, (gy - ty) / target)
+
+
+@jit
+def static_equilibrium_nd(model, DL, Om, tx, ty, eps_max, rtol, h_fd):
+    """Journal position (X, Y) [Cr] where the steady film force g balances the load
+    (tx, ty) (dimensionless: load / force_scale), spin Om [rad/s].
+
+    The bearing is isotropic: |g| at rest depends on eps only and grows with it, and so
+    does the angle between g and the eccentricity vector. (1) eps from |g(eps, 0)| = |t| by
+    bisection on [0, eps_max] to the last bit; (2) the attitude by rotating g(eps, 0) onto
+    t; (3) a Newton polish (central-difference Jacobian, step `h_fd`) while it lowers the
+    residual, if the residual is above 1e-13; (4) the check |g - t| / |t| < rtol.
+
+    Returns
+    -------
+    (status, X, Y, residual)
+        status: EQ_OK, EQ_NO_SPIN, EQ_OVERLOAD (then X = |g(eps_max)|) or EQ_UNBALANCED.
+    """
+    target = math.hypot(tx, ty)
+    if target == 0.0:
+        return EQ_OK, 0.0, 0.0, 0.0
+    if Om == 0.0:
+        return EQ_NO_SPIN, 0.0, 0.0, math.inf
+    gmax = _g_mag(model, eps_max, Om, DL)
+    if not gmax > target:
+        return EQ_OVERLOAD, gmax, 0.0, math.inf
+    lo = 0.0
+    hi = eps_max
+    for _ in range(2000):
+        mid = 0.5 * (lo + hi)
+        if not (lo < mid < hi):
+            break
+        if _g_mag(model, mid, Om, DL) < target:
+            lo = mid
+        else:
+            hi = mid
+    eps = lo if abs(_g_mag(model, lo, Om, DL) - target) <= abs(_g_mag(model, hi, Om, DL) - target) else hi
+    gx, gy = film_force_nd(model, eps, 0.0, 0.0, 0.0, Om, DL)
+    beta = math.atan2(ty, tx) - math.atan2(gy, gx)
+    X = eps * math.cos(beta)
+    Y = eps * math.sin(beta)
+    r = _eq_residual(model, X, Y, Om, DL, tx, ty, target)
+    if r > 1e-13:
+        for _ in range(20):
+            gx, gy = film_force_nd(model, X, Y, 0.0, 0.0, Om, DL)
+            fx = gx - tx
+            fy = gy - ty
+            a1, c1 = film_force_nd(model, X + h_fd, Y, 0.0, 0.0, Om, DL)
+            a2, c2 = film_force_nd(model, X - h_fd, Y, 0.0, 0.0, Om, DL)
+            b1, d1 = film_force_nd(model, X, Y + h_fd, 0.0, 0.0, Om, DL)
+            b2, d2 = film_force_nd(model, X, Y - h_fd, 0.0, 0.0, Om, DL)
+            j00 = (a1 - a2) / (2.0 * h_fd)
+            j10 = (c1 - c2) / (2.0 * h_fd)
+            j01 = (b1 - b2) / (2.0 * h_fd)
+            j11 = (d1 - d2) / (2.0 * h_fd)
+            det = j00 * j11 - j01 * j10
+            if det == 0.0 or not math.isfinite(det):
+                break
+            Xn = X - (j11 * fx - j01 * fy) / det
+            Yn = Y - (-j10 * fx + j00 * fy) / det
+            if not math.hypot(Xn, Yn) < 1.0:
+                break
+            rn = _eq_residual(model, Xn, Yn, Om, DL, tx, ty, target)
+            if not rn < r:
+                break
+            X = Xn
+            Y = Yn
+            r = rn
+            if r <= 1e-15:
+                break
+    if not r < rtol:
+        return EQ_UNBALANCED, X, Y, r
+    return EQ_OK, X, Y, r

@@ -117,7 +117,7 @@ def model_header(cls, spec: NativeSpec, symbols: dict, guid: str) -> str:
     lines.append(f"#define N_MESSAGES {len(msgs)}")
     lines.append(_array("char *const", "MSG_TEMPLATES", msgs, c_string))
     args = {"enter": "double *, int32_t *, double *, double *",
-            "init": "double *, int32_t *, double *, double *",
+            "init": "double *, int32_t *, double *, double, double *",
             "calc": "double *, int32_t *, double *, double *",
             "step": "double *, int32_t *, double *, double, double, double *"}
     for name in ("enter", "init", "step", "calc"):

@@ -13,7 +13,7 @@
  *
  * Kernel ABI (all optional):
  *   int32 enter(double *r, int32 *i, double *w, double *info)      fmi2EnterInitializationMode
- *   int32 init(double *r, int32 *i, double *w, double *info)       fmi2ExitInitializationMode
+ *   int32 init(double *r, int32 *i, double *w, double t0, double *info)  fmi2ExitInitializationMode
  *   int32 step(double *r, int32 *i, double *w, double t, double h, double *info)  fmi2DoStep
  *   int32 calc(double *r, int32 *i, double *w, double *info)       outputs with direct feedthrough
  * Return 0 = OK, 1 = discard (step only; the state is restored), 2 = error. info[0] is a
@@ -449,7 +449,7 @@ fmi2Status fmi2ExitInitializationMode(fmi2Component comp) {
     memset(c->info, 0, sizeof c->info);
 #if HAS_INIT
     gf_take_python_error();
-    st = KERNEL_INIT(c->r, c->iv, c->w, c->info);
+    st = KERNEL_INIT(c->r, c->iv, c->w, c->start_time, c->info);
     if (gf_take_python_error()) st = KERNEL_INTERNAL;
 #endif
     if (st == 0) st = run_calc(c);

@@ -8,8 +8,8 @@ compile step (:mod:`gearfmu.fmi.native.compile`). The kernel ABI is described in
 ``fmi2_layer.c``:
 
 * ``enter(r, i, w, info) -> int32``: at fmi2EnterInitializationMode;
-* ``init(r, i, w, info) -> int32``: at fmi2ExitInitializationMode, after the C layer has
-  checked every parameter and input against the table's ranges;
+* ``init(r, i, w, t0, info) -> int32``: at fmi2ExitInitializationMode (t0: the start time),
+  after the C layer has checked every parameter and input against the table's ranges;
 * ``step(r, i, w, t, h, info) -> int32``: fmi2DoStep from t to t + h;
 * ``calc(r, i, w, info) -> int32``: outputs with direct feedthrough (before every
   fmi2GetReal, after init and after every step).

@@ -1,0 +1,539 @@
+"""Native adapters of the gear-pair FMUs (GearPair6, GearPair5): the logic of
+:class:`gearfmu.fmi.gearpair.GearPairSlave` as numba kernels over the value arrays of the
+generated C layer (:mod:`gearfmu.fmi.native.spec`).
+
+Each kernel does what the Python slave does, in the same floating-point operations, and
+calls the same numba kernels (the DOP853 loop, the right-hand sides, the outputs, the mesh
+force), so the native FMU and the pythonfmu FMU agree bit for bit:
+
+* ``init``: the cross-parameter rules of :class:`gearfmu.params.GearPairParams` (the table's
+  ranges are checked in C before), the normalisation of eq. (13) (:func:`pack_params`, the
+  twin of :func:`gearfmu.models.gearpair.pack`), the static equilibrium under the torque
+  inputs (:func:`gearfmu.bearing.kernels.static_equilibrium_nd`, the solver the Python model
+  uses too), the outputs;
+* ``step``: zero-order hold of M1, M2, DOP853 to the FMU tolerance over [t, t + h] with the
+  step size carried over, the Poincare-section crossings on the mesh angle (GearPair6) and
+  the mesh-force extremes from ``mesh_samples`` points per mesh period; journal contact ->
+  discard (the C layer restores the state); GearPair5's state injection (``x0_*`` at a
+  rising edge of ``reset_state``).
+
+Work array (saved with the FMU state): ``tau, h, reset_seen, omega0, Cr, k0 Cr``, then the
+kernel state y (n), the kernel parameters p (``P_SIZE``), rtol (n), atol (n).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..bearing import kernels as BK
+from ..bearing.journal import COEF_STEP, EPS_MAX, EQUILIBRIUM_RTOL
+from ..integrate import dop853
+from ..mesh import DAMPING_CONTACT, DAMPING_LINEAR
+from ..models import kernels as K
+from ..models.gearpair import PORTS, STATE5, STATE6, _mesh_force_series, _port_outputs
+from ..models.rhs import GEARPAIR5, GEARPAIR6
+from .gearpair import N_HARMONICS, SECTION_STATES
+from .native.spec import DISCARD, ERROR, OK, Layout, NativeSpec
+
+__all__ = ["gearpair6_adapter", "gearpair5_adapter", "MESSAGES"]
+
+W_TAU, W_H, W_RESET, W_OMEGA0, W_CR, W_FORCE = range(6)
+W_Y = 8
+
+# message numbers (info[0]) and templates (see gearfmu.fmi.native.spec.NativeSpec)
+(M_INTERNAL, M_CLEARANCE, M_KSUM, M_UNBALANCE, M_OVERLOAD, M_UNBALANCED, M_NOSPIN,
+ M_INIT_CONTACT, M_STEP_CONTACT_OUT, M_CONTACT, M_SECTIONS, M_TORQUE, M_STOPPED) = range(13)
+_STOP = {st: M_STOPPED + k for k, st in enumerate(
+    (dop853.STEP_TOO_SMALL, dop853.MAX_STEPS, dop853.NONFINITE, dop853.EVENT_STOP))}
+M_STOPPED_OTHER = M_STOPPED + len(_STOP)
+MESSAGES = (
+    "internal error",
+    "parameter 'clearance' = {0} m is invalid; valid range: 0 < Cr < D/2 = {1:g}",
+    "parameter 'k_cos/k_sin' = sum |k| = {0} is invalid; valid range: relative amplitudes "
+    "with sum |k| < 1 (k_g must stay > 0)",
+    "parameter 'unbalance{0:d}' = {1} m is invalid; valid range: >= 0, < Cr = {2:g}",
+    "parameter 'load' = ({0}, {1}) N is invalid; valid range: |load| < {2:.6g} N at spin = "
+    "{3:.6g} rad/s (eccentricity ratio < " + str(EPS_MAX) + ")",
+    "initialisation failed: JournalBearing.static_equilibrium(load=({0}, {1}), spin={2}) did "
+    "not balance the load (relative residual {3:.3g})",
+    "parameter 'spin' = {0} rad/s is invalid; valid range: != 0 for a nonzero load (a bearing "
+    "that does not spin carries no steady load)",
+    "initialisation failed: bearing {0:d}: journal contact, eccentricity ratio eps = 1 >= 1 "
+    "(tau={1:.6g}); the film-force model is used only for eps < 1",
+    "bearing {0:d}: journal contact, eccentricity ratio eps = 1 >= 1 (tau={1:.6g}); the "
+    "film-force model is used only for eps < 1",
+    "bearing {0:d}: journal contact, eccentricity ratio eps = {1:.6g} >= {2:g} (t={3:.6g}, "
+    "x={4:.6g}, y={5:.6g}); the film-force model is used only for eps < {2:g}",
+    "{0:d} section crossings in one step of {1} s (room for {2:d}): use a shorter "
+    "communication step",
+    "non-finite torque input M1 = {0}, M2 = {1}",
+) + tuple(f"integration stopped at t = {{0:.9g}} s: {dop853.STATUS_TEXT[st]}" for st in _STOP) + (
+    "integration stopped at t = {0:.9g} s: status {1:d}",)
+
+_PARAMS = ("n1", "R1", "R2", "m1", "m2", "I1", "I2", "length", "diameter", "clearance",
+           "viscosity", "eps_contact", "bearing_model", "k0", "e0", "zeta_g", "backlash",
+           "mesh_damping", "gravity", "g", "unbalance1", "unbalance2", "rtol", "atol",
+           "max_steps", "mesh_samples")
+
+
+def gearpair6_adapter(cls) -> NativeSpec:
+    return _gearpair_adapter(cls, six=True)
+
+
+def gearpair5_adapter(cls) -> NativeSpec:
+    return _gearpair_adapter(cls, six=False)
+
+
+def _gearpair_adapter(cls, six: bool) -> NativeSpec:
+    L = Layout(cls)
+    NV = L.nv
+    n = 12 if six else 10
+    PS = K.P_SIZE
+    W_P = W_Y + n
+    W_RTOL = W_P + PS
+    W_ATOL = W_RTOL + n
+    NW = W_ATOL + n
+    names = STATE6 if six else STATE5
+    (N1, R1, R2, M1_, M2_, I1, I2, LEN, DIAM, CR, VISC, EPSC, BMODEL, K0, E0, ZETA, BACK,
+     DAMP, GRAV, G, EU1, EU2, RTOL, ATOL, MAXST, MSAMP) = (L[p] for p in _PARAMS)
+    KC = tuple(L[f"k_cos{k + 1}"] for k in range(N_HARMONICS))
+    KS = tuple(L[f"k_sin{k + 1}"] for k in range(N_HARMONICS))
+    EC = tuple(L[f"e_cos{k + 1}"] for k in range(N_HARMONICS))
+    ES = tuple(L[f"e_sin{k + 1}"] for k in range(N_HARMONICS))
+    IN_M1, IN_M2 = L["M1"], L["M2"]
+    PORT_VR = tuple(L[name] for name in cls.ports)
+    PORT_IX = tuple(PORTS.index(name) for name in cls.ports)
+    F_VR = L["F_mesh"]
+    STATS = bool(cls.step_statistics)
+    SECTION = bool(cls.section_outputs)
+    INJECT = bool(cls.injectable)
+    if STATS:
+        FMAX, FMIN, CLOSS = L["F_mesh_max"], L["F_mesh_min"], L["contact_loss"]
+    else:
+        FMAX = FMIN = CLOSS = MSAMP_ = -1  # noqa: F841
+    if SECTION:
+        NSEC, TSEC, TSECP = L["n_section"], L["t_section"], L["t_section_prev"]
+        SEC_VR = tuple(L[o] for o, _ in SECTION_STATES)
+        SEC_PREV_VR = tuple(L[o + "_prev"] for o, _ in SECTION_STATES)
+        SEC_IX = tuple(names.index(s) for _, s in SECTION_STATES)
+    else:
+        NSEC = TSEC = TSECP = -1
+        SEC_VR = SEC_PREV_VR = SEC_IX = (0,)
+    if six:
+        OM1_START, PHI1_START = L["omega1_start"], L["phi1_start"]
+        OM1_OUT, OM2_OUT, PHI1_OUT = L["omega1"], L["omega2"], L["phi1"]
+        OMEGA1_PAR = -1
+    else:
+        OMEGA1_PAR = L["omega1"]
+        OM1_START = PHI1_START = OM1_OUT = OM2_OUT = PHI1_OUT = -1
+    if INJECT:
+        X0_VR = tuple(L[f"x0_{s}"] for s in names)
+        RESET_VR = L["reset_state"]
+        RATE_VR = tuple(L[s] for s in names if s.endswith("_dot"))
+        RATE_IX = tuple(k for k, s in enumerate(names) if s.endswith("_dot"))
+    else:
+        X0_VR = RATE_VR = RATE_IX = (0,)
+        RESET_VR = -1
+    MODEL = GEARPAIR6 if six else GEARPAIR5
+    NPORT = len(PORTS)
+    TWO_PI = 2 * math.pi
+    STOP_IDS = tuple(_STOP.items())
+
+    def kernels():
+        from numba import carray, njit
+
+        @njit
+        def message(info, code, a0=0.0, a1=0.0, a2=0.0, a3=0.0, a4=0.0, a5=0.0):
+            info[0] = code
+            info[1] = a0
+            info[2] = a1
+            info[3] = a2
+            info[4] = a3
+            info[5] = a4
+            info[6] = a5
+
+        @njit
+        def harmonics_last(r, vrs):
+            """len() of the harmonics tuple with trailing zeros stripped (params_from_values)."""
+            m = 0
+            for k in range(len(vrs)):
+                if r[vrs[k]] != 0.0:
+                    m = k + 1
+            return m
+
+        @njit
+        def check_rules(r, info):
+            """GearPairParams.__post_init__'s cross-parameter rules (the table's ranges are
+            checked by the C layer). Returns 0 or ERROR (message in info)."""
+            if not r[CR] < r[DIAM] / 2:
+                message(info, M_CLEARANCE, r[CR], r[DIAM] / 2)
+                return ERROR
+            s = 0.0
+            for k in range(len(KC)):
+                s += abs(r[KC[k]])
+            for k in range(len(KS)):
+                s += abs(r[KS[k]])
+            if s >= 1:
+                message(info, M_KSUM, s)
+                return ERROR
+            if r[EU1] >= r[CR]:
+                message(info, M_UNBALANCE, 1.0, r[EU1], r[CR])
+                return ERROR
+            if r[EU2] >= r[CR]:
+                message(info, M_UNBALANCE, 2.0, r[EU2], r[CR])
+                return ERROR
+            return OK
+
+        @njit
+        def mass(r):
+            # GearPairParams.m: I1 I2 / (I1 R2^2 + I2 R1^2)
+            return r[I1] * r[I2] / (r[I1] * r[R2] ** 2.0 + r[I2] * r[R1] ** 2.0)
+
+        @njit
+        def pack_params(r, iv, p, omega1):
+            """gearfmu.models.gearpair.pack, operation for operation."""
+            Cr = r[CR]
+            k0 = r[K0]
+            m = mass(r)
+            w0 = math.sqrt(k0 / m)
+            for k in range(PS):
+                p[k] = 0.0
+            p[K.P_MODE] = K.MODE_FREE_W
+            p[K.P_EPS2] = r[EPSC] ** 2.0
+            p[K.P_MU1] = r[M1_] / m
+            p[K.P_MU2] = r[M2_] / m
+            p[K.P_R1C] = r[R1] / Cr
+            p[K.P_R2C] = r[R2] / Cr
+            p[K.P_RR1] = m * r[R1] ** 2.0 / r[I1]
+            p[K.P_RR2] = m * r[R2] ** 2.0 / r[I2]
+            p[K.P_N1] = iv[N1]
+            R = r[DIAM] / 2
+            p[K.P_SIGMA] = 2 * r[VISC] * w0 * r[LEN] * R ** 3.0 / (k0 * Cr ** 3.0)
+            p[K.P_DL] = r[DIAM] / r[LEN]
+            p[K.P_BMODEL] = iv[BMODEL] - 1
+            c_g = 2.0 * r[ZETA] * math.sqrt(m * k0)
+            p[K.P_CG] = c_g * w0 / k0
+            p[K.P_B] = r[BACK] / Cr
+            p[K.P_DAMP] = DAMPING_CONTACT if iv[DAMP] == 2 else DAMPING_LINEAR
+            g = r[G] if iv[GRAV] != 0 else 0.0
+            p[K.P_G1] = r[M1_] * g / (k0 * Cr)
+            p[K.P_G2] = r[M2_] * g / (k0 * Cr)
+            p[K.P_EU1] = r[EU1] / Cr
+            p[K.P_EU2] = r[EU2] / Cr
+            p[K.P_OMEGA1] = omega1 / w0
+            p[K.P_NH] = max(harmonics_last(r, KC), harmonics_last(r, KS),
+                            harmonics_last(r, EC), harmonics_last(r, ES))
+            p[K.P_E0] = r[E0] / Cr
+            inv = 1 / Cr
+            for k in range(len(KC)):
+                p[K.P_KC + k] = r[KC[k]] * 1.0
+                p[K.P_KS + k] = r[KS[k]] * 1.0
+                p[K.P_EC + k] = r[EC[k]] * inv
+                p[K.P_ES + k] = r[ES[k]] * inv
+            return w0
+
+        @njit
+        def set_torques(r, w, p, M1, M2):
+            # GearPairModel.set_torques: Normalisation.torque(M, i) = M / (force R_i)
+            for k in range(K.NTL):
+                p[K.P_T1 + k] = 0.0
+                p[K.P_T2 + k] = 0.0
+            p[K.P_T1] = M1 / (w[W_FORCE] * r[R1])
+            p[K.P_T2] = M2 / (w[W_FORCE] * r[R2])
+
+        @njit
+        def equilibrium(r, iv, load_y, spin, info):
+            """JournalBearing.static_equilibrium((0, load_y), spin) [m]: (status, x, y)."""
+            Cr = r[CR]
+            R = 0.5 * r[DIAM]
+            fs = 2.0 * r[VISC] * r[LEN] * R ** 3.0 / Cr ** 2.0
+            if load_y == 0.0:
+                return OK, 0.0, 0.0
+            if spin == 0.0:
+                message(info, M_NOSPIN, spin)
+                return ERROR, 0.0, 0.0
+            st, X, Y, res = BK.static_equilibrium_nd(iv[BMODEL] - 1, r[DIAM] / r[LEN], spin,
+                                                     0.0 / fs, load_y / fs, EPS_MAX,
+                                                     EQUILIBRIUM_RTOL, COEF_STEP)
+            if st == BK.EQ_OVERLOAD:
+                message(info, M_OVERLOAD, 0.0, load_y, X * fs, spin)
+                return ERROR, 0.0, 0.0
+            if st != BK.EQ_OK:
+                message(info, M_UNBALANCED, 0.0, load_y, spin, res)
+                return ERROR, 0.0, 0.0
+            return OK, X * Cr, Y * Cr
+
+        @njit
+        def update_outputs(r, w, p, info, init):
+            """GearPairSlave._update_outputs; 0 or DISCARD/ERROR (journal contact)."""
+            out = np.empty(NPORT)
+            y = w[W_Y:W_Y + n]
+            st = _port_outputs(MODEL == GEARPAIR6, w[W_TAU], y, p, out)
+            if st != 0:
+                message(info, M_INIT_CONTACT if init else M_STEP_CONTACT_OUT, st, w[W_TAU])
+                return ERROR if init else DISCARD
+            Cr = w[W_CR]
+            F = w[W_FORCE]
+            w0 = w[W_OMEGA0]
+            scales = (Cr, Cr, Cr, Cr, 1.0, 1.0, w0, w0, Cr, F, F, F, F, F)
+            for k in range(len(PORT_VR)):
+                j = PORT_IX[k]
+                r[PORT_VR[k]] = out[j] * scales[j]
+            if INJECT:
+                for k in range(len(RATE_VR)):
+                    r[RATE_VR[k]] = y[RATE_IX[k]] * Cr * w0
+            return OK
+
+        @njit
+        def to_kernel(r, w, x, y):
+            """GearPair6/5.to_kernel of the SI state x into y."""
+            Cr = w[W_CR]
+            w0 = w[W_OMEGA0]
+            if MODEL == GEARPAIR6:
+                for k in (0, 1, 3, 4):
+                    y[k] = x[k] / Cr
+                y[2] = x[2]
+                y[5] = (r[R1] * x[2] - r[R2] * x[5]) / Cr
+                for k in (6, 7, 9, 10):
+                    y[k] = x[k] / (Cr * w0)
+                y[8] = x[8] / w0
+                y[11] = (r[R1] * x[8] - r[R2] * x[11]) / (Cr * w0)
+            else:
+                for k in range(5):
+                    y[k] = x[k] / Cr
+                for k in range(5, 10):
+                    y[k] = x[k] / (Cr * w0)
+
+        def enter(rp, ip, wp, info):
+            r = carray(rp, (NV,))
+            if MODEL == GEARPAIR6:
+                om = r[OM1_START]
+                r[OM1_OUT] = om
+                r[OM2_OUT] = om * r[R1] / r[R2]
+                r[PHI1_OUT] = r[PHI1_START]
+            return OK
+
+        def init(rp, ip, wp, t0, info):
+            r = carray(rp, (NV,))
+            iv = carray(ip, (NV,))
+            w = carray(wp, (NW,))
+            st = check_rules(r, info)
+            if st != OK:
+                return st
+            p = w[W_P:W_P + PS]
+            omega1 = 0.0 if MODEL == GEARPAIR6 else r[OMEGA1_PAR]
+            w0 = pack_params(r, iv, p, omega1)
+            w[W_OMEGA0] = w0
+            w[W_CR] = r[CR]
+            w[W_FORCE] = r[K0] * r[CR]
+            M1 = r[IN_M1]
+            M2 = r[IN_M2]
+            set_torques(r, w, p, M1, M2)
+            # static state (GearPair6.static_state / GearPair5.static_state)
+            if MODEL == GEARPAIR6:
+                F = M1 / r[R1]
+                om1 = r[OM1_START]
+            else:
+                F = mass(r) * (r[R1] * M1 / r[I1] + r[R2] * M2 / r[I2])
+                om1 = omega1
+            g = r[G] if iv[GRAV] != 0 else 0.0
+            omega2 = om1 / (r[R2] / r[R1])
+            st, x1, y1 = equilibrium(r, iv, r[M1_] * g - F, om1, info)
+            if st != OK:
+                return st
+            st, x2, y2 = equilibrium(r, iv, r[M2_] * g + F, -omega2, info)
+            if st != OK:
+                return st
+            ws = (r[BACK] + F / r[K0]) if F >= 0 else (-r[BACK] + F / r[K0])
+            x = np.zeros(n)
+            if MODEL == GEARPAIR6:
+                phi1 = r[PHI1_START]
+                nh_c = harmonics_last(r, EC)
+                nh_s = harmonics_last(r, ES)
+                sc = 0
+                for k in range(nh_c):
+                    sc = sc + r[EC[k]] * math.cos((k + 1) * iv[N1] * phi1)
+                ss = 0
+                for k in range(nh_s):
+                    ss = ss + r[ES[k]] * math.sin((k + 1) * iv[N1] * phi1)
+                e = r[E0] + sc + ss
+                delta = ws - y1 + y2 + e
+                phi2 = (r[R1] * phi1 - delta) / r[R2]
+                x[0] = x1
+                x[1] = y1
+                x[2] = phi1
+                x[3] = x2
+                x[4] = y2
+                x[5] = phi2
+                x[8] = om1
+                x[11] = om1 / (r[R2] / r[R1])
+            else:
+                x[0] = x1
+                x[1] = y1
+                x[2] = ws
+                x[3] = x2
+                x[4] = y2
+            y = w[W_Y:W_Y + n]
+            to_kernel(r, w, x, y)
+            w[W_TAU] = t0 * w0
+            w[W_H] = 0.0
+            for k in range(n):
+                w[W_RTOL + k] = r[RTOL]
+                w[W_ATOL + k] = r[ATOL]
+            if MODEL == GEARPAIR6:
+                w[W_RTOL + 2] = 0.0      # phi1 grows without bound: absolute error only
+            w[W_RESET] = 1.0 if (INJECT and iv[RESET_VR] != 0) else 0.0
+            st = update_outputs(r, w, p, info, True)
+            if st != OK:
+                return st
+            if STATS:
+                Fm = r[F_VR]
+                r[FMAX] = Fm
+                r[FMIN] = Fm
+                r[CLOSS] = 1.0 if Fm <= 0.0 else 0.0
+            if SECTION:
+                iv[NSEC] = 0
+                r[TSEC] = t0
+                r[TSECP] = t0
+                for k in range(len(SEC_VR)):
+                    r[SEC_VR[k]] = x[SEC_IX[k]]
+                    r[SEC_PREV_VR[k]] = x[SEC_IX[k]]
+            return OK
+
+        def step(rp, ip, wp, t, h, info):
+            r = carray(rp, (NV,))
+            iv = carray(ip, (NV,))
+            w = carray(wp, (NW,))
+            p = w[W_P:W_P + PS]
+            if INJECT:
+                flag = iv[RESET_VR] != 0
+                if flag and not w[W_RESET] != 0.0:
+                    x0 = np.empty(n)
+                    for k in range(n):
+                        x0[k] = r[X0_VR[k]]
+                    to_kernel(r, w, x0, w[W_Y:W_Y + n])
+                    w[W_TAU] = t * w[W_OMEGA0]
+                    w[W_H] = 0.0
+                    st = update_outputs(r, w, p, info, False)
+                    if st != OK:
+                        return st
+                w[W_RESET] = 1.0 if flag else 0.0
+            M1 = r[IN_M1]
+            M2 = r[IN_M2]
+            if not (math.isfinite(M1) and math.isfinite(M2)):
+                message(info, M_TORQUE, M1, M2)
+                return DISCARD
+            set_torques(r, w, p, M1, M2)
+            tau = w[W_TAU]
+            tau1 = (t + h) * w[W_OMEGA0]
+            n_s = 0
+            cap = 0
+            if STATS or SECTION:
+                om = abs(r[OM1_OUT] if MODEL == GEARPAIR6 else r[OMEGA1_PAR])
+                T_M = TWO_PI / (iv[N1] * om) if om > 0 else h
+                if STATS:
+                    kk = int(np.rint(iv[MSAMP] * h / T_M))
+                    if kk > 1:
+                        n_s = kk
+                if SECTION:
+                    cap = int(math.ceil(1.5 * h / T_M)) + 2
+            tau_s = np.empty(n_s)
+            for j in range(n_s):
+                tau_s[j] = tau + (tau1 - tau) * (j + 1) / n_s
+            if n_s > 0:
+                tau_s[n_s - 1] = tau1
+            y = w[W_Y:W_Y + n].copy()
+            y_out = np.empty((n_s, n))
+            t_ev = np.empty(cap)
+            y_ev = np.empty((cap, n))
+            ev_a = np.zeros(n)
+            ev_per = 0.0
+            ev_dir = 0
+            if SECTION:
+                ev_a[2] = 1.0
+                ev_per = TWO_PI / iv[N1]
+                ev_dir = 1
+            rtol = w[W_RTOL:W_RTOL + n]
+            atol = w[W_ATOL:W_ATOL + n]
+            if n_s > 0 or SECTION:
+                res = dop853.integrate_cubic_out(MODEL, p, tau, y, tau1, w[W_H], atol, rtol,
+                                                 np.inf, iv[MAXST], tau_s, y_out, ev_a, 0.0,
+                                                 ev_per, ev_dir, t_ev, y_ev)
+            else:
+                res = dop853.integrate(MODEL, p, tau, y, tau1, w[W_H], atol, rtol, np.inf,
+                                       iv[MAXST], tau_s, y_out, ev_a, 0.0, 0.0, 0, t_ev, y_ev)
+            status = res[0]
+            t_stop = res[1]
+            if status != dop853.OK:
+                w0 = w[W_OMEGA0]
+                if status == dop853.CONTACT1 or status == dop853.CONTACT2:
+                    iu = 0 if status == 1 else 3
+                    ui = y[iu] * w[W_CR]
+                    vi = y[iu + 1] * w[W_CR]
+                    message(info, M_CONTACT, status, math.hypot(ui, vi) / r[CR], r[EPSC],
+                            t_stop / w0, ui, vi)
+                    return DISCARD
+                for k in range(len(STOP_IDS)):
+                    if STOP_IDS[k][0] == status:
+                        message(info, STOP_IDS[k][1], t_stop / w0)
+                        return DISCARD
+                message(info, M_STOPPED_OTHER, t_stop / w0, status)
+                return DISCARD
+            F_start = r[F_VR]
+            for k in range(n):
+                w[W_Y + k] = y[k]
+            w[W_TAU] = t_stop
+            w[W_H] = res[2]
+            st = update_outputs(r, w, p, info, False)
+            if st != OK:
+                return st
+            if STATS:
+                nout = res[6]
+                if nout > 1:
+                    fg = np.empty(nout)
+                    _mesh_force_series(MODEL == GEARPAIR6, tau_s[:nout], y_out[:nout], p, fg)
+                    fmax = F_start
+                    fmin = F_start
+                    nz = 1 if F_start <= 0.0 else 0
+                    for j in range(nout):
+                        f = fg[j] * w[W_FORCE]
+                        fmax = max(fmax, f)
+                        fmin = min(fmin, f)
+                        if f <= 0.0:
+                            nz += 1
+                    r[FMAX] = fmax
+                    r[FMIN] = fmin
+                    r[CLOSS] = nz / (nout + 1)
+                else:
+                    Fe = r[F_VR]
+                    r[FMAX] = max(F_start, Fe)
+                    r[FMIN] = min(F_start, Fe)
+                    r[CLOSS] = ((1 if F_start <= 0.0 else 0) + (1 if Fe <= 0.0 else 0)) / 2
+            if SECTION:
+                n_ev = res[7]
+                if n_ev > 0:
+                    if n_ev > cap:
+                        message(info, M_SECTIONS, n_ev, h, cap)
+                        return DISCARD
+                    iv[NSEC] += n_ev
+                    w0 = w[W_OMEGA0]
+                    Cr = w[W_CR]
+                    if n_ev >= 2:
+                        r[TSECP] = t_ev[n_ev - 2] / w0
+                        for k in range(len(SEC_VR)):
+                            j = SEC_IX[k]
+                            r[SEC_PREV_VR[k]] = y_ev[n_ev - 2, j] * (w0 if j == 8 else Cr)
+                    else:
+                        r[TSECP] = r[TSEC]
+                        for k in range(len(SEC_VR)):
+                            r[SEC_PREV_VR[k]] = r[SEC_VR[k]]
+                    r[TSEC] = t_ev[n_ev - 1] / w0
+                    for k in range(len(SEC_VR)):
+                        j = SEC_IX[k]
+                        r[SEC_VR[k]] = y_ev[n_ev - 1, j] * (w0 if j == 8 else Cr)
+            return OK
+
+        return {"enter": enter, "init": init, "step": step}
+
+    return NativeSpec(n_work=NW, kernels=kernels, messages=MESSAGES)
