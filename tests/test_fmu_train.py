@@ -1,5 +1,7 @@
 """FlexibleTrain FMU (paper section 4): validation, equality with the package's direct
-ReducedTrain simulation, FMU state replay, bad input. Exactness tests (same kernels)."""
+ReducedTrain simulation, FMU state replay, bad input. Exactness tests (same kernels).
+Every test runs on both backends; the native build fixes the structural parameters at their
+start values (gearfmu.fmi.native_gearpair.TRAIN_TUNABLE lists those that stay tunable)."""
 import math
 
 import numpy as np
@@ -14,6 +16,12 @@ W0 = 4176.36358875631
 OM = round(0.15 * W0, 6)
 TM = 2 * math.pi / (32 * OM)
 CR = 76.2e-6
+
+
+@pytest.fixture
+def fmu_path(fmu_path, backend):
+    """The session's FMU builder bound to this test's backend."""
+    return lambda name, other=None: fmu_path(name, other or backend)
 
 
 def vrs(path):
@@ -65,13 +73,50 @@ def test_rollback_replays_bit_for_bit(open_fmu, fmu_path):
     assert again == ref
 
 
-def test_bad_geometry_fails_initialisation(open_fmu, fmu_path):
+def test_bad_geometry_fails_initialisation(open_fmu, fmu_path, backend):
     path = fmu_path("FlexibleTrain")
     v = vrs(path)
     slave, log = open_fmu(path)
     slave.setupExperiment(startTime=0.0)
     slave.enterInitializationMode()
+    if backend == "native":
+        # the shafts are reduced at build time: d_A is fixed, a set to another value is refused
+        slave.setReal([v["d_A"]], [0.04])               # its start value: accepted
+        with pytest.raises(FMICallException) as e:
+            slave.setReal([v["d_A"]], [-0.01])
+        assert e.value.status == 3
+        assert log[-1][2].startswith("fmi2SetReal refused: parameter 'd_A' = -0.01: it is "
+                                     "fixed at 0.04 in the native build of FlexibleTrain"), log
+        slave.setReal([v["viscosity"]], [-1.0])        # a tunable one: checked at exit
+        with pytest.raises(FMICallException):
+            slave.exitInitializationMode()
+        assert "parameter 'viscosity' = -1.0 Pa.s is invalid; valid range" in log[-1][2], log
+        return
     slave.setReal([v["d_A"]], [-0.01])
     with pytest.raises(FMICallException):
         slave.exitInitializationMode()
     assert any("'d_A'" in m and "valid range" in m for _, _, m in log), log
+
+
+def test_native_equals_pythonfmu(fmu_path, backend):
+    """Native against pythonfmu at the start values and at another omega1_start and
+    viscosity (both computed by the native init). Same kernels on a bit-identical state at
+    the start values: the outputs differ by the rounding of the Python slave's output path
+    (state -> SI -> kernel units), below 5e-12 of each output's largest magnitude.
+    Otherwise the native static equilibrium is summed in another order: the initial outputs
+    agree to 1e-13 of their magnitude, and the train's journal forces amplify that
+    difference along the run (measured after 8 steps of T_M/8: 3e-5 of the largest Fb2x,
+    2e-7 of Fb1x, 1e-9 of the displacements; the same growth as from a 1-ulp change of the
+    Python FMU's initial state), so the run is compared to 1e-4."""
+    if backend != "native":
+        pytest.skip("compares the two backends once")
+    from test_native_fmus import _trajectory_with
+    for start, bound0, bound in (({}, 5e-12, 5e-12),
+                                 ({"omega1_start": 700.0, "viscosity": 0.008}, 1e-13, 1e-4)):
+        a = _trajectory_with(fmu_path("FlexibleTrain"), TM / 8, 8, start)
+        b = _trajectory_with(fmu_path("FlexibleTrain", "pythonfmu"), TM / 8, 8, start)
+        scale = np.max(np.abs(b), axis=0)
+        scale = np.where(scale > 0, scale, 1.0)
+        assert (np.abs(a[0] - b[0]) / scale).max() < bound0, start
+        err = np.max(np.abs(a - b), axis=0) / scale
+        assert err.max() < bound, (start, err)

@@ -71,10 +71,19 @@ def _outputs(md):
 
 
 def _trajectory(path, h, n):
+    return _trajectory_with(path, h, n, {})
+
+
+def _trajectory_with(path, h, n, start: dict):
+    """Outputs (Real, then Integer) after initialisation and after each of n steps of h,
+    with the Real parameters `start` set in initialisation mode."""
     s, md = _open(path)
     reals, ints = _outputs(md)
+    vr = {v.name: v.valueReference for v in md.modelVariables}
     s.setupExperiment(startTime=0.0)
     s.enterInitializationMode()
+    for name, value in start.items():
+        s.setReal([vr[name]], [value])
     s.exitInitializationMode()
     rows = [s.getReal(reals) + list(map(float, s.getInteger(ints)))]
     for k in range(n):

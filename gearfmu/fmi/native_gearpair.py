@@ -537,3 +537,305 @@ def _gearpair_adapter(cls, six: bool) -> NativeSpec:
         return {"enter": enter, "init": init, "step": step}
 
     return NativeSpec(n_work=NW, kernels=kernels, messages=MESSAGES)
+
+
+# ---------------------------------------------------------------------------- FlexibleTrain
+#: FlexibleTrain parameters that stay tunable (set before initialisation) in the native
+#: build: they enter only the kernels' parameter header and the static equilibrium, which
+#: the native init computes. Every other parameter (gear geometry and masses, clearance,
+#: stiffness, gravity, shafts, rotor and load, zeta_s, gyroscopic, n_modes) shapes the CMS
+#: reduction (scipy/LAPACK at parameter time) and is fixed at its start value.
+TRAIN_TUNABLE = ("viscosity", "bearing_model", "zeta_g", "backlash", "mesh_damping", "e0",
+                 "rtol", "atol", "max_steps", "omega1_start") + tuple(
+    f"{h}{k + 1}" for h in ("k_cos", "k_sin", "e_cos", "e_sin") for k in range(N_HARMONICS))
+TRAIN_FROZEN_REASON = ("the CMS reduction of the shafts is computed at build time; tunable "
+                       "in the native build: " + ", ".join(TRAIN_TUNABLE[:10]) + ", k_cos*, "
+                       "k_sin*, e_cos*, e_sin*")
+TRAIN_MESSAGES = MESSAGES + (
+    "bearing {0:d}: journal contact, eccentricity ratio eps = 1 >= {1:g} (t={2:.6g}); the "
+    "film-force model is used only for eps < {1:g}",)
+M_TRAIN_CONTACT = len(MESSAGES)
+
+
+def _train_model(cls):
+    """The ReducedTrain of the FMU's start values (what TrainSlave.validate builds)."""
+    import dataclasses
+
+    from ..shaft import TrainGeometry
+    from ..train import ReducedTrain, TrainParams
+    from .gearpair import params_from_values
+    from .train import GEOMETRY
+
+    values = {v.name: v.start for v in cls.table if v.causality == "parameter"}
+    gear = params_from_values(values)
+    geom = dataclasses.replace(TrainGeometry(), **{k: values[k] for k in GEOMETRY})
+    P = TrainParams(gear=gear, geometry=geom, zeta_s=values["zeta_s"],
+                    gyroscopic=bool(values["gyroscopic"]))
+    return ReducedTrain(P, n_modes=int(values["n_modes"]), rtol=values["rtol"],
+                        atol=values["atol"])
+
+
+def _static_parts(m):
+    """The linear part of TrainModel.static_state, per component: the deflection with the
+    journal held at the sleeve centre, its change per unit journal displacement x and y, and
+    the journal load (the reaction, fixed: statically determinate supports)."""
+    from ..train import _static_solve
+
+    P = m.params.gear
+    omega1 = 1.0                                     # the torques do not depend on the speed
+    M1, F = m._torques_at(omega1)
+    parts = []
+    for comp, sgn in ((m.A, -1.0), (m.C, +1.0)):
+        fe = comp.fe
+        fext = fe.gravity(P.g if P.gravity else 0.0)
+        fext[fe.dof("gear", "y")] += sgn * F
+        fext[fe.dof("gear", "tz")] += sgn * comp.R * F
+        if comp is m.A:
+            fext[fe.dof("motor", "tz")] += M1
+        else:
+            fext[fe.dof("load", "tz")] -= P.R2 * F
+        f = comp.T.T @ fext
+        S = [comp.b("bx"), comp.b("by"), comp.b("gt")]
+        q0, R = _static_solve(comp.K, f, S, np.zeros(3))
+        qx = _static_solve(comp.K, f, S, np.array([1.0, 0.0, 0.0]))[0] - q0
+        qy = _static_solve(comp.K, f, S, np.array([0.0, 1.0, 0.0]))[0] - q0
+        parts.append((q0, qx, qy, -R[0], -R[1]))
+    return F, parts
+
+
+def train_adapter(cls) -> NativeSpec:
+    from ..models import train_kernels as TK
+
+    L = Layout(cls)
+    NV = L.nv
+    m = _train_model(cls)
+    Pg = m.params.gear
+    nq = m.n_q
+    n = 2 * nq
+    J = m.j
+    P_BASE = m.p.copy()
+    PS = P_BASE.shape[0]
+    W_P = W_Y + n
+    W_RTOL = W_P + PS
+    W_ATOL = W_RTOL + n
+    NW = W_ATOL + n
+    F_STATIC, parts = _static_parts(m)
+    (qA0, qAx, qAy, LAx, LAy), (qC0, qCx, qCy, LCx, LCy) = parts
+    Q_INV = np.ascontiguousarray(m.Qinv)
+    R_RIGID = m.r.copy()
+    RC_ROT = m.C.r_rot.copy()
+    NA = m.A.n
+    GY_A, GY_C = m.A.b("gy"), m.C.b("gy")
+    CR, K0, W0 = Pg.clearance, Pg.k0, m.norm.omega0
+    FORCE = m.norm.force
+    R1v, R2v = Pg.R1, Pg.R2
+    DIAM, LEN = Pg.diameter, Pg.length
+    (VISC, BMODEL, ZETA, BACK, DAMP, E0, RTOL, ATOL, MAXST, OM1_START) = (
+        L[p] for p in TRAIN_TUNABLE[:10])
+    EPSC = L["eps_contact"]
+    KC = tuple(L[f"k_cos{k + 1}"] for k in range(N_HARMONICS))
+    KS = tuple(L[f"k_sin{k + 1}"] for k in range(N_HARMONICS))
+    EC = tuple(L[f"e_cos{k + 1}"] for k in range(N_HARMONICS))
+    ES = tuple(L[f"e_sin{k + 1}"] for k in range(N_HARMONICS))
+    IN_M1, IN_M2 = L["M1"], L["M2"]
+    from .train import PORTS as TRAIN_PORTS
+    PORT_VR = tuple(L[p] for p in TRAIN_PORTS)
+    # aux_train index and SI scale of each port
+    AUX = {"u1": (0, CR), "v1": (1, CR), "u2": (2, CR), "v2": (3, CR), "w": (4, CR),
+           "F_mesh": (7, FORCE), "Fb1x": (8, FORCE), "Fb1y": (9, FORCE), "Fb2x": (10, FORCE),
+           "Fb2y": (11, FORCE), "omega_motor": (12, W0), "omega_load": (13, W0)}
+    PORT_AUX = tuple(AUX[p][0] for p in TRAIN_PORTS)
+    PORT_SCALE = tuple(AUX[p][1] for p in TRAIN_PORTS)
+    frozen = tuple(v.name for v in cls.table if v.causality == "parameter"
+                   and v.name not in TRAIN_TUNABLE)
+    # the start values' initial kernel state, as the Python model computes it (numpy's
+    # matrix products): used when the parameters that set it have their start values, so
+    # that the default FMU starts (and runs) bit for bit like the pythonfmu one
+    start = {v.name: v.start for v in cls.table}
+    Y0 = m.to_kernel(m.static_state(start["omega1_start"]))
+    STATE_VR = tuple(L[nm] for nm in ("viscosity", "backlash", "e0", "omega1_start")
+                     + tuple(f"e_{h}{k + 1}" for h in ("cos", "sin") for k in range(N_HARMONICS)))
+    STATE_START = tuple(float(start[cls.table[vr].name]) for vr in STATE_VR)
+    BMODEL_START = int(start["bearing_model"])
+    STOP_IDS = tuple(_STOP.items())
+    FS = 2.0 * Pg.viscosity * LEN * (0.5 * DIAM) ** 3 / CR ** 2   # noqa: F841 (viscosity tunable)
+    R3 = (DIAM / 2) ** 3         # TrainModel._pack: 2 mu w0 L R^3 / (k0 Cr^3), same order
+    CR3 = CR ** 3
+
+    def kernels():
+        from numba import carray, njit
+
+        @njit
+        def message(info, code, a0=0.0, a1=0.0, a2=0.0, a3=0.0):
+            info[0] = code
+            info[1] = a0
+            info[2] = a1
+            info[3] = a2
+            info[4] = a3
+
+        @njit
+        def harmonics_last(r, vrs):
+            mm = 0
+            for k in range(len(vrs)):
+                if r[vrs[k]] != 0.0:
+                    mm = k + 1
+            return mm
+
+        @njit
+        def header(r, iv, p):
+            """The tunable entries of TrainModel._pack's header."""
+            p[TK.TP_SIGMA] = 2 * r[VISC] * W0 * LEN * R3 / (K0 * CR3)
+            p[TK.TP_BMODEL] = iv[BMODEL] - 1
+            c_g = 2.0 * r[ZETA] * math.sqrt(Pg_m * K0)
+            p[TK.TP_CG] = c_g * W0 / K0
+            p[TK.TP_B] = r[BACK] / CR
+            p[TK.TP_DAMP] = DAMPING_CONTACT if iv[DAMP] == 2 else DAMPING_LINEAR
+            p[TK.TP_NH] = max(harmonics_last(r, KC), harmonics_last(r, KS),
+                              harmonics_last(r, EC), harmonics_last(r, ES))
+            p[TK.TP_E0] = r[E0] / CR
+            inv = 1 / CR
+            for k in range(len(KC)):
+                p[TK.TP_KC + k] = r[KC[k]] * 1.0
+                p[TK.TP_KS + k] = r[KS[k]] * 1.0
+                p[TK.TP_EC + k] = r[EC[k]] * inv
+                p[TK.TP_ES + k] = r[ES[k]] * inv
+
+        @njit
+        def set_torques(p, M1, M2):
+            for k in range(K.NTL):
+                p[TK.TP_T1 + k] = 0.0
+                p[TK.TP_T2 + k] = 0.0
+            p[TK.TP_T1] = M1 / (FORCE * R1v)
+            p[TK.TP_T2] = M2 / (FORCE * R2v)
+
+        @njit
+        def outputs(r, w, p, info):
+            out = np.empty((1, TK.NAUX))
+            Y = np.empty((1, n))
+            for k in range(n):
+                Y[0, k] = w[W_Y + k]
+            tau = np.empty(1)
+            tau[0] = w[W_TAU]
+            st = TK.aux_series(tau, Y, p, out)
+            if st != 0:
+                message(info, M_STEP_CONTACT_OUT, st, w[W_TAU])
+                return DISCARD
+            for k in range(len(PORT_VR)):
+                r[PORT_VR[k]] = out[0, PORT_AUX[k]] * PORT_SCALE[k]
+            return OK
+
+        @njit
+        def equilibrium(r, iv, lx, ly, spin, info):
+            R = 0.5 * DIAM
+            fs = 2.0 * r[VISC] * LEN * R ** 3.0 / CR ** 2.0
+            if lx == 0.0 and ly == 0.0:
+                return OK, 0.0, 0.0
+            st, X, Y, res = BK.static_equilibrium_nd(iv[BMODEL] - 1, DIAM / LEN, spin, lx / fs,
+                                                     ly / fs, EPS_MAX, EQUILIBRIUM_RTOL,
+                                                     COEF_STEP)
+            if st == BK.EQ_OVERLOAD:
+                message(info, M_OVERLOAD, lx, ly, X * fs, spin)
+                return ERROR, 0.0, 0.0
+            if st != BK.EQ_OK:
+                message(info, M_UNBALANCED, lx, ly, spin, res)
+                return ERROR, 0.0, 0.0
+            return OK, X * CR, Y * CR
+
+        def init(rp, ip, wp, t0, info):
+            r = carray(rp, (NV,))
+            iv = carray(ip, (NV,))
+            w = carray(wp, (NW,))
+            s = 0.0
+            for k in range(len(KC)):
+                s += abs(r[KC[k]]) + abs(r[KS[k]])
+            if s >= 1:
+                message(info, M_KSUM, s)
+                return ERROR
+            p = w[W_P:W_P + PS]
+            for k in range(PS):
+                p[k] = P_BASE[k]
+            header(r, iv, p)
+            set_torques(p, r[IN_M1], r[IN_M2])
+            w[W_OMEGA0] = W0
+            w[W_CR] = CR
+            w[W_FORCE] = FORCE
+            om1 = r[OM1_START]
+            same = iv[BMODEL] == BMODEL_START
+            for k in range(len(STATE_VR)):
+                same = same and r[STATE_VR[k]] == STATE_START[k]
+            st, xa, ya = equilibrium(r, iv, LAx, LAy, om1, info)
+            if st != OK:
+                return st
+            st, xc, yc = equilibrium(r, iv, LCx, LCy, -(om1 * R1v / R2v), info)
+            if st != OK:
+                return st
+            q = np.empty(nq)
+            for k in range(NA):
+                q[k] = qA0[k] + xa * qAx[k] + ya * qAy[k]
+            for k in range(nq - NA):
+                q[NA + k] = qC0[k] + xc * qCx[k] + yc * qCy[k]
+            sc = 0.0
+            for k in range(harmonics_last(r, EC)):
+                sc = sc + r[EC[k]]          # cos(0)
+            e = r[E0] + sc
+            F = F_STATIC
+            ws = (r[BACK] + F / K0) if F >= 0 else (-r[BACK] + F / K0)
+            th2 = (q[GY_A] - q[NA + GY_C] - e - ws) / R2v
+            for k in range(nq - NA):
+                q[NA + k] = q[NA + k] + RC_ROT[k] * th2
+            for i in range(nq):
+                a = 0.0
+                b = 0.0
+                for j in range(nq):
+                    a += Q_INV[i, j] * q[j]
+                    b += Q_INV[i, j] * (R_RIGID[j] * om1)
+                w[W_Y + i] = a
+                w[W_Y + nq + i] = b / W0
+            if same:
+                for k in range(n):
+                    w[W_Y + k] = Y0[k]
+            w[W_TAU] = t0 * W0
+            w[W_H] = 0.0
+            for k in range(n):
+                w[W_RTOL + k] = r[RTOL]
+                w[W_ATOL + k] = r[ATOL]
+            w[W_RTOL + J] = 0.0
+            st = outputs(r, w, p, info)
+            return OK if st == OK else ERROR
+
+        def step(rp, ip, wp, t, h, info):
+            r = carray(rp, (NV,))
+            iv = carray(ip, (NV,))
+            w = carray(wp, (NW,))
+            p = w[W_P:W_P + PS]
+            set_torques(p, r[IN_M1], r[IN_M2])
+            y = w[W_Y:W_Y + n].copy()
+            t_out = np.zeros(0)
+            y_out = np.zeros((0, n))
+            ev_a = np.zeros(n)
+            res = dop853.integrate(TK_MODEL, p, w[W_TAU], y, (t + h) * W0, w[W_H],
+                                   w[W_ATOL:W_ATOL + n], w[W_RTOL:W_RTOL + n], np.inf,
+                                   iv[MAXST], t_out, y_out, ev_a, 0.0, 0.0, 0, t_out, y_out)
+            status = res[0]
+            if status != dop853.OK:
+                if status == dop853.CONTACT1 or status == dop853.CONTACT2:
+                    message(info, M_TRAIN_CONTACT, status, r[EPSC], res[1] / W0)
+                    return DISCARD
+                for k in range(len(STOP_IDS)):
+                    if STOP_IDS[k][0] == status:
+                        message(info, STOP_IDS[k][1], res[1] / W0)
+                        return DISCARD
+                message(info, M_STOPPED_OTHER, res[1] / W0, status)
+                return DISCARD
+            for k in range(n):
+                w[W_Y + k] = y[k]
+            w[W_TAU] = res[1]
+            w[W_H] = res[2]
+            return outputs(r, w, p, info)
+
+        return {"init": init, "step": step}
+
+    Pg_m = Pg.m  # noqa: F841 (closure constant of header())
+    from ..models.rhs import TRAIN as TK_MODEL  # noqa: F841 (closure constant of step())
+    return NativeSpec(n_work=NW, kernels=kernels, messages=TRAIN_MESSAGES, frozen=frozen,
+                      frozen_reason=TRAIN_FROZEN_REASON)

@@ -38,6 +38,7 @@ ADAPTERS = {
     "Load": "gearfmu.fmi.native_simple:load_adapter",
     "GearPair6": "gearfmu.fmi.native_gearpair:gearpair6_adapter",
     "GearPair5": "gearfmu.fmi.native_gearpair:gearpair5_adapter",
+    "FlexibleTrain": "gearfmu.fmi.native_gearpair:train_adapter",
 }
 
 
