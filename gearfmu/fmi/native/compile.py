@@ -59,7 +59,7 @@ def compile_kernels(kernels: dict, obj_path: Path) -> dict:
     unknown = set(kernels) - set(sigs)
     if unknown:
         raise ValueError(f"unknown kernel names {sorted(unknown)} (known: {sorted(sigs)})")
-    cpu = TARGET_CPU.get(platform.machine(), "generic")
+    cpu = os.environ.get("GEARFMU_NATIVE_CPU") or TARGET_CPU.get(platform.machine(), "generic")
     symbols, module = {}, None
     for name, fn in kernels.items():
         c = cfunc(sigs[name], cache=False)(fn)
@@ -82,7 +82,8 @@ def compile_in_child(definition: Path, obj_path: Path, timeout: float = 900.0) -
     from ..cbridge import BuildError
 
     json_path = Path(obj_path).with_suffix(".json")
-    env = dict(os.environ, NUMBA_CPU_NAME="generic", GEARFMU_NUMBA_CACHE="0")
+    env = dict(os.environ, NUMBA_CPU_NAME=os.environ.get("GEARFMU_NATIVE_CPU") or "generic",
+               GEARFMU_NUMBA_CACHE="0")
     env.pop("NUMBA_CPU_FEATURES", None)
     proc = subprocess.run([sys.executable, "-m", "gearfmu.fmi.native.compile",
                            str(definition), str(obj_path), str(json_path)],

@@ -660,20 +660,23 @@ fmi2Status fmi2DoStep(fmi2Component comp, fmi2Real t, fmi2Real h,
         log_msg(c, fmi2Error, "fmi2DoStep is not allowed in %s", MODE_NAME[c->mode]);
         return fmi2Error;
     }
-    py_repr(t, ts, sizeof ts);
-    py_repr(h, hs, sizeof hs);
-    py_repr(c->time, now, sizeof now);
+    /* the times as Python writes them, for messages only (formatting costs microseconds) */
+#define FORMAT_TIMES() (py_repr(t, ts, sizeof ts), py_repr(h, hs, sizeof hs), \
+                        py_repr(c->time, now, sizeof now))
     if (!(isfinite(h) && h > 0.0)) {
+        FORMAT_TIMES();
         log_msg(c, fmi2Error, "fmi2DoStep: communication step size %s must be > 0", hs);
         return fmi2Error;
     }
     /* written so that a NaN communication point is refused too */
     if (!(fabs(t - c->time) <= 1e-9 * fmax(1.0, fabs(c->time)))) {
+        FORMAT_TIMES();
         log_msg(c, fmi2Error, "fmi2DoStep: currentCommunicationPoint = %s s but the FMU is at "
                 "t = %s s (set an FMU state to go back)", ts, now);
         return fmi2Error;
     }
     if (!(t + h > t)) {
+        FORMAT_TIMES();
         log_msg(c, fmi2Error, "fmi2DoStep: step size %s s is below the resolution of the time "
                 "t = %s s", hs, ts);
         return fmi2Error;
@@ -689,6 +692,7 @@ fmi2Status fmi2DoStep(fmi2Component comp, fmi2Real t, fmi2Real h,
 #endif
     if (st == 0) st = run_calc(c);
     if (st != 0) {
+        FORMAT_TIMES();
         memcpy(c->r, c->r_save, sizeof c->r);
         memcpy(c->iv, c->iv_save, sizeof c->iv);
         memcpy(c->w, c->w_save, sizeof c->w);
@@ -709,6 +713,7 @@ fmi2Status fmi2DoStep(fmi2Component comp, fmi2Real t, fmi2Real h,
     }
     if (nonfinite_outputs(c, msg, sizeof msg)) {
         char bad[1024];
+        FORMAT_TIMES();
         snprintf(bad, sizeof bad, "%s", msg);
         memcpy(c->r, c->r_save, sizeof c->r);
         memcpy(c->iv, c->iv_save, sizeof c->iv);
@@ -719,6 +724,7 @@ fmi2Status fmi2DoStep(fmi2Component comp, fmi2Real t, fmi2Real h,
     }
     c->time = t + h;
     return fmi2OK;
+#undef FORMAT_TIMES
 }
 
 fmi2Status fmi2CancelStep(fmi2Component comp) {
