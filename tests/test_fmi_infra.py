@@ -5,7 +5,8 @@ for bit, a discarded step leaves the serialized state byte-identical, exit statu
 process's own. Resource bounds (memory over 50 load/free cycles) are stated where asserted.
 The test FMU ``Stepper`` stands in for the gear pairs: a numpy state vector changed in place,
 an internal integrator step size that adapts over time, an internal time and a phase, a
-step that may be discarded (|x| > x_max, as journal contact would) and many parameters.
+step that may be discarded (|x| > x_max, as journal contact would) and many parameters. The
+Motor and Load FMUs used here are the pythonfmu builds (this module tests that backend).
 """
 from __future__ import annotations
 
@@ -310,7 +311,7 @@ def test_step_must_start_where_the_fmu_is(open_fmu, stepper_fmu):
 
 
 def test_foreign_state_is_refused(open_fmu, stepper_fmu, fmu_path):
-    motor, _ = open_fmu(fmu_path("Motor"), instance_name="m")
+    motor, _ = open_fmu(fmu_path("Motor", "pythonfmu"), instance_name="m")
     motor.setupExperiment(startTime=0.0)
     motor.enterInitializationMode()
     motor.exitInitializationMode()
@@ -372,7 +373,7 @@ def test_script_exit_status_is_its_own(fmu_path, tmp_path):
     script = tmp_path / "load_and_exit.py"
     script.write_text(EXIT_SCRIPT)
     wanted = [0, 3] * 3
-    procs = [subprocess.Popen([sys.executable, str(script), str(fmu_path("Motor")), str(w)],
+    procs = [subprocess.Popen([sys.executable, str(script), str(fmu_path("Motor", "pythonfmu")), str(w)],
                               stdout=subprocess.PIPE, stderr=subprocess.STDOUT, env=_env(),
                               text=True) for w in wanted]
     results = [(p.wait(timeout=120), p.stdout.read()) for p in procs]
@@ -388,7 +389,7 @@ def test_exit_probe(open_fmu, fmu_path):
     # registered before conftest's exit handler, so it runs after it: never, if the run
     # really ends with os._exit
     atexit.register(lambda: Path(os.environ["GEARFMU_EXIT_MARKER"]).write_text("normal exit"))
-    slave, _ = open_fmu(fmu_path("Load"))
+    slave, _ = open_fmu(fmu_path("Load", "pythonfmu"))
     slave.setupExperiment(startTime=0.0)
     slave.enterInitializationMode()
     slave.exitInitializationMode()
@@ -419,7 +420,7 @@ def _rss_bytes() -> int:
 def test_load_and_free_50_times_in_one_process(fmu_path, _unzipped):
     from fmpy.fmi2 import FMU2Slave
 
-    path = fmu_path("Motor")
+    path = fmu_path("Motor", "pythonfmu")
     md = read_model_description(str(path))
     unzipdir = _unzipped(path)
 
