@@ -266,7 +266,8 @@ print(marks[100], marks[1000])
 def test_thousand_load_free_cycles_keep_memory_bounded(fmu_path, tmp_path):
     """1000 cycles of load library / instantiate / initialise / doStep / get+set+free state /
     free / unload of GearPair6: the resident set grows by less than 4 MB between cycle 100
-    and cycle 1000 (measured: 0 to 0.3 MB; the pythonfmu FMUs grew by ~65 MB per 200)."""
+    and cycle 1000 (measured: 0.65 MB, 38.5 -> 39.2 MB; the pythonfmu FMUs grew by about
+    65 MB per 200 cycles, issue 15)."""
     script = tmp_path / "cycles.py"
     script.write_text(_CYCLES)
     r = subprocess.run([sys.executable, str(script), str(fmu_path("GearPair6")), repr(TM / 16)],
@@ -424,3 +425,52 @@ def test_runs_in_a_fresh_venv_with_only_fmpy(fmu_path, tmp_path):
     ref = simulate_fmu(str(copy), stop_time=4 * TM, output_interval=TM / 4,
                        output=["u1", "F_mesh"])
     assert json.loads(r.stdout) == [list(map(float, x)) for x in ref.tolist()]
+
+
+def test_missing_compiler_is_a_clear_build_error(monkeypatch):
+    from gearfmu.fmi.cbridge import BuildError
+    from gearfmu.fmi.native.build import find_compiler
+
+    monkeypatch.setenv("PATH", "/nonexistent")
+    monkeypatch.delenv("CC", raising=False)
+    with pytest.raises(BuildError, match="needs a C compiler.*--backend pythonfmu"):
+        find_compiler()
+
+
+def test_non_ascii_and_percent_extraction_folder(fmu_path, tmp_path):
+    """The native FMUs need no resources; an extraction folder named with non-ASCII
+    characters and '%' (its resource URI percent-encoded) runs like any other."""
+    import fmpy
+    from fmpy import simulate_fmu
+
+    d = tmp_path / "Gëar 100% ü"
+    d.mkdir()
+    path = fmu_path("Load")
+    unz = fmpy.extract(str(path), unzipdir=str(d))
+    r = simulate_fmu(unz, stop_time=0.3, output_interval=0.1,
+                     start_values={"omega": 100.0, "a": 1e-3})
+    assert list(r["M"]) == [21.14 + 1e-3 * 100.0 ** 2] * 4
+
+
+def test_reset_returns_to_the_start_values(fmu_path):
+    path = fmu_path("GearPair6")
+    s, md = _open(path, "r")
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    reals, ints = _outputs(md)
+
+    def run(M1):
+        s.setupExperiment(startTime=0.0)
+        s.enterInitializationMode()
+        if M1 is not None:
+            s.setReal([vr["M1"]], [M1])
+        s.exitInitializationMode()
+        for k in range(4):
+            s.doStep(k * TM, TM)
+        return s.getReal(reals) + s.getInteger(ints)
+
+    first = run(None)
+    s.reset()
+    changed = run(1.5 * P.M1.M0)
+    s.reset()
+    assert run(None) == first != changed
+    s.freeInstance()
