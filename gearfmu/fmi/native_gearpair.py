@@ -33,6 +33,7 @@ from ..mesh import DAMPING_CONTACT, DAMPING_LINEAR
 from ..models import kernels as K
 from ..models.gearpair import PORTS, STATE5, STATE6, _mesh_force_series, _port_outputs
 from ..models.rhs import GEARPAIR5, GEARPAIR6
+from ..models.rhs import TRAIN as TK_MODEL
 from .gearpair import N_HARMONICS, SECTION_STATES
 from .native.spec import DISCARD, ERROR, OK, Layout, NativeSpec
 
@@ -111,7 +112,7 @@ def _gearpair_adapter(cls, six: bool) -> NativeSpec:
     if STATS:
         FMAX, FMIN, CLOSS = L["F_mesh_max"], L["F_mesh_min"], L["contact_loss"]
     else:
-        FMAX = FMIN = CLOSS = MSAMP_ = -1  # noqa: F841
+        FMAX = FMIN = CLOSS = -1
     if SECTION:
         NSEC, TSEC, TSECP = L["n_section"], L["t_section"], L["t_section_prev"]
         SEC_VR = tuple(L[o] for o, _ in SECTION_STATES)
@@ -658,7 +659,7 @@ def train_adapter(cls) -> NativeSpec:
     STATE_START = tuple(float(start[cls.table[vr].name]) for vr in STATE_VR)
     BMODEL_START = int(start["bearing_model"])
     STOP_IDS = tuple(_STOP.items())
-    FS = 2.0 * Pg.viscosity * LEN * (0.5 * DIAM) ** 3 / CR ** 2   # noqa: F841 (viscosity tunable)
+    Pg_m = Pg.m
     R3 = (DIAM / 2) ** 3         # TrainModel._pack: 2 mu w0 L R^3 / (k0 Cr^3), same order
     CR3 = CR ** 3
 
@@ -835,7 +836,5 @@ def train_adapter(cls) -> NativeSpec:
 
         return {"init": init, "step": step}
 
-    Pg_m = Pg.m  # noqa: F841 (closure constant of header())
-    from ..models.rhs import TRAIN as TK_MODEL  # noqa: F841 (closure constant of step())
     return NativeSpec(n_work=NW, kernels=kernels, messages=TRAIN_MESSAGES, frozen=frozen,
                       frozen_reason=TRAIN_FROZEN_REASON)

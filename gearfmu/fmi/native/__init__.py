@@ -8,4 +8,6 @@
   generated header per FMU from its variable table;
 * :mod:`.build`: link (``cc``) and package the FMU.
 """
-from .spec import NativeSpec, Layout, adapter_for  # noqa: F401
+from .spec import Layout, NativeSpec, adapter_for
+
+__all__ = ["Layout", "NativeSpec", "adapter_for"]
