@@ -106,7 +106,7 @@ def content_guid(xml: bytes, content: bytes = b"") -> str:
 
 
 def build_model_description(cls, *, guid: str | None = None, generation_date: str | None = None,
-                            content: bytes = b"", generation_tool: str | None = None) -> bytes:
+                            content: bytes = b"", backend: str = "pythonfmu") -> bytes:
     """The complete modelDescription.xml (UTF-8 bytes) of an :class:`FmuSlave` subclass.
 
     Parameters
@@ -119,9 +119,14 @@ def build_model_description(cls, *, guid: str | None = None, generation_date: st
         description and ``content``.
     generation_date : str or None
         Written when given (omitted by default, so that builds are reproducible).
-    generation_tool : str or None
-        Default "gearfmu <version> (PythonFMU <version>)".
+    backend : {"pythonfmu", "native"}
+        The binary this description goes with (:mod:`gearfmu.fmi.native`: the generation
+        tool says so, and the binary uses the host's memory callbacks).
     """
+    if backend not in ("pythonfmu", "native"):
+        raise ValueError(f"backend {backend!r} is not 'pythonfmu' or 'native'")
+    tool = (f"gearfmu {_gearfmu_version} (native: numba kernels compiled ahead of time)"
+            if backend == "native" else f"gearfmu {_gearfmu_version} (PythonFMU {_pythonfmu_version})")
     table = cls.table
     model = cls.__name__
     root = ET.Element("fmiModelDescription", {k: v for k, v in (
@@ -129,8 +134,7 @@ def build_model_description(cls, *, guid: str | None = None, generation_date: st
         ("description", cls.description or (cls.__doc__ or "").strip().split("\n")[0]),
         ("author", cls.author), ("version", cls.version), ("copyright", cls.copyright),
         ("license", cls.license),
-        ("generationTool", generation_tool
-         or f"gearfmu {_gearfmu_version} (PythonFMU {_pythonfmu_version})"),
+        ("generationTool", tool),
         ("generationDateAndTime", generation_date),
         ("variableNamingConvention", "structured")) if v})
     ET.SubElement(root, "CoSimulation", {
@@ -141,7 +145,7 @@ def build_model_description(cls, *, guid: str | None = None, generation_date: st
         "maxOutputDerivativeOrder": "0",
         "canRunAsynchronuously": "false",
         "canBeInstantiatedOnlyOncePerProcess": "false",
-        "canNotUseMemoryManagementFunctions": "true",
+        "canNotUseMemoryManagementFunctions": "false" if backend == "native" else "true",
         "canGetAndSetFMUstate": "true",
         "canSerializeFMUstate": "true",
         "providesDirectionalDerivative": "false",
