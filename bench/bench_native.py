@@ -82,8 +82,8 @@ def _fmpy_run(path, unzip, h, n, vrs):
 
 
 def _direct_run(h, n):
-    from gearfmu.models import GearPair6
-    from gearfmu.params import GearPairParams
+    from gearfmu.physics.gearpair import GearPair6
+    from gearfmu.physics.params import GearPairParams
 
     P = GearPairParams()
     m = GearPair6(P)
@@ -109,7 +109,7 @@ def main(argv=None) -> int:
     from fmpy import read_model_description
 
     from gearfmu.fmi.build import build_fmu
-    from gearfmu.params import GearPairParams
+    from gearfmu.physics.params import GearPairParams
 
     P = GearPairParams()
     TM = 2 * math.pi / (P.n1 * round(OMEGA1 * P.omega0, 6))

@@ -1,15 +1,15 @@
 """Native adapters of the gear-pair FMUs (GearPair6, GearPair5): the logic of
-:class:`gearfmu.fmi.gearpair.GearPairSlave` as numba kernels over the value arrays of the
+:class:`gearfmu.fmus._gearpair.GearPairSlave` as numba kernels over the value arrays of the
 generated C layer (:mod:`gearfmu.fmi.native.spec`).
 
 Each kernel does what the Python slave does, in the same floating-point operations, and
 calls the same numba kernels (the DOP853 loop, the right-hand sides, the outputs, the mesh
 force), so the native FMU and the pythonfmu FMU agree bit for bit:
 
-* ``init``: the cross-parameter rules of :class:`gearfmu.params.GearPairParams` (the table's
+* ``init``: the cross-parameter rules of :class:`gearfmu.physics.params.GearPairParams` (the table's
   ranges are checked in C before), the normalisation of eq. (13) (:func:`pack_params`, the
-  twin of :func:`gearfmu.models.gearpair.pack`), the static equilibrium under the torque
-  inputs (:func:`gearfmu.bearing.kernels.static_equilibrium_nd`, the solver the Python model
+  twin of :func:`gearfmu.physics.gearpair.model.pack`), the static equilibrium under the torque
+  inputs (:func:`gearfmu.physics.bearing.kernels.static_equilibrium_nd`, the solver the Python model
   uses too), the outputs;
 * ``step``: zero-order hold of M1, M2, DOP853 to the FMU tolerance over [t, t + h] with the
   step size carried over, the Poincare-section crossings on the mesh angle (GearPair6) and
@@ -193,7 +193,7 @@ def _gearpair_adapter(cls, six: bool) -> NativeSpec:
 
         @njit
         def pack_params(r, iv, p, omega1):
-            """gearfmu.models.gearpair.pack, operation for operation."""
+            """gearfmu.physics.gearpair.model.pack, operation for operation."""
             Cr = r[CR]
             k0 = r[K0]
             m = mass(r)

@@ -27,7 +27,7 @@ from fmpy import read_model_description
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import FMU2Slave
 
-from gearfmu.params import GearPairParams
+from gearfmu.physics.params import GearPairParams
 
 P = GearPairParams()
 TM = 2 * math.pi / (P.n1 * round(0.15 * P.omega0, 6))
@@ -106,7 +106,7 @@ def test_native_equals_pythonfmu_bit_for_bit(fmu_path, name, h):
 
 
 def test_numba_static_equilibrium_equals_scipy():
-    from gearfmu.bearing import JournalBearing
+    from gearfmu.physics.bearing import JournalBearing
 
     rng = np.random.default_rng(7)
     worst = 0.0

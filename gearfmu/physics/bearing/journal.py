@@ -275,7 +275,7 @@ class JournalBearing:
         rotating the force computed at ``(eps, 0)`` onto ``-load``; (3) Newton steps to polish
         while they lower the residual; (4) a check that ``|F + load| / |load| <
         EQUILIBRIUM_RTOL`` (1e-9). The solver is the numba kernel
-        :func:`gearfmu.bearing.kernels.static_equilibrium_nd`, which the native FMUs run too
+        :func:`gearfmu.physics.bearing.kernels.static_equilibrium_nd`, which the native FMUs run too
         (so both backends and the direct model start from the same state, bit for bit);
         :meth:`_static_equilibrium_scipy` is the scipy solution it is tested against. This works for any load direction,
         both spin signs and eccentricities up to ``EPS_MAX``, where a root finder from a fixed
