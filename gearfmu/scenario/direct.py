@@ -12,6 +12,7 @@ The Kloss law is not a TorqueLaw: such a scenario is rejected with a ScenarioErr
 """
 from __future__ import annotations
 
+import logging
 import time
 
 import numpy as np
@@ -21,6 +22,8 @@ from gearfmu.physics.gearpair.model import PORTS, GearPair5, GearPair6
 from gearfmu.physics.params import TorqueLaw
 
 __all__ = ["run_direct"]
+
+_log = logging.getLogger(__name__)
 
 #: first guess of section crossings per mesh period at the start speed (more: run again)
 _SECTION_ROOM = 1.5
@@ -180,5 +183,5 @@ def run_direct(scenario, *, progress: bool = True):
                "transient": r.transient, "wall_time_s": wall, "integrator": sol.stats,
                "recorded": list(values), "samples": len(t_rec)}
     if progress:
-        print(f"gearfmu run {scenario.name} (direct): {len(t_rec)} samples, {wall:.2f} s", flush=True)
+        _log.info("gearfmu run %s (direct): %d samples, %.2f s", scenario.name, len(t_rec), wall)
     return Result(scenario, t_rec, values, summary)
