@@ -36,7 +36,10 @@ T_OSC = 2 * math.pi / OMEGA
 
 
 def _flow():
-    return FlowMap(LINEAR, pack_linear(A_OSC, F_OSC, OMEGA), T_OSC, ShootingOptions())
+    # central differences: these tests are about the difference monodromy (the oracle of
+    # the variational one, tests/test_variational.py)
+    return FlowMap(LINEAR, pack_linear(A_OSC, F_OSC, OMEGA), T_OSC,
+                   ShootingOptions(monodromy="central"))
 
 
 def test_monodromy_of_linear_oscillator_equals_matrix_exponential():

@@ -7,9 +7,19 @@ tau, eq. 13) is a fixed point of the flow map ``phi_T`` started at the forcing p
 .. math:: G(y_0) = \varphi_T(y_0) - y_0 = 0 .
 
 Newton's method, ``(M - I)\,\Delta y = -G``, uses the monodromy matrix
-``M = \partial\varphi_T / \partial y_0``. The kernels have no variational equations, so ``M``
-is computed by central differences of the flow map, column j from ``phi_T(y0 +/- h e_j)``
-with a stated step ``h`` (:attr:`ShootingOptions.fd_step`, in the normalised units of the
+``M = \partial\varphi_T / \partial y_0``. By default (:attr:`ShootingOptions.monodromy`
+``= "variational"``) ``M`` is the fundamental matrix integrated with the state by the
+variational equations ``Phi' = J Phi`` (:func:`gearfmu.integrate.dop853_var.integrate_variational`,
+analytic kernel Jacobians of :mod:`gearfmu.physics.jacobian`): one integration of 110
+equations on the steps of the state's own integration, instead of 20 flow maps. At the
+backlash switching surfaces the vector field is continuous with linear mesh damping (the
+dead-zone force vanishes on ``W = +-b`` from both sides), so the saltation matrix is the
+identity and the frozen branch of each step is all that is needed; with damping only in
+contact the field jumps and the saltation matrix is applied (docs/physics.md section 4.4).
+
+``monodromy = "central"`` keeps the central differences of the flow map (the test oracle),
+column j from ``phi_T(y0 +/- h e_j)`` with a stated step ``h``
+(:attr:`ShootingOptions.fd_step`, in the normalised units of the
 state: Cr for displacements, Cr omega0 for rates). Its truncation error is O(h^2); the
 integration error enters as ``tol / h``, but it is strongly correlated between the
 perturbed runs because the step-size controller is a continuous function of the state (all
@@ -19,20 +29,15 @@ runs start with the same step and the same tolerances), so ``h = 1e-6`` with tol
 by 1e-9 over ``h = 1e-7 ... 1e-5`` at Omega1 = 0.045 and 0.1 (truncation shows above 1e-5);
 on the rattling orbit at Omega1 = 0.03 the scatter is ~1e-6 whatever h (the flow map is
 only piecewise smooth at that level there), which bounds how well a bifurcation parameter
-can be located on such orbits (~1e-6 relative). The backlash switching surfaces are located by the
-integrator, so ``phi_T`` is smooth wherever the orbit crosses them transversally (the
-saltation is contained in the finite differences); at a grazing orbit it is not, and
-Newton may stall there.
+can be located on such orbits (~1e-6 relative); the variational monodromy has no such
+floor (it converges with the tolerance, ``tests/test_variational.py``). The switching
+surfaces are located by the integrator, so ``phi_T`` is smooth wherever the orbit crosses
+them transversally; at a grazing orbit it is not, and Newton may stall there.
 
 The Floquet multipliers are the eigenvalues of ``M``: the orbit is asymptotically stable
 when all lie inside the unit circle. A multiplier leaving through +1 is a saddle-node (or
 branch point), through -1 a flip (period doubling), and a complex pair a Neimark-Sacker
 ("Hopf" in the paper) bifurcation.
-
-A variational-equation kernel (the 10 x 10 sensitivity integrated with the state, with the
-saltation matrix applied at each backlash switch) would make ``M`` exact and cost one
-integration of 110 equations instead of 20 of 10; it belongs in :mod:`gearfmu.physics.gearpair`
-(a model id in :mod:`gearfmu.physics.rhs`), not here.
 
 References
 ----------
@@ -48,7 +53,7 @@ import numpy as np
 
 from gearfmu._jit import jit
 from gearfmu.errors import GearfmuError
-from gearfmu.integrate import Integrator
+from gearfmu.integrate import STATUS_TEXT, Integrator
 from gearfmu.physics.gearpair import kernels as K
 
 __all__ = ["ShootingOptions", "ShootingError", "PeriodicOrbit", "FlowMap", "shoot",
@@ -88,6 +93,9 @@ class ShootingOptions:
         Newton iterations before giving up.
     max_steps : int
         Integrator steps per flow-map evaluation.
+    monodromy : str
+        ``"variational"`` (default): the monodromy from the variational equations;
+        ``"central"``: central differences of the flow map with step ``fd_step``.
     """
 
     rtol: float = 1e-11
@@ -97,6 +105,12 @@ class ShootingOptions:
     step_tol: float = 1e-10
     max_iter: int = 12
     max_steps: int = 2_000_000
+    monodromy: str = "variational"
+
+    def __post_init__(self):
+        if self.monodromy not in ("variational", "central"):
+            raise ValueError(f"ShootingOptions.monodromy must be 'variational' or 'central', "
+                             f"not {self.monodromy!r}")
 
 
 class FlowMap:
@@ -146,8 +160,30 @@ class FlowMap:
         return r.y_out
 
     def monodromy(self, y0, step: float | None = None):
-        """(phi_T(y0), M) with M by central differences, step ``step`` (default
-        ``options.fd_step``) on each component: ``M[:, j] = (phi(y0 + h e_j) - phi(y0 - h e_j)) / 2h``."""
+        """(phi_T(y0), M): by the variational equations (``options.monodromy ==
+        "variational"``, the default) or by central differences with step ``step``
+        (default ``options.fd_step``) on each component,
+        ``M[:, j] = (phi(y0 + h e_j) - phi(y0 - h e_j)) / 2h`` (``options.monodromy ==
+        "central"``, or whenever ``step`` is given)."""
+        if step is None and self.options.monodromy == "variational":
+            return self.variational(y0)
+        return self.central_monodromy(y0, step)
+
+    def variational(self, y0, Phi0=None):
+        """(phi_T(y0), dphi_T/dy0 Phi0) by the variational equations (``Phi0`` default I:
+        the monodromy matrix)."""
+        y0 = np.asarray(y0, dtype=float)
+        Phi0 = np.eye(y0.shape[0]) if Phi0 is None else Phi0
+        it = self._integrator(y0)
+        st, Phi, _, _, _ = it.advance_variational(self.T, Phi0)
+        self.n_evaluations += 1
+        if st != 0:
+            raise ShootingError(f"flow map: integration stopped at tau = {it.t:.6g} of "
+                                f"{self.T:.6g}: {STATUS_TEXT.get(st, st)}")
+        return it.y.copy(), Phi
+
+    def central_monodromy(self, y0, step: float | None = None):
+        """(phi_T(y0), M) with M by central differences (see :meth:`monodromy`)."""
         h = self.options.fd_step if step is None else float(step)
         y0 = np.asarray(y0, dtype=float)
         n = y0.shape[0]

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from gearfmu.errors import IntegrationError
-from gearfmu.integrate import dop853
+from gearfmu.integrate import dop853, dop853_var
 from gearfmu.integrate.dop853 import STATUS_TEXT
 
 __all__ = ["Integrator", "IntegratorState", "Event", "StepResult", "STATUS_TEXT"]
@@ -201,3 +201,27 @@ class Integrator:
         if not r.ok:
             raise IntegrationError(f"integration stopped: {r.message}", r.t)
         return r
+
+    def advance_variational(self, t_end: float, Phi, t_out=None):
+        """Integrate to ``t_end`` carrying ``Phi`` (n x m: the fundamental matrix for
+        ``Phi = I``, or m directions) along with the state by the variational equations
+        (:func:`gearfmu.integrate.dop853_var.integrate_variational`: same steps and same
+        state as :meth:`advance`, error control on the state). Returns
+        ``(status, Phi_end, y_out, phi_out, counts)`` with ``counts = (saltations, grazing)``;
+        the integrator's state moves to where it stopped, as :meth:`advance`."""
+        Phi = np.array(Phi, dtype=float, order="C")
+        if Phi.ndim != 2 or Phi.shape[0] != self.n:
+            raise ValueError(f"Phi must be {self.n} x m")
+        t_out = np.ascontiguousarray(np.zeros(0) if t_out is None else t_out, dtype=float)
+        y_out = np.empty((t_out.size, self.n))
+        phi_out = np.empty((t_out.size, self.n, Phi.shape[1]))
+        y = self.y.copy()
+        st, t, h, nacc, nrej, nfev, nout, nsalt, ngraze = dop853_var.integrate_variational(
+            self.model, self.p, self.t, y, Phi, float(t_end), self.h, self.atol, self.rtol,
+            self.hmax, self.max_steps, t_out, y_out, phi_out)
+        self.t, self.y, self.h = t, y, h
+        self.n_accepted += nacc
+        self.n_rejected += nrej
+        self.n_fev += nfev
+        self._last = (nacc, nrej, nfev)
+        return st, Phi, y_out[:nout], phi_out[:nout], (nsalt, ngraze)

@@ -1,0 +1,369 @@
+r"""DOP853 with the variational equations: the state and a set of directional derivatives.
+
+:func:`integrate_variational` integrates ``y' = f(t, y)`` together with
+``Phi' = J(t, y) Phi`` (``J = df/dy`` from the analytic model Jacobians of
+:mod:`gearfmu.physics.jacobian`; ``Phi`` an ``n x m`` matrix: the fundamental matrix for
+``Phi(t0) = I``, or ``m`` directional derivatives of the flow). It is the loop of
+:func:`gearfmu.integrate.dop853.integrate` on the augmented vector ``(y, vec Phi)`` with
+
+* **error control on the state only**: the error norm, the step-size controller and the
+  starting step see the ``n`` state components exactly as the plain integrator does, and the
+  state's stages are the same floating-point operations, so the steps taken and ``y`` are
+  bit for bit those of :func:`~gearfmu.integrate.dop853.integrate` (tested). ``Phi`` is
+  integrated by the same 8th-order Runge-Kutta method on the same steps: it is the exact
+  derivative of the discrete flow map up to the difference between the method's derivative
+  and the derivative of the exact flow, O(h^8) like the state error;
+* **the backlash switching surfaces** handled as in the plain loop (branch frozen over each
+  step, step truncated at the crossing, restart on the new branch). At a transversal
+  crossing of a surface ``s(y) = 0`` the fundamental matrix jumps by the saltation matrix
+  (Aizerman-Gantmakher; di Bernardo et al. 2008, sec. 2.5)
+
+  .. math:: S = I + \frac{(f^+ - f^-)\,\nabla s^T}{\nabla s^T f^-},
+
+  ``f^-``/``f^+`` the vector fields of the old and new branch at the crossing. With linear
+  mesh damping the dead-zone force ``kg (W -+ b)`` vanishes on its surface ``W = +-b``
+  from both sides (only its derivative jumps), so ``f^+ = f^-`` there and ``S = I``: the
+  Jacobian jump is taken care of by the frozen branch of each step, nothing is applied.
+  With damping only in contact (paper Fig. 9(b)) the field jumps by ``c W'`` and ``S`` is
+  applied (:func:`gearfmu.physics.jacobian.field_jumps`). Grazing crossings
+  (``\nabla s^T f^- = 0``) have no saltation matrix; they are skipped (counted) and the
+  sensitivity there is not meaningful, as for finite differences.
+
+The state-only error control means that ``Phi`` carries no error estimate of its own; with
+the state tolerances of shooting (1e-11) the multipliers agree with central differences to
+1e-8 and better (tests).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from gearfmu._jit import jit
+from gearfmu.integrate.dop853 import (A, B, C, D, ERROR_EXPONENT, GRAZE_TOL, MAX_FACTOR,
+                                      MAX_STEPS, MIN_FACTOR, N_EXT, N_STAGES, NONFINITE, OK,
+                                      SAFETY, STEP_TOO_SMALL, _error_norm, _interp,
+                                      _switch_root, initial_step)
+from gearfmu.physics.jacobian import field_jumps, jac, second_order, switch_grad
+from gearfmu.physics.gearpair.kernels import P_MODE as _P_MODE
+from gearfmu.physics.rhs import GEARPAIR5, GEARPAIR6, TRAIN, clear_mode, rhs, set_mode, switch_value
+from gearfmu.physics.train.kernels import TP_MODE as _TP_MODE
+
+
+@jit
+def rhs_aug(model, t, Y, p, dY, n, m, J, so):
+    """f and J Phi on the augmented vector ``Y = (y, Phi row-major)``."""
+    st = rhs(model, t, Y[:n], p, dY[:n])
+    if st != 0:
+        return st
+    st = jac(model, t, Y[:n], p, J)
+    if st != 0:
+        return st
+    r0 = 0
+    if so:
+        # rows 0..n/2-1 of J are [0 I]: (J Phi)[i] = Phi[n/2 + i]
+        r0 = n // 2
+        for i in range(r0):
+            for k in range(m):
+                dY[n + i * m + k] = Y[n + (r0 + i) * m + k]
+    for i in range(r0, n):
+        base = n + i * m
+        for k in range(m):
+            dY[base + k] = 0.0
+        for j in range(n):
+            a = J[i, j]
+            if a != 0.0:
+                src = n + j * m
+                for k in range(m):
+                    dY[base + k] += a * Y[src + k]
+    return 0
+
+
+@jit
+def _stages_aug(model, p, t, y, h, K, ytmp, N, n, m, J, so, has_sw):
+    mmin = np.inf
+    for s in range(1, N_STAGES):
+        for i in range(N):
+            acc = 0.0
+            for j in range(s):
+                acc += A[s, j] * K[j, i]
+            ytmp[i] = y[i] + h * acc
+        st = rhs_aug(model, t + C[s] * h, ytmp, p, K[s], n, m, J, so)
+        if st != 0:
+            return st, mmin
+        if has_sw:
+            mmin = min(mmin, switch_value(model, t + C[s] * h, ytmp[:n], p))
+    for i in range(N):
+        acc = 0.0
+        for j in range(N_STAGES):
+            acc += B[j] * K[j, i]
+        ytmp[i] = y[i] + h * acc
+    return rhs_aug(model, t + h, ytmp, p, K[N_STAGES], n, m, J, so), mmin
+
+
+@jit
+def _dense_aug(model, p, t, y, ynew, h, K, ytmp, F, N, n, m, J, so):
+    for s in range(N_STAGES + 1, N_EXT):
+        for i in range(N):
+            acc = 0.0
+            for j in range(s):
+                acc += A[s, j] * K[j, i]
+            ytmp[i] = y[i] + h * acc
+        st = rhs_aug(model, t + C[s] * h, ytmp, p, K[s], n, m, J, so)
+        if st != 0:
+            return st
+    for i in range(N):
+        dy = ynew[i] - y[i]
+        F[0, i] = dy
+        F[1, i] = h * K[0, i] - dy
+        F[2, i] = 2.0 * dy - h * (K[N_STAGES, i] + K[0, i])
+        for r in range(4):
+            acc = 0.0
+            for j in range(N_EXT):
+                acc += D[r, j] * K[j, i]
+            F[3 + r, i] = h * acc
+    return 0
+
+
+@jit
+def _saltation(model, p, t, Y, n, m, fm, fp, g):
+    """Apply S = I + (f+ - f-) g^T / (g^T f-) to Phi (in Y); False at a grazing crossing."""
+    switch_grad(model, t, Y[:n], p, g)
+    den = 0.0
+    for i in range(n):
+        den += g[i] * fm[i]
+    scale = 0.0
+    for i in range(n):
+        scale += abs(g[i] * fm[i])
+    if not (abs(den) > 1e-12 * scale):
+        return False
+    for k in range(m):
+        s = 0.0
+        for i in range(n):
+            s += g[i] * Y[n + i * m + k]
+        s /= den
+        for i in range(n):
+            Y[n + i * m + k] += (fp[i] - fm[i]) * s
+    return True
+
+
+@jit
+def integrate_variational(model, p, t0, y, Phi, t_end, h, atol, rtol, hmax, max_steps,
+                          t_out, y_out, phi_out):
+    """Integrate the state ``y`` (n,) and ``Phi`` (n, m), both updated in place, from ``t0``
+    to ``t_end``; outputs of both at ``t_out`` (dense output) into ``y_out`` (k, n) and
+    ``phi_out`` (k, n, m). Arguments as :func:`gearfmu.integrate.dop853.integrate`.
+
+    Returns
+    -------
+    (status, t, h_next, n_accepted, n_rejected, n_fev, n_out, n_saltations, n_grazing)
+    """
+    r = _integrate_variational(model, p, t0, y, Phi, t_end, h, atol, rtol, hmax, max_steps,
+                               t_out, y_out, phi_out)
+    clear_mode(model, p)
+    return r
+
+
+@jit
+def _integrate_variational(model, p, t0, y0, Phi, t_end, h, atol, rtol, hmax, max_steps,
+                           t_out, y_out, phi_out):
+    n = y0.shape[0]
+    m = Phi.shape[1]
+    N = n + n * m
+    so = second_order(model)
+    jumps = field_jumps(model, p)
+    y = np.empty(N)
+    for i in range(n):
+        y[i] = y0[i]
+        for k in range(m):
+            y[n + i * m + k] = Phi[i, k]
+    J = np.empty((n, n))
+    K = np.empty((N_EXT, N))
+    ytmp = np.empty(N)
+    ynew = np.empty(N)
+    F = np.empty((7, N))
+    f1 = np.empty(n)
+    fm = np.empty(n)
+    g = np.empty(n)
+    n_out = t_out.shape[0]
+    k_out = 0
+    nacc = 0
+    nrej = 0
+    nfev = 0
+    nsalt = 0
+    ngraze = 0
+    t = t0
+    status = OK
+    while k_out < n_out and t_out[k_out] <= t0:
+        _store(y, n, m, y_out, phi_out, k_out)
+        k_out += 1
+    has_sw = set_mode(model, t, y[:n], p)
+    st = rhs_aug(model, t, y, p, K[0], n, m, J, so)
+    nfev += 1
+    if st != 0:
+        return _finish(st, t, h, nacc, nrej, nfev, k_out, nsalt, ngraze, y, y0, Phi, n, m)
+    if not (t_end > t0):
+        return _finish(OK, t, h, nacc, nrej, nfev, k_out, nsalt, ngraze, y, y0, Phi, n, m)
+    if not (h > 0.0):
+        h = initial_step(model, p, t0, y[:n], K[0, :n], t_end, atol, rtol, ytmp[:n], f1)
+        nfev += 1
+    h = min(h, hmax)
+    while t < t_end:
+        if nacc + nrej >= max_steps:
+            status = MAX_STEPS
+            break
+        min_step = 10.0 * abs(np.nextafter(t, np.inf) - t)
+        h_prop = h
+        clipped = False
+        if t + h >= t_end:
+            h = t_end - t
+            clipped = True
+        if h < min_step:
+            if clipped:
+                t = t_end
+                h = h_prop
+                while k_out < n_out and t_out[k_out] <= t:
+                    _store(y, n, m, y_out, phi_out, k_out)
+                    k_out += 1
+                break
+            status = STEP_TOO_SMALL
+            h = h_prop
+            break
+        rejected = False
+        failed = False
+        factor = 1.0
+        while True:
+            st, stage_margin = _stages_aug(model, p, t, y, h, K, ynew, N, n, m, J, so, has_sw)
+            nfev += N_STAGES
+            if st != 0:
+                if h < 1e3 * min_step:
+                    status = st
+                    failed = True
+                    break
+                h *= 0.25
+                clipped = False
+                rejected = True
+                nrej += 1
+                continue
+            err = _error_norm(K, h, y, ynew, atol, rtol, n)
+            if not math.isfinite(err):
+                err = 1e10
+            if err < 1.0:
+                if err == 0.0:
+                    factor = MAX_FACTOR
+                else:
+                    factor = min(MAX_FACTOR, SAFETY * err ** ERROR_EXPONENT)
+                if rejected:
+                    factor = min(1.0, factor)
+                break
+            h *= max(MIN_FACTOR, SAFETY * err ** ERROR_EXPONENT)
+            clipped = False
+            rejected = True
+            nrej += 1
+            if h < min_step:
+                status = STEP_TOO_SMALL
+                failed = True
+                break
+        if failed:
+            break
+        nonfinite = False
+        for i in range(N):
+            if not math.isfinite(ynew[i]):
+                nonfinite = True
+        if nonfinite:
+            status = NONFINITE
+            break
+        t_new = t_end if clipped else t + h
+        dense_ok = False
+        truncated = False
+        if has_sw and (switch_value(model, t_new, ynew[:n], p) < 0.0
+                       or stage_margin < -GRAZE_TOL):
+            st = _dense_aug(model, p, t, y, ynew, h, K, ytmp, F, N, n, m, J, so)
+            nfev += 3
+            if st != 0:
+                status = st
+                break
+            dense_ok = True
+            xs = _switch_root(model, p, t, h, F, y, ytmp, n)
+            if xs > 1e-9 and xs < 1.0:
+                truncated = True
+                t_new = t + xs * h
+                _interp(F, y, xs, ynew, N)
+                clipped = False
+            elif xs < 0.0 and stage_margin < -GRAZE_TOL and h > 1e3 * min_step:
+                h *= 0.5
+                nrej += 1
+                continue
+        if k_out < n_out and t_out[k_out] < t_new:
+            if not dense_ok:
+                st = _dense_aug(model, p, t, y, ynew, h, K, ytmp, F, N, n, m, J, so)
+                nfev += 3
+                if st != 0:
+                    status = st
+                    break
+                dense_ok = True
+            while k_out < n_out and t_out[k_out] < t_new:
+                _interp(F, y, (t_out[k_out] - t) / h, ytmp, N)
+                _store(ytmp, n, m, y_out, phi_out, k_out)
+                k_out += 1
+        for i in range(N):
+            y[i] = ynew[i]
+            K[0, i] = K[N_STAGES, i]
+        t = t_new
+        nacc += 1
+        if truncated or (has_sw and switch_value(model, t, y[:n], p) < 0.0):
+            old = _mode_of(model, p)
+            if jumps:
+                rhs(model, t, y[:n], p, fm)
+                nfev += 1
+            set_mode(model, t, y[:n], p)
+            if jumps and _mode_of(model, p) != old:
+                st = rhs(model, t, y[:n], p, f1)
+                nfev += 1
+                if st != 0:
+                    status = st
+                    break
+                if _saltation(model, p, t, y, n, m, fm, f1, g):
+                    nsalt += 1
+                else:
+                    ngraze += 1
+            st = rhs_aug(model, t, y, p, K[0], n, m, J, so)
+            nfev += 1
+            if st != 0:
+                status = st
+                break
+        while k_out < n_out and t_out[k_out] <= t:
+            _store(y, n, m, y_out, phi_out, k_out)
+            k_out += 1
+        h_next = h * factor
+        if clipped:
+            h_next = max(h_next, h_prop)
+        h = min(h_next, hmax)
+    return _finish(status, t, h, nacc, nrej, nfev, k_out, nsalt, ngraze, y, y0, Phi, n, m)
+
+
+@jit
+def _mode_of(model, p):
+    """The frozen branch stored in p (gear pairs and trains), for detecting a switch."""
+    if model == GEARPAIR6 or model == GEARPAIR5:
+        return int(p[_P_MODE])
+    if model == TRAIN:
+        return int(p[_TP_MODE])
+    return -1
+
+
+@jit
+def _store(Y, n, m, y_out, phi_out, k):
+    for i in range(n):
+        y_out[k, i] = Y[i]
+        for q in range(m):
+            phi_out[k, i, q] = Y[n + i * m + q]
+
+
+@jit
+def _finish(status, t, h, nacc, nrej, nfev, k_out, nsalt, ngraze, Y, y0, Phi, n, m):
+    for i in range(n):
+        y0[i] = Y[i]
+        for k in range(m):
+            Phi[i, k] = Y[n + i * m + k]
+    return status, t, h, nacc, nrej, nfev, k_out, nsalt, ngraze

@@ -1,0 +1,116 @@
+"""Variational equations (gearfmu.integrate.dop853_var, FlowMap.monodromy's default).
+
+* the state and the steps of the variational integration are bit for bit those of the plain
+  DOP853 (error control on the state only), on a rattling gear-pair orbit;
+* the monodromy of a linear system equals expm(A T) to 1e-10;
+* Floquet multipliers equal central differences at tight tolerance (1e-13) to 1e-7 on a
+  smooth orbit (no backlash) and on rattling orbits, with linear mesh damping (continuous
+  field: saltation matrix I, none applied) and with damping only in contact (the field
+  jumps at W = +-b: the saltation matrix is applied at every crossing);
+* on the rattling orbit the variational multipliers converge with the tolerance.
+"""
+import math
+
+import numpy as np
+import pytest
+from scipy.linalg import expm
+
+from gearfmu.analysis.family import ParameterFamily
+from gearfmu.analysis.shooting import FlowMap, ShootingOptions, shoot, sort_multipliers
+from gearfmu.integrate import Integrator
+from gearfmu.physics.linear import pack_linear
+from gearfmu.physics.params import GearPairParams
+from gearfmu.physics.rhs import LINEAR
+
+_K = np.array([[2.0, -1.0], [-1.0, 1.5]])
+_C = np.array([[0.05, -0.01], [-0.01, 0.03]])
+A_OSC = np.block([[np.zeros((2, 2)), np.eye(2)], [-_K, -_C]])
+
+
+def test_linear_monodromy_closed_form():
+    T = 2 * math.pi / 1.7
+    fl = FlowMap(LINEAR, pack_linear(A_OSC, np.array([0, 0, 0.3, -0.1]), 1.7), T,
+                 ShootingOptions(rtol=1e-13, atol=1e-13))
+    _, M = fl.monodromy(np.array([0.1, -0.2, 0.05, 0.0]))
+    E = expm(A_OSC * T)
+    assert np.max(np.abs(M - E)) < 1e-10
+    mu = sort_multipliers(np.linalg.eigvals(M))
+    assert np.max(np.abs(mu - sort_multipliers(np.exp(np.linalg.eigvals(A_OSC) * T)))) < 1e-10
+
+
+_ORBITS = {}
+
+
+def _orbit(case):
+    if case not in _ORBITS:
+        P, lam = {"smooth": (GearPairParams(backlash=0.0), 0.1),
+                  "rattle": (GearPairParams(), 0.06),
+                  "rattle-contact-damping": (GearPairParams(mesh_damping="contact"), 0.06)}[case]
+        fam = ParameterFamily(P)
+        orb = shoot(fam, lam, transient=30, options=ShootingOptions(monodromy="central"))
+        _ORBITS[case] = (fam, lam, orb)
+    return _ORBITS[case]
+
+
+def test_same_steps_and_state_as_plain_integrator():
+    fam, lam, orb = _orbit("rattle")
+    p = fam.kernel(lam)
+    a = Integrator(fam.model_id, p, orb.y0, rtol=1e-11, atol=1e-11)
+    b = Integrator(fam.model_id, p, orb.y0, rtol=1e-11, atol=1e-11)
+    a.advance(5 * orb.T)
+    st, Phi, _, _, _ = b.advance_variational(5 * orb.T, np.eye(10))
+    assert st == 0 and np.array_equal(a.y, b.y) and a.h == b.h
+    assert (a.n_accepted, a.n_rejected) == (b.n_accepted, b.n_rejected)
+
+
+@pytest.mark.parametrize("case", ["smooth", "rattle", "rattle-contact-damping"])
+def test_multipliers_equal_central_differences(case):
+    fam, lam, orb = _orbit(case)
+    p = fam.kernel(lam)
+    tol = 1e-13
+    it = Integrator(fam.model_id, p, orb.y0, rtol=tol, atol=tol)
+    st, Phi, _, _, (nsalt, ngraze) = it.advance_variational(orb.T, np.eye(10))
+    assert st == 0 and ngraze == 0
+    # saltation applied exactly where the field jumps (damping only in contact)
+    assert (nsalt > 0) == (case == "rattle-contact-damping")
+    fl = FlowMap(fam.model_id, p, orb.T, ShootingOptions(rtol=tol, atol=tol, monodromy="central"))
+    _, M = fl.monodromy(orb.y0)
+    mv = sort_multipliers(np.linalg.eigvals(Phi))
+    mf = sort_multipliers(np.linalg.eigvals(M))
+    assert np.max(np.abs(mv - mf)) < 1e-7
+    assert np.max(np.abs(Phi - M)) < 1e-7 * max(1.0, np.max(np.abs(M)))
+
+
+def test_rattling_multipliers_converge_with_tolerance():
+    fam, lam, orb = _orbit("rattle")
+    p = fam.kernel(lam)
+    mus = []
+    for tol in (1e-9, 1e-11, 1e-13):
+        fl = FlowMap(fam.model_id, p, orb.T, ShootingOptions(rtol=tol, atol=tol))
+        mus.append(sort_multipliers(np.linalg.eigvals(fl.monodromy(orb.y0)[1])))
+    d1 = np.max(np.abs(mus[0] - mus[2]))
+    d2 = np.max(np.abs(mus[1] - mus[2]))
+    assert d2 < 0.2 * d1 and d2 < 1e-8
+
+
+def test_shooting_options_choose_the_method():
+    with pytest.raises(ValueError):
+        ShootingOptions(monodromy="forward")
+    fam, lam, orb = _orbit("rattle")
+    fl = FlowMap(fam.model_id, fam.kernel(lam), orb.T, ShootingOptions())
+    y, M = fl.monodromy(orb.y0)
+    assert fl.n_evaluations == 1
+    fl.monodromy(orb.y0, step=1e-6)          # an explicit step: central differences
+    assert fl.n_evaluations == 22
+
+
+def test_newton_on_linear_system_lands_in_one_step():
+    """The flow map is affine: with the exact monodromy one Newton step reaches the
+    integration floor."""
+    from gearfmu.analysis.shooting import newton
+    T = 2 * math.pi / 1.7
+    f = np.array([0, 0, 0.3, -0.1])
+    fl = FlowMap(LINEAR, pack_linear(A_OSC, f, 1.7), T, ShootingOptions())
+    y, M, res = newton(fl, np.zeros(4))
+    assert len(res) == 2 and res[1] < 1e-10
+    assert np.max(np.abs(y - np.real(np.linalg.solve(1j * 1.7 * np.eye(4) - A_OSC, f)))) < 1e-10
