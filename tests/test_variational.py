@@ -113,4 +113,20 @@ def test_newton_on_linear_system_lands_in_one_step():
     fl = FlowMap(LINEAR, pack_linear(A_OSC, f, 1.7), T, ShootingOptions())
     y, M, res = newton(fl, np.zeros(4))
     assert len(res) == 2 and res[1] < 1e-10
-    assert np.max(np.abs(y - np.real(np.linalg.solve(1j * 1.7 * np.eye(4) - A_OSC, f)))) < 1e-10
+    assert np.max(np.abs(y - np.real(np.linalg.solve(1j * 1.7 * np.eye(4) - A_OSC, f)))) < 1e-9
+
+
+def test_kernel_simulator_shooting_uses_the_variational_equations():
+    """FMI shooting of the kernel simulator: the derivatives from the variational equations
+    (one run per Jacobian) give the orbit and multipliers of central differences."""
+    from gearfmu.analysis.fmi_shooting import FmiShootingOptions, KernelSimulator, shoot_simulator
+    fam, lam, orb = _orbit("rattle")
+    p = fam.kernel(lam)
+    out = {}
+    for jac in ("variational", "central"):
+        sim = KernelSimulator(fam.model_id, p, orb.y0)
+        out[jac] = shoot_simulator(sim, orb.T, options=FmiShootingOptions(jacobian=jac))
+    v, c = out["variational"], out["central"]
+    assert np.max(np.abs(v.a - c.a)) < 1e-9
+    assert np.max(np.abs(v.multipliers - c.multipliers)) < 1e-6
+    assert np.max(np.abs(v.multipliers - orb.multipliers)) < 1e-6

@@ -126,7 +126,7 @@ from typing import Any, Protocol, runtime_checkable
 import numpy as np
 
 from gearfmu.errors import GearfmuError
-from gearfmu.integrate import Integrator, IntegratorState
+from gearfmu.integrate import STATUS_TEXT, Integrator, IntegratorState
 from gearfmu.analysis.shooting import ShootingError, sort_multipliers
 
 __all__ = ["Simulator", "KernelSimulator", "FmuSystemSimulator", "StateInjection",
@@ -272,6 +272,22 @@ class KernelSimulator:
 
     def steer_origin(self, state: IntegratorState):
         return np.array(state.y, dtype=float)
+
+    def sensitivities(self, state: IntegratorState, a, times):
+        """Steer to ``a`` from ``state`` and integrate through ``times`` (increasing) with
+        the variational equations: the observations at each time and their derivatives
+        in ``a`` (``a`` is the state, so ``d y / d a`` is the fundamental matrix)."""
+        self.steer(state, a)
+        Phi = np.eye(self._it.n)
+        out = []
+        for t in times:
+            if t > self._it.t:
+                st, Phi, _, _, _ = self._it.advance_variational(float(t), Phi)
+                if st != 0:
+                    raise ShootingError(f"kernel integration stopped at t = {self._it.t:.9g} "
+                                        f"of {t:.9g}: {STATUS_TEXT.get(st, st)}")
+            out.append((self._it.y[self._idx].copy(), Phi[self._idx].copy()))
+        return out
 
 
 # ---------------------------------------------------------------------- FMU steering specs
@@ -593,6 +609,11 @@ class FmiShootingOptions:
         integration noise would be amplified by it); without, singular values below
         ``s_1 / max_condition`` do not count (numerical rank). Also the cut-off of the
         least-squares Newton step.
+    jacobian : str
+        ``"variational"`` (default): ``D_0``, ``D_1`` from the simulator's own derivatives
+        where it has them (:meth:`KernelSimulator.sensitivities`: the variational
+        equations), central differences otherwise; ``"central"``: always central
+        differences.
     """
 
     fd_step: float = 1e-6
@@ -600,6 +621,7 @@ class FmiShootingOptions:
     step_tol: float = 1e-10
     max_iter: int = 12
     max_condition: float = 1e6
+    jacobian: str = "variational"
 
 
 @dataclass
@@ -693,6 +715,15 @@ class _Runner:
         self.n_runs += 1
         return (np.concatenate([samples[t] for t in self.times0]),
                 np.concatenate([samples[t] for t in self.times1]))
+
+    def derivatives(self, a):
+        """(D0, D1) from the simulator's sensitivities (one run with the variational
+        equations); the simulator must have ``sensitivities``."""
+        times = sorted(set(self.times0) | set(self.times1))
+        res = dict(zip(times, self.sim.sensitivities(self.ref, a, times)))
+        self.n_runs += 1
+        return (np.vstack([res[t][1] for t in self.times0]),
+                np.vstack([res[t][1] for t in self.times1]))
 
 
 def _observed_monodromy(D0n, D1n, rank):
@@ -796,7 +827,11 @@ def shoot_simulator(sim: Simulator, period: float, *, offsets=(0.0,), a0=None,
                                 f"coordinates ({n_a}) and observations ({m} offsets x {p} "
                                 f"outputs = {m * p})")
 
+        use_sens = o.jacobian == "variational" and hasattr(sim, "sensitivities")
+
         def jacobian(a):
+            if use_sens:
+                return run.derivatives(a)
             D0 = np.empty((m * p, n_a))
             D1 = np.empty((m * p, n_a))
             for j in range(n_a):
