@@ -130,3 +130,18 @@ def test_kernel_simulator_shooting_uses_the_variational_equations():
     assert np.max(np.abs(v.a - c.a)) < 1e-9
     assert np.max(np.abs(v.multipliers - c.multipliers)) < 1e-6
     assert np.max(np.abs(v.multipliers - orb.multipliers)) < 1e-6
+
+
+def test_continuation_parameter_column_equals_central_differences():
+    """dG/dlam of the continuation Jacobian from the variational integration (parameter
+    sensitivity at fixed period + f(T) dT/dlam) equals central differences of the flow."""
+    from gearfmu.analysis.continuation import _Problem
+    fam, lam, orb = _orbit("rattle")
+    z = np.r_[orb.y0, lam / 0.1]
+    out = {}
+    for m in ("variational", "central"):
+        pr = _Problem(fam, 1, ShootingOptions(rtol=1e-13, atol=1e-13, monodromy=m), 0.1, 1e-6)
+        out[m] = pr.evaluate(z)
+    (Gv, Jv, Mv), (Gc, Jc, Mc) = out["variational"], out["central"]
+    assert np.array_equal(Gv, Gc)
+    assert np.max(np.abs(Jv - Jc)) < 1e-7 * np.max(np.abs(Jc))

@@ -50,6 +50,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from gearfmu.errors import GearfmuError
+from gearfmu.physics.rhs import rhs
 from gearfmu.analysis.shooting import FlowMap, PeriodicOrbit, ShootingError, ShootingOptions, sort_multipliers
 
 __all__ = ["ContinuationOptions", "ContinuationResult", "Bifurcation", "BranchPoint",
@@ -250,11 +251,24 @@ class _Problem:
             flow = self.flow(lam)
         except GearfmuError as e:        # e.g. Newton left the valid parameter range
             raise ShootingError(f"corrector left the valid range: {e}") from e
-        fy, M = flow.monodromy(y)
+        if self.opt.monodromy == "variational":
+            # one integration: M and the parameter sensitivity at fixed period (the rhs
+            # differenced in lam on each stage), plus the change of the period T(lam)
+            n, hl, fam = self.n, self.hl, self.family
+            Phi0 = np.zeros((n, n + 1))
+            Phi0[:, :n] = np.eye(n)
+            fy, Phi = flow.variational(y, Phi0, (fam.kernel(lam + hl), fam.kernel(lam - hl), hl))
+            M = Phi[:, :n]
+            dT = self.nmult * (fam.mesh_period(lam + hl) - fam.mesh_period(lam - hl)) / (2 * hl)
+            f_end = np.empty(n)
+            rhs(fam.model_id, flow.T, fy, flow.p, f_end)
+            Gl = (Phi[:, n] + f_end * dT) * self.s
+        else:
+            fy, M = flow.monodromy(y)
+            gp = self.flow(lam + self.hl)(y)
+            gm = self.flow(lam - self.hl)(y)
+            Gl = (gp - gm) / (2.0 * self.hl) * self.s
         G = fy - y
-        gp = self.flow(lam + self.hl)(y)
-        gm = self.flow(lam - self.hl)(y)
-        Gl = (gp - gm) / (2.0 * self.hl) * self.s
         J = np.empty((self.n, self.n + 1))
         J[:, :-1] = M - np.eye(self.n)
         J[:, -1] = Gl

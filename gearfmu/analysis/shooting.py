@@ -169,13 +169,14 @@ class FlowMap:
             return self.variational(y0)
         return self.central_monodromy(y0, step)
 
-    def variational(self, y0, Phi0=None):
+    def variational(self, y0, Phi0=None, dp=None):
         """(phi_T(y0), dphi_T/dy0 Phi0) by the variational equations (``Phi0`` default I:
-        the monodromy matrix)."""
+        the monodromy matrix); ``dp = (p_hi, p_lo, h)``: the last column of ``Phi0`` is a
+        parameter sensitivity (:meth:`gearfmu.integrate.Integrator.advance_variational`)."""
         y0 = np.asarray(y0, dtype=float)
         Phi0 = np.eye(y0.shape[0]) if Phi0 is None else Phi0
         it = self._integrator(y0)
-        st, Phi, _, _, _ = it.advance_variational(self.T, Phi0)
+        st, Phi, _, _, _ = it.advance_variational(self.T, Phi0, dp=dp)
         self.n_evaluations += 1
         if st != 0:
             raise ShootingError(f"flow map: integration stopped at tau = {it.t:.6g} of "
@@ -271,7 +272,12 @@ def newton(flow: FlowMap, y0, options: ShootingOptions | None = None):
             raise ShootingError("shooting: non-finite residual", res)
         if r < o.tol:
             return y, M, res
-        dy = np.linalg.solve(M - eye, -G)
+        try:
+            dy = np.linalg.solve(M - eye, -G)
+        except np.linalg.LinAlgError:
+            # an exact multiplier 1 (e.g. a trajectory with the teeth apart all period:
+            # W is then a neutral direction, which the exact monodromy shows as such)
+            raise ShootingError("shooting: M - I is singular", res) from None
         y = y + dy
         if np.max(np.abs(dy)) < o.step_tol and r < 100 * o.tol:
             fy, M = flow.monodromy(y)

@@ -202,13 +202,15 @@ class Integrator:
             raise IntegrationError(f"integration stopped: {r.message}", r.t)
         return r
 
-    def advance_variational(self, t_end: float, Phi, t_out=None):
+    def advance_variational(self, t_end: float, Phi, t_out=None, dp=None):
         """Integrate to ``t_end`` carrying ``Phi`` (n x m: the fundamental matrix for
         ``Phi = I``, or m directions) along with the state by the variational equations
         (:func:`gearfmu.integrate.dop853_var.integrate_variational`: same steps and same
         state as :meth:`advance`, error control on the state). Returns
         ``(status, Phi_end, y_out, phi_out, counts)`` with ``counts = (saltations, grazing)``;
-        the integrator's state moves to where it stopped, as :meth:`advance`."""
+        the integrator's state moves to where it stopped, as :meth:`advance`.
+        ``dp = (p_hi, p_lo, h)``: the last column of ``Phi`` is the sensitivity to a
+        parameter, ``p_hi``/``p_lo`` the parameter arrays at ``lam +- h``."""
         Phi = np.array(Phi, dtype=float, order="C")
         if Phi.ndim != 2 or Phi.shape[0] != self.n:
             raise ValueError(f"Phi must be {self.n} x m")
@@ -216,9 +218,16 @@ class Integrator:
         y_out = np.empty((t_out.size, self.n))
         phi_out = np.empty((t_out.size, self.n, Phi.shape[1]))
         y = self.y.copy()
+        if dp is None:
+            p_hi = p_lo = self.p[:1]
+            inv2h = 0.0
+        else:
+            p_hi = np.ascontiguousarray(dp[0], dtype=float).copy()
+            p_lo = np.ascontiguousarray(dp[1], dtype=float).copy()
+            inv2h = 0.5 / float(dp[2])
         st, t, h, nacc, nrej, nfev, nout, nsalt, ngraze = dop853_var.integrate_variational(
             self.model, self.p, self.t, y, Phi, float(t_end), self.h, self.atol, self.rtol,
-            self.hmax, self.max_steps, t_out, y_out, phi_out)
+            self.hmax, self.max_steps, t_out, y_out, phi_out, p_hi, p_lo, inv2h)
         self.t, self.y, self.h = t, y, h
         self.n_accepted += nacc
         self.n_rejected += nrej

@@ -51,8 +51,18 @@ from gearfmu.physics.train.kernels import TP_MODE as _TP_MODE
 
 
 @jit
-def rhs_aug(model, t, Y, p, dY, n, m, J, so):
-    """f and J Phi on the augmented vector ``Y = (y, Phi row-major)``."""
+def _copy_mode(model, p, q):
+    if model == GEARPAIR6 or model == GEARPAIR5:
+        q[_P_MODE] = p[_P_MODE]
+    elif model == TRAIN:
+        q[_TP_MODE] = p[_TP_MODE]
+
+
+@jit
+def rhs_aug(model, t, Y, p, dY, n, m, J, so, pf):
+    """f and J Phi on the augmented vector ``Y = (y, Phi row-major)``; with a parameter
+    direction (``pf[2] = (p_hi, p_lo, 1/(2h))``, ``1/(2h) != 0``) the last column also gets
+    the forcing ``df/dlam = (f(p_hi) - f(p_lo)) / 2h``: the sensitivity to a parameter."""
     st = rhs(model, t, Y[:n], p, dY[:n])
     if st != 0:
         return st
@@ -76,11 +86,28 @@ def rhs_aug(model, t, Y, p, dY, n, m, J, so):
                 src = n + j * m
                 for k in range(m):
                     dY[base + k] += a * Y[src + k]
+    scale = pf[2][0]
+    if scale != 0.0:
+        phi, plo = pf[0], pf[1]
+        _copy_mode(model, p, phi)
+        _copy_mode(model, p, plo)
+        # dY[n + i m + m-1] += scale (f_hi - f_lo)_i, with the state part of the
+        # last column's slot as scratch space: evaluate into J's first two rows
+        fh = J[0]
+        fl = J[1]
+        st = rhs(model, t, Y[:n], phi, fh)
+        if st != 0:
+            return st
+        st = rhs(model, t, Y[:n], plo, fl)
+        if st != 0:
+            return st
+        for i in range(n):
+            dY[n + i * m + m - 1] += scale * (fh[i] - fl[i])
     return 0
 
 
 @jit
-def _stages_aug(model, p, t, y, h, K, ytmp, N, n, m, J, so, has_sw):
+def _stages_aug(model, p, t, y, h, K, ytmp, N, n, m, J, so, has_sw, pf):
     mmin = np.inf
     for s in range(1, N_STAGES):
         for i in range(N):
@@ -88,7 +115,7 @@ def _stages_aug(model, p, t, y, h, K, ytmp, N, n, m, J, so, has_sw):
             for j in range(s):
                 acc += A[s, j] * K[j, i]
             ytmp[i] = y[i] + h * acc
-        st = rhs_aug(model, t + C[s] * h, ytmp, p, K[s], n, m, J, so)
+        st = rhs_aug(model, t + C[s] * h, ytmp, p, K[s], n, m, J, so, pf)
         if st != 0:
             return st, mmin
         if has_sw:
@@ -98,18 +125,18 @@ def _stages_aug(model, p, t, y, h, K, ytmp, N, n, m, J, so, has_sw):
         for j in range(N_STAGES):
             acc += B[j] * K[j, i]
         ytmp[i] = y[i] + h * acc
-    return rhs_aug(model, t + h, ytmp, p, K[N_STAGES], n, m, J, so), mmin
+    return rhs_aug(model, t + h, ytmp, p, K[N_STAGES], n, m, J, so, pf), mmin
 
 
 @jit
-def _dense_aug(model, p, t, y, ynew, h, K, ytmp, F, N, n, m, J, so):
+def _dense_aug(model, p, t, y, ynew, h, K, ytmp, F, N, n, m, J, so, pf):
     for s in range(N_STAGES + 1, N_EXT):
         for i in range(N):
             acc = 0.0
             for j in range(s):
                 acc += A[s, j] * K[j, i]
             ytmp[i] = y[i] + h * acc
-        st = rhs_aug(model, t + C[s] * h, ytmp, p, K[s], n, m, J, so)
+        st = rhs_aug(model, t + C[s] * h, ytmp, p, K[s], n, m, J, so, pf)
         if st != 0:
             return st
     for i in range(N):
@@ -149,24 +176,28 @@ def _saltation(model, p, t, Y, n, m, fm, fp, g):
 
 @jit
 def integrate_variational(model, p, t0, y, Phi, t_end, h, atol, rtol, hmax, max_steps,
-                          t_out, y_out, phi_out):
+                          t_out, y_out, phi_out, p_hi, p_lo, inv2h):
     """Integrate the state ``y`` (n,) and ``Phi`` (n, m), both updated in place, from ``t0``
     to ``t_end``; outputs of both at ``t_out`` (dense output) into ``y_out`` (k, n) and
     ``phi_out`` (k, n, m). Arguments as :func:`gearfmu.integrate.dop853.integrate`.
+    ``p_hi, p_lo, inv2h``: with ``inv2h != 0`` the last column of ``Phi`` is the sensitivity
+    to a parameter ``lam`` with ``p_hi = p(lam + h)``, ``p_lo = p(lam - h)``,
+    ``inv2h = 1/(2h)``: it gets the forcing ``(f(p_hi) - f(p_lo)) inv2h`` (central
+    differences of the right-hand side, on the frozen branch of ``p``).
 
     Returns
     -------
     (status, t, h_next, n_accepted, n_rejected, n_fev, n_out, n_saltations, n_grazing)
     """
     r = _integrate_variational(model, p, t0, y, Phi, t_end, h, atol, rtol, hmax, max_steps,
-                               t_out, y_out, phi_out)
+                               t_out, y_out, phi_out, (p_hi, p_lo, np.full(1, inv2h)))
     clear_mode(model, p)
     return r
 
 
 @jit
 def _integrate_variational(model, p, t0, y0, Phi, t_end, h, atol, rtol, hmax, max_steps,
-                           t_out, y_out, phi_out):
+                           t_out, y_out, phi_out, pf):
     n = y0.shape[0]
     m = Phi.shape[1]
     N = n + n * m
@@ -198,7 +229,7 @@ def _integrate_variational(model, p, t0, y0, Phi, t_end, h, atol, rtol, hmax, ma
         _store(y, n, m, y_out, phi_out, k_out)
         k_out += 1
     has_sw = set_mode(model, t, y[:n], p)
-    st = rhs_aug(model, t, y, p, K[0], n, m, J, so)
+    st = rhs_aug(model, t, y, p, K[0], n, m, J, so, pf)
     nfev += 1
     if st != 0:
         return _finish(st, t, h, nacc, nrej, nfev, k_out, nsalt, ngraze, y, y0, Phi, n, m)
@@ -233,7 +264,7 @@ def _integrate_variational(model, p, t0, y0, Phi, t_end, h, atol, rtol, hmax, ma
         failed = False
         factor = 1.0
         while True:
-            st, stage_margin = _stages_aug(model, p, t, y, h, K, ynew, N, n, m, J, so, has_sw)
+            st, stage_margin = _stages_aug(model, p, t, y, h, K, ynew, N, n, m, J, so, has_sw, pf)
             nfev += N_STAGES
             if st != 0:
                 if h < 1e3 * min_step:
@@ -278,7 +309,7 @@ def _integrate_variational(model, p, t0, y0, Phi, t_end, h, atol, rtol, hmax, ma
         truncated = False
         if has_sw and (switch_value(model, t_new, ynew[:n], p) < 0.0
                        or stage_margin < -GRAZE_TOL):
-            st = _dense_aug(model, p, t, y, ynew, h, K, ytmp, F, N, n, m, J, so)
+            st = _dense_aug(model, p, t, y, ynew, h, K, ytmp, F, N, n, m, J, so, pf)
             nfev += 3
             if st != 0:
                 status = st
@@ -296,7 +327,7 @@ def _integrate_variational(model, p, t0, y0, Phi, t_end, h, atol, rtol, hmax, ma
                 continue
         if k_out < n_out and t_out[k_out] < t_new:
             if not dense_ok:
-                st = _dense_aug(model, p, t, y, ynew, h, K, ytmp, F, N, n, m, J, so)
+                st = _dense_aug(model, p, t, y, ynew, h, K, ytmp, F, N, n, m, J, so, pf)
                 nfev += 3
                 if st != 0:
                     status = st
@@ -327,7 +358,7 @@ def _integrate_variational(model, p, t0, y0, Phi, t_end, h, atol, rtol, hmax, ma
                     nsalt += 1
                 else:
                     ngraze += 1
-            st = rhs_aug(model, t, y, p, K[0], n, m, J, so)
+            st = rhs_aug(model, t, y, p, K[0], n, m, J, so, pf)
             nfev += 1
             if st != 0:
                 status = st
