@@ -55,8 +55,12 @@ def main(argv=None) -> int:
         p = fam.kernel(lam)
         fv, fc = FlowMap(fam.model_id, p, orb.T, var), FlowMap(fam.model_id, p, orb.T, cen)
         fv.monodromy(orb.y0)
-        tc, (_, Mc) = _best(lambda: [fc.monodromy(orb.y0) for _ in range(100)][-1], a.repeat)
-        tv, (_, Mv) = _best(lambda: [fv.monodromy(orb.y0) for _ in range(100)][-1], a.repeat)
+        tc = tv = float("inf")
+        for _ in range(a.repeat):          # interleaved rounds: load changes hit both
+            t, (_, Mc) = _best(lambda: [fc.monodromy(orb.y0) for _ in range(100)][-1], 1)
+            tc = min(tc, t)
+            t, (_, Mv) = _best(lambda: [fv.monodromy(orb.y0) for _ in range(100)][-1], 1)
+            tv = min(tv, t)
         dmu = np.max(np.abs(sort_multipliers(np.linalg.eigvals(Mv))
                             - sort_multipliers(np.linalg.eigvals(Mc))))
         ratios.append(tc / tv)
@@ -66,12 +70,14 @@ def main(argv=None) -> int:
           f"(frequency_response, best of {a.branch_repeat})")
     frequency_response(P, (a.range[0], a.range[0] + 0.002), switch_flips=False,
                        progress=False, transient=5)
-    rows = []
-    for name, so in (("central", cen), ("variational", var)):
-        t, br = _best(lambda: frequency_response(P, tuple(a.range), switch_flips=False,
-                                                 progress=False, shooting=so), a.branch_repeat)
-        pts = br.points if hasattr(br, "points") else []
-        rows.append((name, t, len(pts), br))
+    best = {"central": [float("inf"), None], "variational": [float("inf"), None]}
+    for _ in range(a.branch_repeat):       # interleaved rounds
+        for name, so in (("central", cen), ("variational", var)):
+            t, br = _best(lambda: frequency_response(P, tuple(a.range), switch_flips=False,
+                                                     progress=False, shooting=so), 1)
+            if t < best[name][0]:
+                best[name] = [t, br]
+    rows = [(name, t, len(br.points), br) for name, (t, br) in best.items()]
     hdr = f"{'monodromy':<14}{'wall [s]':>10}{'points':>8}{'bifurcations':>40}"
     print(hdr)
     print("-" * len(hdr))
