@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import math
 import os
-import pickle
 import subprocess
 import sys
 from pathlib import Path
@@ -235,7 +234,8 @@ def test_rollback_replays_bit_for_bit(open_fmu, stepper_fmu):
     again = run(slave, 0.07, 12)
     assert again == first  # exact: same bits
     # and the hidden state is what made the replay exact: the saved state holds it
-    saved = pickle.loads(slave.serializeFMUstate(state).split(b"\n", 1)[1])
+    from gearfmu.fmi import state_format
+    _, saved = state_format.unpack(bytes(slave.serializeFMUstate(state)))
     assert set(saved["hidden"]) == {"y", "h_int", "t_int", "phase", "n_sub"}
     assert saved["hidden"]["n_sub"] > 7 and 0 < saved["hidden"]["h_int"] <= 1e-2
     slave.freeFMUstate(state)
@@ -319,13 +319,13 @@ def test_foreign_state_is_refused(open_fmu, stepper_fmu, fmu_path):
     blob = motor.serializeFMUstate(motor.getFMUstate())
     slave, log = open_fmu(stepper_fmu)
     init(slave)
-    state = slave.deSerializeFMUstate(blob)
+    # refused by the shim at deserialisation already (the GUID in the state's identity)
     with pytest.raises(FMICallException):
-        slave.setFMUstate(state)
-    assert "the state belongs to model 'Motor'" in log[-1][2]
+        slave.deSerializeFMUstate(blob)
+    assert "foreign state: it belongs to the FMU Motor;" in log[-1][2]
     with pytest.raises(FMICallException):
-        slave.setFMUstate(slave.deSerializeFMUstate(b"garbage"))
-    assert "wrong header" in log[-1][2]
+        slave.deSerializeFMUstate(b"garbage")
+    assert "shorter than the header" in log[-1][2]
 
 
 def test_missing_compiler_is_a_clear_build_error(tmp_path):

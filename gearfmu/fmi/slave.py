@@ -61,8 +61,12 @@ binary (:mod:`gearfmu.fmi.cbridge`) that returns the worst status logged during 
 
 FMU state (``fmi2GetFMUstate`` / ``fmi2SetFMUstate`` / serialisation) is: every stored
 variable value, the attributes named in `hidden_state` (numpy arrays are copied), the
-communication time and the FMI state of the instance. Serialisation is ``pickle`` (bit-exact
-for floats and arrays). Only deserialise states you produced yourself: unpickling runs code.
+communication time and the FMI state of the instance. Serialisation is plain data in the
+layout of :mod:`gearfmu.fmi.state_format` (bit-exact for floats and arrays; reading it runs no
+code), with the identity ``"<model>;<table signature>;<GUID>"``. A state that does not parse
+(garbage, truncated, altered: checksum) or that belongs to another FMU (model, table or GUID)
+is refused with ``fmi2Error`` naming the reason; the instance stays as it was and usable. The
+C shim checks the frame and the GUID already in ``fmi2DeSerializeFMUstate``.
 """
 from __future__ import annotations
 
@@ -70,7 +74,6 @@ import copy
 import enum
 import math
 import operator
-import pickle
 import sys
 import traceback
 from typing import ClassVar
@@ -82,13 +85,12 @@ from pythonfmu.enums import Fmi2Causality, Fmi2Initial, Fmi2Status, Fmi2Variabil
 
 from gearfmu import __version__ as _gearfmu_version
 from gearfmu.errors import BearingContactError, GearfmuError, IntegrationError, ParameterError
-from gearfmu.fmi import bundle
+from gearfmu.fmi import bundle, state_format
 from gearfmu.fmi.variables import Variable, VariableTable
 
 __all__ = ["FmuSlave", "StepDiscard", "Mode"]
 
 _PY_TYPES = {"Real": Real, "Integer": Integer, "Boolean": Boolean, "String": String}
-_STATE_FORMAT = b"gearfmu-fmu-state-1\n"
 _IMMUTABLE = (float, int, bool, str, bytes, type(None), complex)
 
 
@@ -247,6 +249,7 @@ class FmuSlave(Fmi2Slave):
         for v in cls.table:
             self.register_variable(self._pythonfmu_variable(v), nested=False)
         self._tidy_sys_path()
+        self.model_guid = _model_guid(self.resources)
         mismatch = bundle.imported_package_mismatch(self.resources)
         if mismatch:
             self.log(mismatch, Fmi2Status.warning)
@@ -366,7 +369,8 @@ class FmuSlave(Fmi2Slave):
         if not (math.isfinite(step_size) and step_size > 0.0):
             self.log_error(f"fmi2DoStep: communication step size {step_size!r} must be > 0")
             return True
-        if abs(current_time - self.time) > 1e-9 * max(1.0, abs(self.time)):
+        if not (math.isfinite(current_time)
+                and abs(current_time - self.time) <= 1e-9 * max(1.0, abs(self.time))):
             self.log_error(f"fmi2DoStep: currentCommunicationPoint = {current_time!r} s but "
                            f"the FMU is at t = {self.time!r} s (set an FMU state to go back)")
             return True
@@ -526,22 +530,47 @@ class FmuSlave(Fmi2Slave):
             # copy again: the same saved state may be restored many times
             setattr(self, a, _copy_value(value))
 
+    def _identity(self) -> tuple:
+        return (type(self).__name__, self.table.signature, self.model_guid)
+
     def _get_fmu_state(self) -> dict:
         state = self._snapshot()
-        state["model"] = type(self).__name__
-        state["signature"] = self.table.signature
+        state["model"], state["signature"], state["guid"] = self._identity()
         return state
 
+    def _check_state(self, state) -> str:
+        """Why `state` cannot be restored into this instance ("" if it can)."""
+        if not isinstance(state, dict):
+            return f"not a usable FMU state: {type(state).__name__}"
+        if "error" in state:
+            return f"not a usable FMU state: {state['error']}"
+        model, signature, guid = self._identity()
+        if (state.get("model"), state.get("signature")) != (model, signature) or (
+                guid and state.get("guid") and state.get("guid") != guid):
+            return (f"foreign state: it belongs to model {state.get('model')!r} (table "
+                    f"{state.get('signature')}, GUID {state.get('guid')!r}), not to {model} "
+                    f"(table {signature}, GUID {guid!r})")
+        missing = {"time", "mode", "experiment", "values", "hidden"} - set(state)
+        if missing:
+            return f"not a usable FMU state: no {sorted(missing)}"
+        if state["mode"] not in Mode.__members__:
+            return f"not a usable FMU state: unknown mode {state['mode']!r}"
+        if not isinstance(state["time"], float) or not math.isfinite(state["time"]):
+            return f"not a usable FMU state: time {state['time']!r}"
+        exp = state["experiment"]
+        if not (isinstance(exp, (tuple, list)) and len(exp) == 3):
+            return f"not a usable FMU state: experiment {exp!r}"
+        values, hidden = state["values"], state["hidden"]
+        if not isinstance(values, dict) or set(values) != set(self._stored):
+            return "not a usable FMU state: its variables are not those of this FMU"
+        if not isinstance(hidden, dict) or set(hidden) != set(self.hidden_state):
+            return "not a usable FMU state: its hidden state is not that of this FMU"
+        return ""
+
     def _set_fmu_state(self, state) -> None:
-        if not isinstance(state, dict) or "error" in state:
-            why = state.get("error") if isinstance(state, dict) else repr(type(state))
-            self.log_error(f"fmi2SetFMUstate: not a usable FMU state: {why}")
-            return
-        if (state.get("model"), state.get("signature")) != (type(self).__name__,
-                                                           self.table.signature):
-            self.log_error(f"fmi2SetFMUstate: the state belongs to model {state.get('model')!r}"
-                           f" (table {state.get('signature')}), not to {type(self).__name__}"
-                           f" (table {self.table.signature})")
+        why = self._check_state(state)
+        if why:
+            self.log_error(f"fmi2SetFMUstate: {why}; the instance is unchanged")
             return
         try:
             self._restore(state)
@@ -550,22 +579,40 @@ class FmuSlave(Fmi2Slave):
 
     @staticmethod
     def _fmu_state_to_bytes(state) -> bytes:
-        return _STATE_FORMAT + pickle.dumps(state, protocol=pickle.HIGHEST_PROTOCOL)
+        ident = ";".join(str(state.get(k) or "") for k in ("model", "signature", "guid"))
+        return state_format.pack(ident, state)
 
     @staticmethod
     def _fmu_state_from_bytes(data: bytes):
         # Called on the class, without an instance to log to: errors travel inside the
         # returned object and are reported by _set_fmu_state as fmi2Error.
-        if not data.startswith(_STATE_FORMAT):
-            return {"error": "not a serialized gearfmu FMU state (wrong header)"}
         try:
-            return pickle.loads(data[len(_STATE_FORMAT):])
-        except Exception as e:  # noqa: BLE001
+            _, state = state_format.unpack(data)
+        except state_format.StateFormatError as e:
+            return {"error": f"cannot deserialize the FMU state: {e}"}
+        except Exception as e:  # noqa: BLE001 - never let an exception reach pythonfmu
             return {"error": f"cannot deserialize the FMU state: {type(e).__name__}: {e}"}
+        if not isinstance(state, dict):
+            return {"error": f"the payload is a {type(state).__name__}, not a state"}
+        return state
+
+
+def _model_guid(resources) -> str:
+    """The GUID of the FMU's modelDescription.xml next to `resources` ("" if none)."""
+    import re
+    from pathlib import Path
+    if not resources:
+        return ""
+    try:
+        head = (Path(resources).parent / "modelDescription.xml").read_bytes()[:4096]
+    except OSError:
+        return ""
+    m = re.search(rb'\sguid="([^"]*)"', head)
+    return m.group(1).decode("utf-8", "replace") if m else ""
 
 
 # Attributes pythonfmu's Fmi2Slave.__init__ and ours create on the instance.
 _INSTANCE_ATTRS = {"vars", "instance_name", "resources", "visible", "log_queue", "guid",
                    "author", "license", "version", "copyright", "modelName", "description",
                    "default_experiment", "mode", "start_time", "stop_time", "tolerance",
-                   "time"}
+                   "time", "model_guid"}

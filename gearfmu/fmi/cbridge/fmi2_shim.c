@@ -24,6 +24,18 @@
  *    which made processes abort at exit. The shim never unloads it and releases its state
  *    at exit in an order that works.
  *
+ * 5. Resource URIs. The host's resource location is decoded (RFC 3986 percent-decoding of
+ *    every %XX, UTF-8 paths kept as bytes) and handed to the inner library as
+ *    "file://<decoded path>", which is what pythonfmu expects; a resources folder without
+ *    pythonfmu's slavemodule.txt is refused with a message instead of a crash.
+ * 6. Handles. fmi2Component and fmi2FMUstate values given to the host are opaque ids from a
+ *    registry of live handles (ids are never reused in a process). A call with a freed or
+ *    unknown instance returns fmi2Error (message on stderr: there is no logger left to use);
+ *    a state freed twice, or a freed state set or serialized, gives fmi2Error with a message.
+ * 7. States. fmi2DeSerializeFMUstate checks the frame of gearfmu.fmi.state_format (magic,
+ *    layout version, lengths, CRC-32) and that the state's GUID is this instance's before
+ *    the inner library sees the bytes; a refused state gives fmi2Error naming the reason.
+ *
  * After the inner library returned fmi2Fatal its Python objects are gone: the shim refuses
  * further calls on that instance and does not call the inner fmi2FreeInstance (which would
  * release them a second time).
@@ -35,6 +47,7 @@
 #define _GNU_SOURCE
 #include <dlfcn.h>
 #include <pthread.h>
+#include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -90,6 +103,8 @@ typedef struct {
     char **categories;
     fmi2Status worst; /* worst status logged during the current call */
     int dead;         /* inner library returned fmi2Fatal */
+    char *guid;       /* the GUID the host instantiated with */
+    void *handle;     /* the id the host holds for this instance */
 } Shim;
 
 /* ---- the forwarded functions: name, parameters, arguments for the inner call ---- */
@@ -108,12 +123,6 @@ typedef struct {
     X(fmi2SetInteger, (COMP, const fmi2ValueReference vr[], size_t n, const fmi2Integer v[]), (s->inner, vr, n, v)) \
     X(fmi2SetBoolean, (COMP, const fmi2ValueReference vr[], size_t n, const fmi2Boolean v[]), (s->inner, vr, n, v)) \
     X(fmi2SetString, (COMP, const fmi2ValueReference vr[], size_t n, const fmi2String v[]), (s->inner, vr, n, v)) \
-    X(fmi2GetFMUstate, (COMP, fmi2FMUstate *st), (s->inner, st)) \
-    X(fmi2SetFMUstate, (COMP, fmi2FMUstate st), (s->inner, st)) \
-    X(fmi2FreeFMUstate, (COMP, fmi2FMUstate *st), (s->inner, st)) \
-    X(fmi2SerializedFMUstateSize, (COMP, fmi2FMUstate st, size_t *size), (s->inner, st, size)) \
-    X(fmi2SerializeFMUstate, (COMP, fmi2FMUstate st, fmi2Byte b[], size_t size), (s->inner, st, b, size)) \
-    X(fmi2DeSerializeFMUstate, (COMP, const fmi2Byte b[], size_t size, fmi2FMUstate *st), (s->inner, b, size, st)) \
     X(fmi2GetDirectionalDerivative, (COMP, const fmi2ValueReference u[], size_t nu, const fmi2ValueReference z[], size_t nz, const fmi2Real dz[], fmi2Real dv[]), (s->inner, u, nu, z, nz, dz, dv)) \
     X(fmi2SetRealInputDerivatives, (COMP, const fmi2ValueReference vr[], size_t n, const fmi2Integer order[], const fmi2Real v[]), (s->inner, vr, n, order, v)) \
     X(fmi2GetRealOutputDerivatives, (COMP, const fmi2ValueReference vr[], size_t n, const fmi2Integer order[], fmi2Real v[]), (s->inner, vr, n, order, v)) \
@@ -125,8 +134,18 @@ typedef struct {
     X(fmi2GetBooleanStatus, (COMP, const fmi2StatusKind k, fmi2Boolean *v), (s->inner, k, v)) \
     X(fmi2GetStringStatus, (COMP, const fmi2StatusKind k, fmi2String *v), (s->inner, k, v))
 
+/* the functions on FMU states: pointers loaded like the others, wrappers written out */
+#define STATEFUL(X) \
+    X(fmi2GetFMUstate, (COMP, fmi2FMUstate *st), ()) \
+    X(fmi2SetFMUstate, (COMP, fmi2FMUstate st), ()) \
+    X(fmi2FreeFMUstate, (COMP, fmi2FMUstate *st), ()) \
+    X(fmi2SerializedFMUstateSize, (COMP, fmi2FMUstate st, size_t *size), ()) \
+    X(fmi2SerializeFMUstate, (COMP, fmi2FMUstate st, fmi2Byte b[], size_t size), ()) \
+    X(fmi2DeSerializeFMUstate, (COMP, const fmi2Byte b[], size_t size, fmi2FMUstate *st), ())
+
 #define DECLARE_POINTER(name, params, args) static fmi2Status (*p_##name) params;
 FORWARDED(DECLARE_POINTER)
+STATEFUL(DECLARE_POINTER)
 static fmi2Component (*p_fmi2Instantiate)(fmi2String, fmi2Type, fmi2String, fmi2String,
                                           const fmi2CallbackFunctions *, fmi2Boolean, fmi2Boolean);
 static void (*p_fmi2FreeInstance)(fmi2Component);
@@ -147,6 +166,7 @@ static int try_load(const char *path) {
 #define LOAD_POINTER(name, params, args) \
     if (!(p_##name = (fmi2Status(*) params)dlsym(h, #name))) missing = #name;
     FORWARDED(LOAD_POINTER)
+    STATEFUL(LOAD_POINTER)
     p_fmi2Instantiate = dlsym(h, "fmi2Instantiate");
     p_fmi2FreeInstance = dlsym(h, "fmi2FreeInstance");
     if (!p_fmi2Instantiate) missing = "fmi2Instantiate";
@@ -204,17 +224,37 @@ static void own_directory(char *out, size_t size) {
     }
 }
 
-/* Resource location URI -> local path (file:///x or file:/x), "%20" -> ' '. */
-static void uri_to_path(const char *uri, char *out, size_t size) {
+static int hex_value(char c) {
+    if (c >= '0' && c <= '9') return c - '0';
+    if (c >= 'a' && c <= 'f') return c - 'a' + 10;
+    if (c >= 'A' && c <= 'F') return c - 'A' + 10;
+    return -1;
+}
+
+/* Resource location URI -> local path: "file:///x", "file://localhost/x" or "file:/x", every
+ * "%XX" decoded (RFC 3986 section 2.1; the bytes are UTF-8 as produced by the host, kept
+ * as they are). Returns 0 if the path does not fit or a '%' is not followed by two hex
+ * digits (then the rest is copied verbatim). */
+static int uri_to_path(const char *uri, char *out, size_t size) {
     const char *p = uri ? uri : "";
     size_t n = 0;
-    if (strncmp(p, "file://", 7) == 0) p += 7;
+    int ok = 1;
+    if (strncmp(p, "file://localhost/", 17) == 0) p += 16;
+    else if (strncmp(p, "file://", 7) == 0) p += 7;
     else if (strncmp(p, "file:", 5) == 0) p += 5;
-    for (; *p && n + 1 < size; ++p) {
-        if (p[0] == '%' && p[1] == '2' && p[2] == '0') { out[n++] = ' '; p += 2; }
-        else out[n++] = *p;
+    for (; *p; ++p) {
+        int hi, lo;
+        if (n + 1 >= size) { ok = 0; break; }
+        if (p[0] == '%' && (hi = hex_value(p[1])) >= 0 && (lo = hex_value(p[2])) >= 0) {
+            out[n++] = (char)(hi * 16 + lo);
+            p += 2;
+        } else {
+            if (p[0] == '%') ok = 0;
+            out[n++] = *p;
+        }
     }
     out[n] = '\0';
+    return ok;
 }
 
 static int ensure_loaded(const char *resource_uri) {
@@ -304,14 +344,296 @@ static fmi2Status call_end(Shim *s, fmi2Status status) {
     return (s->worst > status && status != fmi2Pending) ? s->worst : status;
 }
 
+/* ---- registry of live handles (instances and states) ---- */
+enum { KIND_INSTANCE = 1, KIND_STATE = 2 };
+typedef struct {
+    uintptr_t id;
+    int kind;
+    void *ptr;    /* Shim* or the inner library's state */
+    Shim *owner;  /* the instance a state was made by */
+} Handle;
+static pthread_mutex_t registry_lock = PTHREAD_MUTEX_INITIALIZER;
+static Handle *registry = NULL;
+static size_t n_registry = 0, cap_registry = 0;
+static uintptr_t next_id = 0;
+
+/* A new id: never 0, never reused in this process, distinct between shim copies. */
+static void *register_handle(int kind, void *ptr, Shim *owner) {
+    void *id = NULL;
+    pthread_mutex_lock(&registry_lock);
+    if (n_registry == cap_registry) {
+        size_t cap = cap_registry ? 2 * cap_registry : 64;
+        Handle *grown = realloc(registry, cap * sizeof *grown);
+        if (!grown) goto done;
+        registry = grown;
+        cap_registry = cap;
+    }
+    ++next_id;
+    registry[n_registry].id = ((uintptr_t)&next_id << 20) + (next_id << 1) + 1;
+    registry[n_registry].kind = kind;
+    registry[n_registry].ptr = ptr;
+    registry[n_registry].owner = owner;
+    id = (void *)registry[n_registry].id;
+    ++n_registry;
+done:
+    pthread_mutex_unlock(&registry_lock);
+    return id;
+}
+
+/* The live entry of `id` (copied into *out), or 0. */
+static int lookup_handle(void *id, int kind, Handle *out) {
+    size_t i;
+    int found = 0;
+    if (!id) return 0;
+    pthread_mutex_lock(&registry_lock);
+    for (i = 0; i < n_registry; ++i)
+        if (registry[i].id == (uintptr_t)id && registry[i].kind == kind) {
+            if (out) *out = registry[i];
+            found = 1;
+            break;
+        }
+    pthread_mutex_unlock(&registry_lock);
+    return found;
+}
+
+static void update_handle(void *id, void *ptr) {
+    size_t i;
+    pthread_mutex_lock(&registry_lock);
+    for (i = 0; i < n_registry; ++i)
+        if (registry[i].id == (uintptr_t)id) { registry[i].ptr = ptr; break; }
+    pthread_mutex_unlock(&registry_lock);
+}
+
+/* Remove `id`, or with id == NULL every state owned by `owner`. */
+static void unregister(void *id, Shim *owner) {
+    size_t i = 0;
+    pthread_mutex_lock(&registry_lock);
+    while (i < n_registry) {
+        if ((id && registry[i].id == (uintptr_t)id)
+            || (!id && registry[i].kind == KIND_STATE && registry[i].owner == owner))
+            registry[i] = registry[--n_registry];
+        else
+            ++i;
+    }
+    pthread_mutex_unlock(&registry_lock);
+}
+
+/* The live instance of a host handle, or NULL (then a message on stderr). */
+static Shim *instance_of(fmi2Component c, const char *function) {
+    Handle h;
+    if (c && lookup_handle(c, KIND_INSTANCE, &h)) return (Shim *)h.ptr;
+    fprintf(stderr, "gearfmu FMU: %s called with %s instance handle %p (freed, or not made by "
+            "fmi2Instantiate of this FMU); returning fmi2Error\n", function,
+            c ? "an unknown" : "a NULL", c);
+    return NULL;
+}
+
+static void log_error(Shim *s, const char *msg) {
+    if (s->worst < fmi2Error) s->worst = fmi2Error;
+    host_log(&s->host_cb, s->name, fmi2Error, "logStatusError", msg);
+}
+
+/* The inner state of a host state handle, or NULL after logging why. */
+static fmi2FMUstate inner_state(Shim *s, fmi2FMUstate st, const char *function) {
+    Handle h;
+    char msg[320];
+    if (st && lookup_handle(st, KIND_STATE, &h)) return h.ptr;
+    snprintf(msg, sizeof msg, "%s: FMU state handle %p is not a live state of this FMU (%s)",
+             function, st, st ? "freed already, or never returned by fmi2GetFMUstate / "
+             "fmi2DeSerializeFMUstate" : "NULL");
+    log_error(s, msg);
+    return NULL;
+}
+
+/* ---- the state frame of gearfmu.fmi.state_format (checked before the inner library) ---- */
+static uint32_t crc32_update(uint32_t crc, const unsigned char *p, size_t n) {
+    size_t i;
+    int k;
+    crc = ~crc;
+    for (i = 0; i < n; ++i) {
+        crc ^= p[i];
+        for (k = 0; k < 8; ++k) crc = (crc >> 1) ^ (0xEDB88320u & (0u - (crc & 1u)));
+    }
+    return ~crc;
+}
+
+static uint64_t le(const unsigned char *p, int n) {
+    uint64_t v = 0;
+    int i;
+    for (i = n - 1; i >= 0; --i) v = (v << 8) | p[i];
+    return v;
+}
+
+/* "" if `b` is a well-formed frame whose GUID (after the last ';' of the identity, if any)
+ * is `guid`, else the reason (written to why). */
+static int check_frame(const unsigned char *b, size_t size, const char *guid, char *why,
+                       size_t why_size) {
+    uint64_t n, m;
+    const unsigned char *ident, *semi = NULL;
+    size_t i, glen;
+    if (!b || size < 16) {
+        snprintf(why, why_size, "truncated: %zu bytes, shorter than the header", size);
+        return 0;
+    }
+    if (memcmp(b, "GEARFMUS", 8) != 0) {
+        snprintf(why, why_size, "not a gearfmu FMU state (wrong magic)");
+        return 0;
+    }
+    if (le(b + 8, 2) != 1) {
+        snprintf(why, why_size, "layout version %u; this FMU reads 1", (unsigned)le(b + 8, 2));
+        return 0;
+    }
+    n = le(b + 12, 4);
+    if (n > size || size - n < 28) {
+        snprintf(why, why_size, "truncated: %zu bytes, the header needs more", size);
+        return 0;
+    }
+    m = le(b + 16 + n, 8);
+    if (m != size - 16 - n - 12) {
+        snprintf(why, why_size, "truncated or extended: payload of %zu bytes, header says %llu",
+                 (size_t)(size - 16 - n - 12), (unsigned long long)m);
+        return 0;
+    }
+    if (crc32_update(crc32_update(0, b, 16 + n + 8), b + 16 + n + 12, m)
+        != (uint32_t)le(b + 16 + n + 8, 4)) {
+        snprintf(why, why_size, "checksum mismatch: the state was altered or damaged");
+        return 0;
+    }
+    ident = b + 16;
+    for (i = 0; i < n; ++i)
+        if (ident[i] == ';') semi = ident + i;
+    glen = guid ? strlen(guid) : 0;
+    if (semi && glen && (size_t)(ident + n - semi - 1) > 0
+        && ((size_t)(ident + n - semi - 1) != glen || memcmp(semi + 1, guid, glen) != 0)) {
+        snprintf(why, why_size, "foreign state: it belongs to the FMU %.*s, not to this FMU "
+                 "(GUID %s)", (int)n, (const char *)ident, guid);
+        return 0;
+    }
+    return 1;
+}
+
 /* ---- exported FMI 2.0 functions ---- */
 #define DEFINE_FORWARD(name, params, args) \
     EXPORT fmi2Status name params { \
-        Shim *s = (Shim *)c; \
-        if (!call_begin(s, #name)) return s ? fmi2Fatal : fmi2Error; \
+        Shim *s = instance_of(c, #name); \
+        if (!s) return fmi2Error; \
+        if (!call_begin(s, #name)) return fmi2Fatal; \
         return call_end(s, p_##name args); \
     }
 FORWARDED(DEFINE_FORWARD)
+
+/* A new inner state from `make` stored under *st (a fresh id, or the live id *st names:
+ * FMI lets the host pass an existing state to overwrite). */
+static fmi2Status store_state(Shim *s, fmi2FMUstate *st, fmi2FMUstate inner, fmi2Status status,
+                              fmi2FMUstate old_id) {
+    if (status > fmi2Warning || !inner) {
+        if (old_id) { unregister(old_id, NULL); *st = NULL; } /* its inner state is gone */
+        return call_end(s, status > fmi2Warning ? status : fmi2Error);
+    }
+    if (old_id) {
+        update_handle(old_id, inner);
+        *st = old_id;
+    } else {
+        *st = register_handle(KIND_STATE, inner, s);
+        if (!*st) {
+            log_error(s, "out of memory for the FMU state handle");
+            p_fmi2FreeFMUstate(s->inner, &inner);
+            return call_end(s, fmi2Error);
+        }
+    }
+    return call_end(s, status);
+}
+
+/* Before writing a new state into *st: if it names a live state, free its inner state and
+ * return its id to reuse; if it is NULL return NULL; otherwise log and set *bad. */
+static fmi2FMUstate reuse_state(Shim *s, fmi2FMUstate *st, const char *function, int *bad) {
+    fmi2FMUstate old;
+    *bad = 0;
+    if (!st) {
+        char msg[160];
+        snprintf(msg, sizeof msg, "%s: the FMUstate argument is NULL", function);
+        log_error(s, msg);
+        *bad = 1;
+        return NULL;
+    }
+    if (!*st) return NULL;
+    old = inner_state(s, *st, function);
+    if (!old) { *bad = 1; return NULL; }
+    p_fmi2FreeFMUstate(s->inner, &old);
+    return *st;
+}
+
+EXPORT fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *st) {
+    Shim *s = instance_of(c, "fmi2GetFMUstate");
+    fmi2FMUstate inner = NULL, old;
+    int bad;
+    if (!s) return fmi2Error;
+    if (!call_begin(s, "fmi2GetFMUstate")) return fmi2Fatal;
+    old = reuse_state(s, st, "fmi2GetFMUstate", &bad);
+    if (bad) return call_end(s, fmi2Error);
+    return store_state(s, st, inner, p_fmi2GetFMUstate(s->inner, &inner), old);
+}
+
+EXPORT fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte b[], size_t size,
+                                          fmi2FMUstate *st) {
+    Shim *s = instance_of(c, "fmi2DeSerializeFMUstate");
+    fmi2FMUstate inner = NULL, old;
+    char why[512], msg[700];
+    int bad;
+    if (!s) return fmi2Error;
+    if (!call_begin(s, "fmi2DeSerializeFMUstate")) return fmi2Fatal;
+    if (!check_frame((const unsigned char *)b, size, s->guid, why, sizeof why)) {
+        snprintf(msg, sizeof msg, "fmi2DeSerializeFMUstate: state of %zu bytes refused: %s; the "
+                 "instance is unchanged", size, why);
+        log_error(s, msg);
+        return call_end(s, fmi2Error);
+    }
+    old = reuse_state(s, st, "fmi2DeSerializeFMUstate", &bad);
+    if (bad) return call_end(s, fmi2Error);
+    return store_state(s, st, inner, p_fmi2DeSerializeFMUstate(s->inner, b, size, &inner), old);
+}
+
+EXPORT fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate st) {
+    Shim *s = instance_of(c, "fmi2SetFMUstate");
+    fmi2FMUstate inner;
+    if (!s) return fmi2Error;
+    if (!call_begin(s, "fmi2SetFMUstate")) return fmi2Fatal;
+    if (!(inner = inner_state(s, st, "fmi2SetFMUstate"))) return call_end(s, fmi2Error);
+    return call_end(s, p_fmi2SetFMUstate(s->inner, inner));
+}
+
+EXPORT fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *st) {
+    Shim *s = instance_of(c, "fmi2FreeFMUstate");
+    fmi2FMUstate inner;
+    fmi2Status status;
+    if (!s) return fmi2Error;
+    if (!call_begin(s, "fmi2FreeFMUstate")) return fmi2Fatal;
+    if (!st || !*st) return call_end(s, fmi2OK); /* freeing nothing is allowed */
+    if (!(inner = inner_state(s, *st, "fmi2FreeFMUstate"))) return call_end(s, fmi2Error);
+    unregister(*st, NULL);
+    status = p_fmi2FreeFMUstate(s->inner, &inner);
+    *st = NULL;
+    return call_end(s, status);
+}
+
+EXPORT fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate st, size_t *size) {
+    Shim *s = instance_of(c, "fmi2SerializedFMUstateSize");
+    fmi2FMUstate inner;
+    if (!s) return fmi2Error;
+    if (!call_begin(s, "fmi2SerializedFMUstateSize")) return fmi2Fatal;
+    if (!(inner = inner_state(s, st, "fmi2SerializedFMUstateSize"))) return call_end(s, fmi2Error);
+    return call_end(s, p_fmi2SerializedFMUstateSize(s->inner, inner, size));
+}
+
+EXPORT fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate st, fmi2Byte b[],
+                                        size_t size) {
+    Shim *s = instance_of(c, "fmi2SerializeFMUstate");
+    fmi2FMUstate inner;
+    if (!s) return fmi2Error;
+    if (!call_begin(s, "fmi2SerializeFMUstate")) return fmi2Fatal;
+    if (!(inner = inner_state(s, st, "fmi2SerializeFMUstate"))) return call_end(s, fmi2Error);
+    return call_end(s, p_fmi2SerializeFMUstate(s->inner, inner, b, size));
+}
 
 EXPORT const char *fmi2GetTypesPlatform(void) { return "default"; }
 EXPORT const char *fmi2GetVersion(void) { return "2.0"; }
@@ -320,13 +642,37 @@ EXPORT fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String 
                                      fmi2String resources, const fmi2CallbackFunctions *functions,
                                      fmi2Boolean visible, fmi2Boolean loggingOn) {
     Shim *s;
+    static char path[8192], uri[8200], check[8300], msg[8400];
+    static pthread_mutex_t inst_lock = PTHREAD_MUTEX_INITIALIZER;
+    FILE *f;
     if (!ensure_loaded(resources)) {
         host_log(functions, name, fmi2Fatal, "logStatusFatal", load_error);
         return NULL;
     }
+    pthread_mutex_lock(&inst_lock);
+    if (!uri_to_path(resources, path, sizeof path)) {
+        snprintf(msg, sizeof msg, "fmi2Instantiate: resource location %s is not a valid "
+                 "file URI (too long, or a '%%' not followed by two hex digits)",
+                 resources ? resources : "(NULL)");
+        pthread_mutex_unlock(&inst_lock);
+        host_log(functions, name, fmi2Error, "logStatusError", msg);
+        return NULL;
+    }
+    snprintf(check, sizeof check, "%s/slavemodule.txt", path);
+    if (!(f = fopen(check, "rb"))) {
+        snprintf(msg, sizeof msg, "fmi2Instantiate: resources folder %s (from the resource "
+                 "location %s) has no slavemodule.txt: not this FMU's extracted resources",
+                 path, resources ? resources : "(NULL)");
+        pthread_mutex_unlock(&inst_lock);
+        host_log(functions, name, fmi2Error, "logStatusError", msg);
+        return NULL;
+    }
+    fclose(f);
+    snprintf(uri, sizeof uri, "file://%s", path);
     s = calloc(1, sizeof *s);
-    if (!s) return NULL;
+    if (!s) { pthread_mutex_unlock(&inst_lock); return NULL; }
     if (functions) s->host_cb = *functions;
+    s->guid = strdup(guid ? guid : "");
     s->name = strdup(name ? name : "");
     s->logging_on = loggingOn;
     s->inner_cb.logger = shim_logger;
@@ -335,29 +681,36 @@ EXPORT fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String 
     s->inner_cb.stepFinished = NULL; /* not asynchronous */
     s->inner_cb.componentEnvironment = s;
     /* The inner library always logs to us; we filter (see the header comment). */
-    s->inner = p_fmi2Instantiate(name, type, guid, resources, &s->inner_cb, visible, fmi2True);
-    if (!s->inner) {
+    s->inner = p_fmi2Instantiate(name, type, guid, uri, &s->inner_cb, visible, fmi2True);
+    pthread_mutex_unlock(&inst_lock);
+    if (!s->inner || !(s->handle = register_handle(KIND_INSTANCE, s, NULL))) {
+        if (s->inner) p_fmi2FreeInstance(s->inner);
         free(s->name);
+        free(s->guid);
         free(s);
         return NULL;
     }
-    return s;
+    return s->handle;
 }
 
 EXPORT void fmi2FreeInstance(fmi2Component c) {
-    Shim *s = (Shim *)c;
+    Shim *s;
     size_t i;
-    if (!s) return;
+    if (!c) return;
+    if (!(s = instance_of(c, "fmi2FreeInstance"))) return;
+    unregister(c, NULL);
+    unregister(NULL, s); /* its states die with it (the inner library releases them) */
     if (!s->dead) p_fmi2FreeInstance(s->inner);
     for (i = 0; i < s->n_categories; ++i) free(s->categories[i]);
     free(s->categories);
     free(s->name);
+    free(s->guid);
     free(s);
 }
 
 EXPORT fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingOn, size_t n,
                                       const fmi2String categories[]) {
-    Shim *s = (Shim *)c;
+    Shim *s = instance_of(c, "fmi2SetDebugLogging");
     size_t i;
     if (!s) return fmi2Error;
     for (i = 0; i < s->n_categories; ++i) free(s->categories[i]);
