@@ -53,6 +53,19 @@ def oscillators(fmus, **b_extra):
                                                **b_extra))}
 
 
+def three_oscillators(fmus, **a_extra):
+    """a, b, c (instantiated in this order); `a_extra` goes to the FIRST one, so that a
+    failure is logged by an FMU other than the one instantiated last (issue 12: fmpy's
+    logger proxy routed every message to the last instance)."""
+    return {"a": (fmus["ToyOscillator"], dict(m=M1, k=K1, c=C1, kc=KC, x0=Z0[0], v0=Z0[1],
+                                               **a_extra)),
+            "b": (fmus["ToyOscillator"], dict(m=M2, k=K2, c=C2, kc=KC, x0=Z0[2], v0=Z0[3])),
+            "c": (fmus["ToyOscillator"], dict(m=M2, k=K2, c=C2, kc=KC, x0=Z0[2], v0=Z0[3]))}
+
+
+THREE = COUPLED + ["b.x -> c.x_in"]
+
+
 # ---------------------------------------------------------------------- accuracy
 @pytest.mark.parametrize("algorithm", ["jacobi", "gauss-seidel"])
 def test_coupling_error_against_exact_solution_is_first_order(fmus, algorithm):
@@ -232,35 +245,41 @@ def test_a_step_discarded_on_replay_is_reported_as_non_deterministic(fmus):
 
 
 def test_rejection_exhausted_names_fmu_time_and_log(fmus):
-    with System(oscillators(fmus, h_max=0.1), COUPLED,
+    with System(three_oscillators(fmus, h_max=0.1), THREE,
                 options=MasterOptions(step=0.5, max_rejections=1)) as s:
         with pytest.raises(StepRejectedError) as ei:
             s.step_to(1.0)
         e = ei.value
-        assert (e.component, e.function, e.status, e.time) == ("b", "fmi2DoStep", 2, 0.0)
+        assert (e.component, e.function, e.status, e.time) == ("a", "fmi2DoStep", 2, 0.0)
         assert (e.step, e.attempts) == (0.25, 2)
         assert any("0.25 s > h_max = 0.1 s" in m for m in e.log)
-        assert "FMU 'b'" in str(e) and "t = 0 s" in str(e) and "h_max" in str(e)
+        assert "FMU 'a'" in str(e) and "t = 0 s" in str(e) and "h_max" in str(e)
+        # the message is in a's own log, and in no other FMU's
+        assert any("h_max" in str(m) for m in s.components["a"].log)
+        assert not any("h_max" in str(m) for n in "bc" for m in s.components[n].log)
         # the system is back at the start of the step and can go on with a looser FMU
         assert s.time == 0.0 and s.get("a.x") == Z0[0]
-        s.set_value("b.h_max", 1.0)
+        s.set_value("a.h_max", 1.0)
         assert s.step_to(1.0) == 1.0
 
 
 def test_discard_without_rollback_and_error_status(fmus):
-    with System(oscillators(fmus, h_max=0.1), COUPLED,
+    with System(three_oscillators(fmus, h_max=0.1), THREE,
                 options=MasterOptions(step=0.5, max_rejections=0)) as s:
-        with pytest.raises(StepRejectedError, match="max_rejections = 0"):
+        with pytest.raises(StepRejectedError, match="max_rejections = 0") as ei:
             s.step()
+        assert ei.value.component == "a"
+        assert any("0.5 s > h_max = 0.1 s" in m for m in ei.value.log), ei.value.log
         with pytest.raises(CosimError, match="failed earlier"):
             s.step()
     # an exception inside a pythonfmu do_step comes back as fmi2Fatal (status 4)
-    with System(oscillators(fmus, fail_at=0.3), COUPLED, options=MasterOptions(step=0.1)) as s:
+    with System(three_oscillators(fmus, fail_at=0.3), THREE,
+                options=MasterOptions(step=0.1)) as s:
         with pytest.raises(FMUError) as ei:
             s.step_to(1.0)
     e = ei.value
     assert not isinstance(e, StepRejectedError)
-    assert (e.component, e.function, e.status) == ("b", "fmi2DoStep", 4)
+    assert (e.component, e.function, e.status) == ("a", "fmi2DoStep", 4)
     assert e.time == pytest.approx(0.3, abs=1e-15)
     assert any("fail_at reached" in m for m in e.log)
 

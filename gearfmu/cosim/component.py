@@ -13,10 +13,13 @@ writes straight into the vector the connections read from, with no Python lists 
 from __future__ import annotations
 
 import ctypes
+import itertools
 import logging
 import operator
 import os
+import threading
 import time as _time
+import weakref
 from collections import deque
 from ctypes import byref
 
@@ -38,6 +41,40 @@ _CTYPES = {
     "Integer": (ctypes.c_int, np.int32, "fmi2GetInteger", "fmi2SetInteger"),
     "Boolean": (ctypes.c_int, np.int32, "fmi2GetBoolean", "fmi2SetBoolean"),
 }
+
+
+# fmpy's logger proxy (fmpy.logging.addLoggerProxy) keeps ONE global Python logger: the one
+# of the callbacks it was given last. With a logger per instance every FMU's messages went to
+# the instance created last. So there is one logger for the process, and each instance gets
+# its own logger context: the componentEnvironment of its callbacks is a key of _CONTEXTS.
+_CONTEXTS: "weakref.WeakValueDictionary[int, Component]" = weakref.WeakValueDictionary()
+_KEYS = itertools.count(1)
+_CONTEXT_LOCK = threading.Lock()
+
+
+def _dispatch(env, instance, status, category, message):
+    try:
+        comp = _CONTEXTS.get(int(env or 0))
+        if comp is not None:
+            comp._logger(env, instance, status, category, message)
+        else:  # a message of an instance already collected: keep it in the Python log
+            text = message.decode("utf-8", "replace") if message else ""
+            name = instance.decode("utf-8", "replace") if instance else "?"
+            _log.log(_LEVEL.get(int(status), logging.INFO), "%s [%s] %s", name,
+                     STATUS_NAMES.get(int(status), status), text)
+    except Exception:  # noqa: BLE001 - never raise into C
+        pass
+
+
+_DISPATCH = None  # the ctypes callback, made on first use and kept for the process
+
+
+def _dispatcher():
+    global _DISPATCH
+    if _DISPATCH is None:
+        from fmpy.fmi2 import fmi2CallbackLoggerTYPE
+        _DISPATCH = fmi2CallbackLoggerTYPE(_dispatch)
+    return _DISPATCH
 
 
 def exchange_type(var) -> str:
@@ -152,8 +189,7 @@ class Component:
         """Load the library, instantiate, ``setupExperiment`` and apply the parameters."""
         from fmpy import calloc, free
         from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE,
-                               fmi2CallbackFreeMemoryTYPE, fmi2CallbackFunctions,
-                               fmi2CallbackLoggerTYPE)
+                               fmi2CallbackFreeMemoryTYPE, fmi2CallbackFunctions)
 
         info = self.info
         try:
@@ -162,7 +198,11 @@ class Component:
         except Exception as e:  # noqa: BLE001 - fmpy raises bare Exception
             raise self.error("load library", None, t0, str(e)) from e
         cb = fmi2CallbackFunctions()
-        cb.logger = fmi2CallbackLoggerTYPE(self._logger)
+        with _CONTEXT_LOCK:
+            self._context = next(_KEYS)
+            _CONTEXTS[self._context] = self
+        cb.logger = _dispatcher()
+        cb.componentEnvironment = self._context
         cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
         cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
         try:
