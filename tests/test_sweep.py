@@ -164,8 +164,10 @@ def test_failures_recorded_branch_continues(cluster, tmp_path):
     vals = (3.0, 3.1, 3.2, 3.3, 3.4)
     log = str(tmp_path / "calls.txt")
     point = Logistic(n=50, log=log, fail_at=(3.2, 3.3))
+    # the caller's fingerprint stands for the point function: the "fixed" one below is the
+    # same setup without the injected failures
     res = run_sweep(point, vals, out_dir=tmp_path / "s", scheduler=cluster.scheduler_address, initial_state=0.3,
-                    progress=False)
+                    progress=False, fingerprint="logistic")
     assert res.complete and res.n_failed == 4 and len(_calls(log)) == 10
     for branch in ("up", "down"):
         recs = res.branch(branch)
@@ -185,11 +187,11 @@ def test_failures_recorded_branch_continues(cluster, tmp_path):
     # resume: nothing to do; retry_failed: recompute from the first failure of each branch
     os.remove(log)
     again = run_sweep(point, vals, out_dir=tmp_path / "s", scheduler="synchronous", initial_state=0.3,
-                      progress=False)
+                      progress=False, fingerprint="logistic")
     assert again.n_computed == 0 and again.n_reused == 10 and _calls(log) == []
     fixed = Logistic(n=50, log=log)
     retry = run_sweep(fixed, vals, out_dir=tmp_path / "s", scheduler="synchronous", initial_state=0.3,
-                      retry_failed=True, progress=False)
+                      retry_failed=True, progress=False, fingerprint="logistic")
     # up runs 3.0, 3.1 | 3.2 (failed) ...; down runs 3.4 | 3.3 (failed) ...
     assert retry.n_failed == 0 and sorted(_calls(log)) == [3.0, 3.1, 3.2, 3.2, 3.3, 3.3, 3.4]
     assert retry.n_reused == 3
@@ -327,8 +329,15 @@ def test_cluster_sweep_equals_serial_sweep(cluster, tmp_path):
     ser = run_sweep(point, vals, out_dir=tmp_path / "ser", parameter="Omega1",
                     scheduler="synchronous", progress=False)
     key = lambda r: (r.branch, r.value)
-    for a, b in zip(sorted(par.records, key=key), sorted(ser.records, key=key)):
+    # 3 values on 2 branches: 6 points in each run, all computed and all ok (a failed point
+    # has points None, and np.array_equal(None, None) is True: check the status first)
+    for res in (par, ser):
+        assert res.complete and len(res.records) == 6 and res.n_computed == 6
+        assert [r.status for r in res.records] == ["ok"] * 6, [r.error for r in res.records]
+        assert sorted(map(key, res.records)) == sorted((b, v) for b in ("up", "down") for v in vals)
+    for a, b in zip(sorted(par.records, key=key), sorted(ser.records, key=key), strict=True):
         assert key(a) == key(b) and a.label == b.label
+        assert a.points is not None and a.points.shape == (40, 4)
         assert np.array_equal(a.points, b.points)
 
 

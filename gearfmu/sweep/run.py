@@ -7,12 +7,13 @@ import logging
 import os
 import sys
 import uuid
+import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable, Mapping, Sequence
 import numpy as np
 from gearfmu.sweep.spec import DIRECTIONS, Sweep, SweepError
-from gearfmu.sweep.store import PointRecord, PointStore, _json_scalar
+from gearfmu.sweep.store import PointRecord, PointStore, _json_scalar, describe, fingerprint
 from gearfmu.sweep.tasks import _execute_chain
 from gearfmu.sweep.cluster import _executor
 
@@ -20,16 +21,34 @@ from gearfmu.sweep.cluster import _executor
 # ------------------------------------------------------------------------------------------
 # planning and running
 # ------------------------------------------------------------------------------------------
+def sweep_fingerprint(sweep: Sweep) -> dict:
+    """The fingerprint of everything that determines a sweep's points (see
+    :mod:`gearfmu.sweep.store`): the gearfmu version, the values, directions, continuation,
+    failure policy, classification options and initial state, and either the caller's
+    ``Sweep.fingerprint`` (which then stands for the point function: a scenario describes its
+    system) or, without one, the point function itself (dataclass fields, code hash)."""
+    from gearfmu import __version__
+    setup = ({"setup": sweep.fingerprint} if sweep.fingerprint is not None
+             else {"point": describe(sweep.point)})
+    return fingerprint({"gearfmu": __version__, **setup,
+                        "values": list(sweep.values), "directions": list(sweep.directions),
+                        "continuation": sweep.continuation, "on_failure": sweep.on_failure,
+                        "classify_options": dict(sweep.classify_options),
+                        "initial_state": describe(sweep.initial_state)})
+
+
 class _Plan:
     """Per sweep: stored points, the chains still to run, the records gathered."""
 
     def __init__(self, sweep: Sweep, resume: bool, retry_failed: bool):
         self.sweep = sweep
-        self.store = PointStore(sweep.out_dir)
+        self.store = PointStore(sweep.out_dir, sweep_fingerprint(sweep))
         sweep.out_dir.mkdir(parents=True, exist_ok=True)
         if not resume:
             self.store.clear()
         stored = self.store.load_all() if resume else {}
+        self.rejected = list(self.store.rejected)
+        self.store.write_fingerprint()
         self.branches = sweep.branches()
         self.records: dict[tuple[str, int], PointRecord] = {}
         self.pending: dict[str, list[tuple[int, float]]] = {}
@@ -42,7 +61,8 @@ class _Plan:
             todo = []
             for k, (i, v) in enumerate(chain):
                 rec = stored.get((name, i, v))
-                usable = rec is not None and not (retry_failed and not rec.ok)
+                usable = rec is not None and not (retry_failed and not rec.ok) and (
+                    rec.state_stored or not sweep.continuation)
                 if usable and (not sweep.continuation or not todo):
                     self.records[(name, i)] = rec
                     self.n_reused += 1
@@ -145,6 +165,9 @@ class SweepResult:
         Every point of every branch is finished.
     table_path, points_path, figure_path : Path or None
         ``sweep.csv``, ``poincare.csv``, ``bifurcation.png``.
+    rejected : list of (Path, str)
+        Stored point files that did not parse (their points were recomputed), with the
+        reason.
     """
 
     out_dir: Path
@@ -156,6 +179,7 @@ class SweepResult:
     table_path: Path | None = None
     points_path: Path | None = None
     figure_path: Path | None = None
+    rejected: list = dataclasses.field(default_factory=list)
 
     @property
     def n_failed(self) -> int:
@@ -197,9 +221,12 @@ def _write_csv(path: Path, rows: list[dict], header: list[str]) -> None:
     w = csv.DictWriter(buf, fieldnames=header, lineterminator="\n")
     w.writeheader()
     w.writerows(rows)
-    tmp = path.with_name(f".tmp-{path.name}")
-    tmp.write_text(buf.getvalue())
-    os.replace(tmp, path)
+    _write_text(path, buf.getvalue())
+
+
+def _write_text(path: Path, text: str) -> None:
+    from gearfmu.atomicio import write_text
+    write_text(path, text)
 
 
 def _write_outputs(plan: _Plan, n_computed: int, complete: bool) -> SweepResult:
@@ -222,9 +249,7 @@ def _write_outputs(plan: _Plan, n_computed: int, complete: bool) -> SweepResult:
             cells = [repr(x) for x in p] + [""] * (dmax - len(p))
             lines.append(head + str(k) + ("," + ",".join(cells) if dmax else ""))
     ppath = out / "poincare.csv"
-    tmp = ppath.with_name(f".tmp-{ppath.name}")
-    tmp.write_text("\n".join(lines) + "\n")
-    os.replace(tmp, ppath)
+    _write_text(ppath, "\n".join(lines) + "\n")
     fig_path = out / "bifurcation.png"
     try:
         from gearfmu.postprocess import plot_bifurcation
@@ -243,9 +268,13 @@ def _write_outputs(plan: _Plan, n_computed: int, complete: bool) -> SweepResult:
     manifest = {"parameter": sw.parameter, "values": list(sw.values), "directions": list(sw.directions),
                 "continuation": sw.continuation, "on_failure": sw.on_failure,
                 "classify_options": {k: _json_scalar(v) for k, v in sw.classify_options.items()},
-                "complete": complete, "n_points": len(recs), "n_failed": sum(not r.ok for r in recs)}
-    (out / "sweep.json").write_text(json.dumps(manifest, indent=2))
-    return SweepResult(out, sw.parameter, recs, n_computed, plan.n_reused, complete, table, ppath, fig_path)
+                "complete": complete, "n_points": len(recs), "n_failed": sum(not r.ok for r in recs),
+                "fingerprint": plan.store.fingerprint["hash"],
+                "rejected_point_files": [{"file": p.name, "reason": why}
+                                         for p, why in plan.rejected]}
+    _write_text(out / "sweep.json", json.dumps(manifest, indent=2))
+    return SweepResult(out, sw.parameter, recs, n_computed, plan.n_reused, complete, table, ppath,
+                       fig_path, list(plan.rejected))
 
 
 def run_sweeps(sweeps: Sequence[Sweep], *, scheduler=None, resume: bool = True, retry_failed: bool = False,
@@ -261,7 +290,8 @@ def run_sweeps(sweeps: Sequence[Sweep], *, scheduler=None, resume: bool = True, 
     scheduler : None, "synchronous", str, distributed.Client or cluster
         None: a local cluster of 2 worker processes, closed afterwards.
     resume : bool
-        Reuse stored points (False: clear the store first).
+        Reuse stored points of the same fingerprint (False: clear the store first); stored
+        points of another fingerprint raise :class:`gearfmu.sweep.store.FingerprintError`.
     retry_failed : bool
         Recompute stored failed points (and, with continuation, their successors).
     progress : bool
@@ -372,7 +402,8 @@ def run_sweep(point: Callable, values, *, out_dir, directions=DIRECTIONS, initia
               classify_options: Mapping | None = None, coordinate: int = 0,
               coordinate_label: str | None = None, scheduler=None,
               resume: bool = True, retry_failed: bool = False, progress: bool = True,
-              cluster_options: Mapping | None = None, task_seconds: float = 1.0) -> SweepResult:
+              cluster_options: Mapping | None = None, task_seconds: float = 1.0,
+              fingerprint=None) -> SweepResult:
     """Sweep a parameter with continuation and build its bifurcation diagram.
 
     Parameters
@@ -404,6 +435,10 @@ def run_sweep(point: Callable, values, *, out_dir, directions=DIRECTIONS, initia
         Its axis label.
     scheduler : None, "synchronous", str, distributed.Client or cluster
         See :func:`run_sweeps`.
+    fingerprint : JSON-able, optional
+        What else determines the points (:attr:`Sweep.fingerprint`): stored points of
+        another fingerprint are refused (:class:`gearfmu.sweep.store.FingerprintError`)
+        unless ``resume=False``.
     resume, retry_failed, progress, cluster_options, task_seconds :
         See :func:`run_sweeps`.
 
@@ -430,7 +465,7 @@ def run_sweep(point: Callable, values, *, out_dir, directions=DIRECTIONS, initia
     """
     sw = Sweep(point, values, Path(out_dir), initial_state, directions, continuation, on_failure,
                parameter, dict(classify_options or {}), coordinate,
-               coordinate_label=coordinate_label)
+               coordinate_label=coordinate_label, fingerprint=fingerprint)
     return run_sweeps([sw], scheduler=scheduler, resume=resume, retry_failed=retry_failed,
                       progress=progress, cluster_options=cluster_options,
                       task_seconds=task_seconds)[0]

@@ -112,6 +112,9 @@ class Sweep:
     coordinate: int = 0
     name: str = ""
     coordinate_label: str | None = None
+    #: what else determines the points (e.g. a scenario's system, parameters, run and
+    #: sweep settings, FMU GUIDs), JSON-able; part of the store's fingerprint
+    fingerprint: Any = None
 
     def __post_init__(self):
         object.__setattr__(self, "values", sweep_values(self.values))
