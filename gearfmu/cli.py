@@ -17,10 +17,24 @@ co-simulation scenario needs and cannot find are built into ``./fmus`` (or ``--f
 ``gearfmu train-modes [SCENARIO]``  reduced vs complete natural frequencies (paper Table 1)
 ``gearfmu reproduce [--out DIR] [--only NAME ...] [--quick]``  every figure and table of the study
 
+``gearfmu run`` flags: ``--out DIR``; ``--overwrite`` (an output folder holding files of
+another run, or of this scenario before a change, is refused unless this is given; it
+removes them, in a folder that holds only files gearfmu writes); ``--fresh`` (recompute the
+sweep's points, discarding the stored ones; implies ``--overwrite``); ``--retry-failed``
+(recompute the stored failed points of the sweep); ``--scheduler ADDRESS`` (checked before
+any work, 5 s timeout).
+
 Every command ends the process through :func:`gearfmu.fmi.process.run_and_exit`, so a
 process that loaded pythonfmu FMUs exits with its own status (no interpreter-exit abort).
-Errors the user can fix (scenario, parameter, FMU errors) are printed as one message and
-give status 2; failures of a run give status 1.
+Exit statuses:
+
+* 0: done.
+* 1: a run failed (co-simulation or FMU error; a sweep with failed points, or incomplete);
+  what was computed is written (``summary.json``: ``"complete": false`` and the reason).
+* 2: an error the user can fix, before any work: scenario file, key, value or parameter
+  rule; an output location that is a file, not writable, or holds another run's files; a
+  bad or unreachable scheduler address. One line on stderr naming the input.
+* 130: interrupted (Ctrl-C); what was computed is written; a sweep resumes on a rerun.
 """
 from __future__ import annotations
 
@@ -46,6 +60,12 @@ def _parser():
     r.add_argument("--no-progress", action="store_true", help="no progress display")
     r.add_argument("--scheduler", default=None, help="dask scheduler address for a [sweep] "
                    "(default: a local cluster of 2 workers)")
+    r.add_argument("--overwrite", action="store_true", help="remove the files of another run "
+                   "from the output folder (default: refuse to mix)")
+    r.add_argument("--fresh", action="store_true", help="recompute the sweep's points "
+                   "(discard stored ones; implies --overwrite)")
+    r.add_argument("--retry-failed", action="store_true", help="recompute the sweep's "
+                   "stored failed points")
     d = sub.add_parser("demo", help="build the FMUs if needed and run scenarios/nominal.toml")
     d.add_argument("--out", default=None, help="output directory (default results/nominal/)")
     s = sub.add_parser("export-ssp", help="write the scenario's system as an SSP 1.0 archive")
@@ -113,29 +133,89 @@ def _scenarios() -> int:
     return 0
 
 
-def _run(scenario, out, fmu_dir, progress, scheduler) -> int:
+def check_scheduler(address: str, timeout: float = 5.0) -> None:
+    """Connect to a dask scheduler once (`timeout` seconds) before any work.
+
+    Raises
+    ------
+    gearfmu.sweep.SweepError
+        One line: the address and why it cannot be used.
+    """
+    from gearfmu.sweep import SweepError
+    try:
+        from distributed.comm import parse_address
+        parse_address(address, strict=False)
+    except Exception as e:  # noqa: BLE001 - distributed raises ValueError/TypeError
+        raise SweepError(f"--scheduler {address!r}: not a scheduler address ({e}); e.g. "
+                         "tcp://host:8786") from None
+    try:
+        from distributed import Client
+        with Client(address, timeout=f"{timeout}s", set_as_default=False):
+            pass
+    except Exception as e:  # noqa: BLE001 - OSError, TimeoutError, ValueError, ...
+        why = str(e).splitlines()[0] if str(e) else type(e).__name__
+        raise SweepError(f"--scheduler {address!r}: no dask scheduler reachable within "
+                         f"{timeout:g} s ({type(e).__name__}: {why})") from None
+
+
+def _scenario_name(path: Path) -> str:
+    import tomllib
+    try:
+        name = tomllib.loads(path.read_text(encoding="utf-8")).get("name")
+    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError):
+        name = None
+    return name if isinstance(name, str) and name else path.stem
+
+
+def _run(scenario, out, fmu_dir, progress, scheduler, *, overwrite=False, fresh=False,
+         retry_failed=False) -> int:
+    from gearfmu.atomicio import check_output_dir
     from gearfmu.scenario import direct
     from gearfmu.scenario.catalog import resolve_scenario
-    from gearfmu.scenario.core import run_scenario
+    from gearfmu.scenario.core import prepare_output, run_scenario
     from gearfmu.scenario.analyses import scenario_analyses
     path = resolve_scenario(scenario)
+    # the output location first: a file or an unwritable folder fails before any work
+    out = Path(out) if out else Path("results") / _scenario_name(path)
+    check_output_dir(out)
     if _is_paper_scenario(path):
         from gearfmu.report import reproduce_command
-        return reproduce_command(out or f"results/{path.stem}", [path.stem],
-                                 scenario_dir=path.parent)
+        return reproduce_command(out, [path.stem], scenario_dir=path.parent)
     direct.install()
     sc = _load_building(path, fmu_dir)
-    out = Path(out) if out else Path("results") / sc.name
-    run_scenario(sc, out, progress=progress, analyses=scenario_analyses(sc))
-    print(f"wrote {out}/: " + ", ".join(sorted(p.name for p in out.iterdir() if p.is_file())))
+    prepare_output(out, sc, overwrite=overwrite or fresh)
+    if scheduler is not None and sc.sweep is not None:
+        check_scheduler(scheduler)
+    try:
+        res = run_scenario(sc, out, progress=progress, analyses=scenario_analyses(sc),
+                           overwrite=overwrite or fresh)
+    except BaseException as e:
+        files = getattr(e, "partial_files", None)
+        if files:
+            print(f"wrote {out}/ (incomplete): " + ", ".join(p.name for p in files),
+                  file=sys.stderr)
+        raise
+    print(f"wrote {out}/: " + ", ".join(p.name for p in res.files))
     if sc.sweep is not None:
         from gearfmu.scenario.sweep import run_scenario_sweep
-        res = run_scenario_sweep(sc, out / "sweep", scheduler=scheduler, progress=progress,
-                                 fmu_dir=fmu_dir)
+        try:
+            res = run_scenario_sweep(sc, out / "sweep", scheduler=scheduler, progress=progress,
+                                     fmu_dir=fmu_dir, resume=not fresh,
+                                     retry_failed=retry_failed)
+        except KeyboardInterrupt:
+            print(f"gearfmu run: sweep interrupted: rerun to resume (finished points are in "
+                  f"{out / 'sweep' / 'points'}/)", file=sys.stderr)
+            raise
+        for p, why in res.rejected:
+            print(f"gearfmu run: {why}; recomputed", file=sys.stderr)
         print(f"sweep of {sc.sweep.parameter}: {len(res.records)} points "
               f"({res.n_computed} computed, {res.n_reused} reused, {res.n_failed} failed); "
               f"wrote {out / 'sweep'}/")
-        return 0 if res.complete else 1
+        if res.n_failed:
+            print(f"gearfmu run: {res.n_failed} sweep point(s) failed (reasons in "
+                  f"{out / 'sweep' / 'sweep.csv'}); rerun with --retry-failed to retry them",
+                  file=sys.stderr)
+        return 0 if res.complete and not res.n_failed else 1
     return 0
 
 
@@ -149,12 +229,17 @@ def _is_paper_scenario(path: Path) -> bool:
 
 def main(argv=None) -> int:
     a = _parser().parse_args(argv)
+    from gearfmu.atomicio import OutputError
     from gearfmu.cosim.errors import CosimError
     from gearfmu.errors import GearfmuError, ParameterError
     from gearfmu.scenario.core import ScenarioError
+    from gearfmu.sweep import SweepError
+    from gearfmu.sweep.store import FingerprintError
     try:
         if a.cmd == "build":
+            from gearfmu.atomicio import check_output_dir
             from gearfmu.fmi.build import build_all
+            check_output_dir(a.out, "build output folder")
             for path in build_all(a.out):
                 print(f"built {path}")
             return 0
@@ -168,10 +253,12 @@ def main(argv=None) -> int:
                     print(f"built {path}")
             return _run(DEFAULT_SCENARIO, a.out, "fmus", True, None)
         if a.cmd == "run":
-            return _run(a.scenario, a.out, a.fmu_dir, not a.no_progress, a.scheduler)
+            return _run(a.scenario, a.out, a.fmu_dir, not a.no_progress, a.scheduler,
+                        overwrite=a.overwrite, fresh=a.fresh, retry_failed=a.retry_failed)
         if a.cmd == "export-ssp":
             from gearfmu.scenario.catalog import resolve_scenario
-            from gearfmu.scenario.core import export_ssp
+            from gearfmu.scenario.core import check_ssp_output, export_ssp
+            check_ssp_output(a.output)  # before building any FMU
             export_ssp(_load_building(resolve_scenario(a.scenario), a.fmu_dir), a.output)
             print(f"wrote {a.output}")
             return 0
@@ -191,11 +278,18 @@ def main(argv=None) -> int:
         if a.cmd == "train-modes":
             from gearfmu.commands import train_modes_command
             return train_modes_command(a.scenario, a.out)
-    except (ScenarioError, ParameterError, FileNotFoundError) as e:
+    except (ScenarioError, ParameterError, FileNotFoundError, OutputError, FingerprintError) as e:
         print(f"gearfmu {a.cmd}: {e}", file=sys.stderr)
         return 2
+    except SweepError as e:
+        print(f"gearfmu {a.cmd}: {e}", file=sys.stderr)
+        return 2 if str(e).startswith("--scheduler") else 1
     except (CosimError, GearfmuError) as e:
         print(f"gearfmu {a.cmd}: {e}", file=sys.stderr)
+        return 1
+    except OSError as e:  # e.g. a full disk while writing results: one line, not a traceback
+        where = f"{e.filename}: " if e.filename else ""
+        print(f"gearfmu {a.cmd}: {where}{e.strerror or e}", file=sys.stderr)
         return 1
     return 2
 

@@ -50,7 +50,8 @@ def _json(path, obj):
         if isinstance(o, np.ndarray):
             return o.tolist()
         raise TypeError(type(o))
-    path.write_text(json.dumps(obj, indent=2, default=conv, allow_nan=True).replace("NaN", "null"))
+    from gearfmu.atomicio import write_text
+    write_text(path, json.dumps(obj, indent=2, default=conv, allow_nan=True).replace("NaN", "null"))
 
 
 def campbell_command(scenario=None, out_dir="results/campbell", *, Omega1_range=None,

@@ -141,8 +141,8 @@ class Branch:
                     vals.append(v if isinstance(v, str) else
                                 (str(v) if isinstance(v, (int, np.integer)) else f"{v:.10g}"))
                 lines.append(",".join(vals))
-        with open(path, "w") as fh:
-            fh.write("\n".join(lines) + "\n")
+        from gearfmu.atomicio import write_text
+        write_text(path, "\n".join(lines) + "\n")
 
     def summary(self) -> dict:
         """Located bifurcations (all branches) and branch statistics, JSON-ready."""

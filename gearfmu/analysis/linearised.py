@@ -327,8 +327,10 @@ class CampbellResult:
 
     def to_csv(self, path) -> None:
         cols = self.columns()
-        np.savetxt(path, np.column_stack(list(cols.values())), delimiter=",",
-                   header=",".join(cols), comments="", fmt="%.12g")
+        from gearfmu.atomicio import atomic_open
+        with atomic_open(path, "w") as fh:
+            np.savetxt(fh, np.column_stack(list(cols.values())), delimiter=",",
+                       header=",".join(cols), comments="", fmt="%.12g")
 
 
 def _pad(rows, k):

@@ -43,7 +43,8 @@ def plot_campbell(res, path, *, decoupled=None, onset=None, title=""):
     ax.legend(fontsize=8, markerscale=3)
     ax.grid(alpha=0.3, which="both")
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
+    from gearfmu.atomicio import save_figure
+    save_figure(fig, path, dpi=120)
     plt.close(fig)
 
 
@@ -64,7 +65,8 @@ def plot_damping(res, path, *, onset=None, title=""):
     ax.legend(fontsize=8, markerscale=3)
     ax.grid(alpha=0.3)
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
+    from gearfmu.atomicio import save_figure
+    save_figure(fig, path, dpi=120)
     plt.close(fig)
 
 
@@ -122,5 +124,6 @@ def plot_response(branch, path, *, linear=None, title="", keys=("U1_amp", "V1_am
     axes[0].set_title(title or "frequency response of the five-DOF gear pair (eq. 18)")
     axes[-1].set_xlabel("Omega1 = omega1 / omega0")
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
+    from gearfmu.atomicio import save_figure
+    save_figure(fig, path, dpi=120)
     plt.close(fig)

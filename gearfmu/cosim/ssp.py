@@ -216,12 +216,16 @@ def _write(path: Path, system: System, name: str, options, validate: bool) -> Pa
         _validate(ssv_bytes, "SystemStructureParameterValues.xsd", ssv_name)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(path.name + ".part")
-    with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as zf:
-        zf.writestr("SystemStructure.ssd", ssd_bytes)
-        zf.writestr(ssv_name, ssv_bytes)
-        for src, arc in sources.items():
-            zf.write(src, arc)
-    os.replace(tmp, path)
+    try:
+        with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as zf:
+            zf.writestr("SystemStructure.ssd", ssd_bytes)
+            zf.writestr(ssv_name, ssv_bytes)
+            for src, arc in sources.items():
+                zf.write(src, arc)
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)  # no .part left behind
+        raise
     return path
 
 

@@ -24,7 +24,8 @@ def _figure(ax, figsize):
 def _save(fig, path):
     if path is not None:
         os.makedirs(os.path.dirname(os.path.abspath(os.fspath(path))), exist_ok=True)
-        fig.savefig(os.fspath(path), dpi=120)
+        from gearfmu.atomicio import save_figure
+        save_figure(fig, path, dpi=120)
     return fig
 
 

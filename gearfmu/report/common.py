@@ -101,7 +101,8 @@ def _figure(nrows=1, ncols=1, size=(7.5, 4.0), **kw):
 
 def _save(fig, out_dir: Path, name: str) -> str:
     fn = f"{name}.png"
-    fig.savefig(out_dir / fn, dpi=110)
+    from gearfmu.atomicio import save_figure
+    save_figure(fig, out_dir / fn, dpi=110)
     return fn
 
 

@@ -122,7 +122,8 @@ def reproduce(out="docs/report", only=None, quick: bool = False, *, scenario_dir
     ordered = {n: results[n] for n, _ in loaded if n in results}
     wall = time.perf_counter() - t0
     path = out / "report.md"
-    path.write_text(_report(ordered, wall, cmd, quick, scheduler, secs.get("", 0.0)))
+    from gearfmu.atomicio import write_text
+    write_text(path, _report(ordered, wall, cmd, quick, scheduler, secs.get("", 0.0)))
     _say(f"wrote {path} and {sum(len(r.figures) for r in ordered.values())} figures "
          f"({wall:.0f} s; {len([r for r in ordered.values() if r.status == 'FAILED'])} failed)",
          progress)

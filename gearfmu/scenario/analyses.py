@@ -74,7 +74,8 @@ def _spectrum(result, out_dir, ctx):
     spec = R.spectrum(t, _col(result, pre, "u1") / P.clearance + 1j * _col(result, pre, "v1") / P.clearance)
     fig = R.plot_spectrum(spec, f_spin=float(np.mean(om)) / (2 * math.pi), label="U1 + i V1")
     fig.axes[0].set_xlim(-3.0, 3.0)          # sub- and super-synchronous range; mesh lines lie at +-n1
-    fig.savefig(out_dir / "spectrum.png", dpi=120)
+    from gearfmu.atomicio import save_figure
+    save_figure(fig, out_dir / "spectrum.png", dpi=120)
     import matplotlib.pyplot as plt
     plt.close(fig)
     return {"spectrum": {"whirl_ratio": float(w.ratio), "f_whirl_Hz": float(w.f_whirl),
@@ -105,8 +106,10 @@ def _poincare(result, out_dir, ctx):
         sec = R.stroboscopic_samples(t, X, T, t0=k0 * T, names=names)
         how = "stroboscopic at t = k T_M (recorded samples on the section, exact)"
     pts = sec.points(["u1", "v1"], scale=P.clearance)
-    np.savetxt(out_dir / "poincare.csv", np.column_stack([sec.t, sec.x]), delimiter=",",
-               header=",".join(["time"] + [pre + n for n in names]), comments="")
+    from gearfmu.atomicio import atomic_open
+    with atomic_open(out_dir / "poincare.csv", "w") as fh:
+        np.savetxt(fh, np.column_stack([sec.t, sec.x]), delimiter=",",
+                   header=",".join(["time"] + [pre + n for n in names]), comments="")
     cls = R.classify(sec.points([n for n in names if n != "w"], scale=P.clearance))
     R.plot_section(pts, labels=("U1 = u1/Cr", "V1 = v1/Cr"), path=out_dir / "poincare.png",
                    title=f"Poincare section: {cls.kind}" + (f", period {cls.period}" if cls.period else ""))

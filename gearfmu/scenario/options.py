@@ -144,6 +144,9 @@ def load_scenario(path, command: str | None = None) -> Scenario:
         data = tomllib.loads(path.read_text(encoding="utf-8"))
     except (UnicodeDecodeError, tomllib.TOMLDecodeError) as e:
         raise ScenarioSyntaxError(path, "(file)", f"not a TOML scenario: {e}") from None
+    if not any(k in data for k in ("study", "fmus", "gearpair", "analysis")):
+        raise ScenarioSyntaxError(path, "(file)", "not a scenario: it has none of [fmus] (a "
+                                  "system), [gearpair] / [analysis] (a parameter set) or study")
     if "study" in data:
         P, ana, name = _from_paper_scenario(path, command)
         return Scenario(P, ana, name)

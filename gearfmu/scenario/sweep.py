@@ -106,14 +106,22 @@ class CosimPoint:
         return result, state_out
 
 
-def run_scenario_sweep(scenario, out_dir, *, scheduler=None, progress=True, fmu_dir=None):
+def run_scenario_sweep(scenario, out_dir, *, scheduler=None, progress=True, fmu_dir=None,
+                       resume: bool = True, retry_failed: bool = False):
+    """Run the scenario's ``[sweep]`` into `out_dir` (resume: stored points of the same
+    fingerprint, :func:`gearfmu.scenario.core.scenario_description`, are reused; another
+    fingerprint is refused; ``resume=False`` recomputes; `retry_failed` recomputes failed
+    points)."""
     from gearfmu.scenario.direct import _defaults
     from gearfmu.fmus._gearpair import params_from_values
     from gearfmu.scenario.core import ScenarioValueError
     from gearfmu.sweep import GearPair5Point, run_sweep
 
+    from gearfmu.scenario.core import scenario_description
     cfg = scenario.sweep
     comp, var = cfg.parameter.split(".", 1)
+    common = dict(fingerprint=scenario_description(scenario, for_sweep=True), resume=resume,
+                  retry_failed=retry_failed)
     entry = scenario.fmus[comp]
     directions = ("up", "down") if cfg.direction == "both" else (cfg.direction,)
     if scenario.mode == "cosim":
@@ -130,7 +138,7 @@ def run_scenario_sweep(scenario, out_dir, *, scheduler=None, progress=True, fmu_
         return run_sweep(point, cfg.values, out_dir=Path(out_dir), directions=directions,
                          continuation=cfg.continuation, parameter=cfg.parameter, coordinate=1,
                          coordinate_label="V1 = v1/Cr on the mesh-angle section",
-                         scheduler=scheduler, progress=progress)
+                         scheduler=scheduler, progress=progress, **common)
     if entry.model != "GearPair5":
         raise ScenarioValueError(scenario.file, "sweep", "a direct-mode sweep needs a GearPair5 "
                                  "gear component (sweep a co-simulated GearPair6 with mode = 'cosim')")
@@ -146,5 +154,5 @@ def run_scenario_sweep(scenario, out_dir, *, scheduler=None, progress=True, fmu_
     res = run_sweep(point, cfg.values, out_dir=Path(out_dir), directions=directions,
                     continuation=cfg.continuation, parameter=cfg.parameter,
                     coordinate=1, coordinate_label="V1 = v1/Cr at t = k T_M",
-                    scheduler=scheduler, progress=progress)
+                    scheduler=scheduler, progress=progress, **common)
     return res

@@ -229,7 +229,7 @@ def _write_text(path: Path, text: str) -> None:
     write_text(path, text)
 
 
-def _write_outputs(plan: _Plan, n_computed: int, complete: bool) -> SweepResult:
+def _write_outputs(plan: _Plan, n_computed: int, complete: bool, reason: str = "") -> SweepResult:
     sw = plan.sweep
     recs = plan.ordered()
     out = sw.out_dir
@@ -268,7 +268,8 @@ def _write_outputs(plan: _Plan, n_computed: int, complete: bool) -> SweepResult:
     manifest = {"parameter": sw.parameter, "values": list(sw.values), "directions": list(sw.directions),
                 "continuation": sw.continuation, "on_failure": sw.on_failure,
                 "classify_options": {k: _json_scalar(v) for k, v in sw.classify_options.items()},
-                "complete": complete, "n_points": len(recs), "n_failed": sum(not r.ok for r in recs),
+                "complete": complete, "reason": reason,
+                "n_points": len(recs), "n_failed": sum(not r.ok for r in recs),
                 "fingerprint": plan.store.fingerprint["hash"],
                 "rejected_point_files": [{"file": p.name, "reason": why}
                                          for p, why in plan.rejected]}
@@ -326,6 +327,7 @@ def run_sweeps(sweeps: Sequence[Sweep], *, scheduler=None, resume: bool = True, 
     computed = [0] * len(plans)
     total = sum(p.n_todo for p in plans)
     interrupted = False
+    failure = ""
     ex = _executor(scheduler, cluster_options) if total else None
     bar = tqdm(total=total, desc="sweep", unit="pt", disable=not progress, file=sys.stderr)
     inflight = {}
@@ -381,6 +383,9 @@ def run_sweeps(sweeps: Sequence[Sweep], *, scheduler=None, resume: bool = True, 
     except KeyboardInterrupt:
         interrupted = True
         raise
+    except BaseException as exc:
+        failure = f"failed: {type(exc).__name__}: {exc}"
+        raise
     finally:
         bar.close()
         for f in list(inflight):
@@ -392,8 +397,11 @@ def run_sweeps(sweeps: Sequence[Sweep], *, scheduler=None, resume: bool = True, 
             ex.close()
         results = []
         for j, plan in enumerate(plans):
-            complete = (not interrupted) and plan.n_done == plan.n_total
-            results.append(_write_outputs(plan, computed[j], complete))
+            complete = (not interrupted) and not failure and plan.n_done == plan.n_total
+            reason = ("" if complete else "interrupted: rerun to resume" if interrupted
+                      else f"{failure}; rerun to resume" if failure
+                      else "incomplete: rerun to resume")
+            results.append(_write_outputs(plan, computed[j], complete, reason))
     return results
 
 

@@ -600,7 +600,8 @@ def train_modes(params: TrainParams | None = None, *, Omega1: float = 0.207, n_m
         d = Path(out)
         d.mkdir(parents=True, exist_ok=True)
         path = d / "modes.csv"
-        with open(path, "w", newline="") as fh:
+        from gearfmu.atomicio import atomic_open
+        with atomic_open(path, "w", newline="") as fh:
             wr = csv.writer(fh)
             wr.writerow(["mode", "complete", "reduced"])
             for i in range(k):
