@@ -290,8 +290,12 @@ class GearPairSlave(FmuSlave):
     def initial_state(self):
         raise NotImplementedError
 
+    @classmethod
+    def check_parameters(cls, values):
+        params_from_values(values)            # the GearPairParams rules (raises ParameterError)
+
     def validate(self):
-        P = self.gearpair_params()            # raises ParameterError naming the field
+        P = self.gearpair_params()            # the same rules as check_parameters
         self._model = self.make_model(P)
 
     def initialize(self):

@@ -106,6 +106,10 @@ class TrainSlave(FmuSlave):
         self._model = None
         self._integ = None
 
+    @classmethod
+    def check_parameters(cls, values):
+        train_params_from_values(values)      # the TrainParams rules (raises ParameterError)
+
     def validate(self):
         from gearfmu.physics.train.model import ReducedTrain
         values = {v.name: getattr(self, v.attr) for v in self.table if v.causality == "parameter"}

@@ -212,3 +212,76 @@ def test_failed_sweep_points_exit_nonzero(tmp_path, fmu, monkeypatch):
     p.write_text(text)
     monkeypatch.chdir(tmp_path)
     assert cli.main(["run", str(p), "--no-progress", "--out", "o"]) == 1
+
+
+# ------------------------------------------------------------------------------ item 6
+GEAR = """\
+name = "g"
+mode = "direct"
+main = "gear"
+[fmus.gear]
+model = "GearPair5"
+[fmus.gear.parameters]
+{params}
+[run]
+start = {start}
+stop = {stop}
+step = {step}
+{extra}
+"""
+
+
+def _load_error(tmp_path, params="", start=0.0, stop=0.1, step=1e-3, extra=""):
+    from gearfmu.scenario.core import ScenarioError
+    p = tmp_path / "g.toml"
+    p.write_text(GEAR.format(params=params, start=start, stop=stop, step=step, extra=extra))
+    with pytest.raises(ScenarioError) as e:
+        load_scenario(p)
+    return str(e.value)
+
+
+@pytest.mark.parametrize("params, key, text", [
+    # exclusive bounds and the cross-parameter rules of GearPairParams (the FMU's own)
+    ("clearance = 0.0", "fmus.gear.parameters.clearance", "valid range: 0 < clearance"),
+    ("viscosity = 0.0", "fmus.gear.parameters.viscosity", "valid range: 0 < viscosity"),
+    ("unbalance1 = 1e-4", "fmus.gear.parameters.unbalance1", "< Cr = 7.62e-05"),
+])
+def test_parameter_rules_are_checked_at_load_with_file_and_key(tmp_path, params, key, text):
+    msg = _load_error(tmp_path, params)
+    assert msg.startswith(f"{tmp_path / 'g.toml'}: {key}: ") and text in msg, msg
+    assert "GearPair5 refuses it at initialisation" in msg
+
+
+def test_the_rules_are_the_fmus_own(tmp_path):
+    """One source: the same values give the same message from the FMU definition."""
+    from gearfmu.fmi.build import load_definition
+    cls = load_definition("GearPair5")
+    assert cls.parameter_problems({"unbalance1": 1e-4})[0][1] in _load_error(
+        tmp_path, "unbalance1 = 1e-4")
+    assert cls.parameter_problems({}) == []
+
+
+def test_step_count_and_time_resolution_fail_at_load(tmp_path):
+    msg = _load_error(tmp_path, step=1e-300)
+    assert "run.step: 1e-300 s gives 1e+299 communication steps" in msg and "at most 1e+09" in msg
+    # start 1e20: one ulp is 16384 s; a 1 s step cannot be represented
+    msg = _load_error(tmp_path, start=1e20, stop=1e20 + 2 ** 16, step=1.0)
+    assert "run.step: 1.0 s is below the time resolution at t = 1e+20 s" in msg, msg
+    assert "one ulp = 1.64e+04 s" in msg
+
+
+def test_analysis_data_requirements_name_the_analysis_and_keys(tmp_path):
+    msg = _load_error(tmp_path, stop=0.005, step=1e-3, extra="[analyses.spectrum]")
+    assert "analyses.spectrum: needs at least 8 recorded samples" in msg
+    assert "run.record_every give 6" in msg
+
+
+def test_sweep_of_a_connected_input_fails_at_load(tmp_path, fmu):
+    text = scenario(tmp_path, fmu).read_text() + (
+        '[sweep]\nparameter = "b.x_in"\nvalues = [0.0, 1.0]\ncontinuation = false\n')
+    p = tmp_path / "sw.toml"
+    p.write_text(text)
+    from gearfmu.scenario.core import ScenarioError
+    with pytest.raises(ScenarioError, match=r"sweep.parameter: 'b.x_in' is an input connected "
+                       r"from a.x"):
+        load_scenario(p)

@@ -274,6 +274,40 @@ class FmuSlave(Fmi2Slave):
             first = sys.path.index(res)
             sys.path[first + 1:] = [p for p in sys.path[first + 1:] if p != res]
 
+    # ------------------------------------------------------------------ parameter rules
+    @classmethod
+    def check_parameters(cls, values: dict) -> None:
+        """Cross-parameter rules on the parameter values by variable name (every parameter
+        and input present); raise :class:`gearfmu.errors.ParameterError`. The one source of
+        these rules: :meth:`validate` of the FMUs and the scenario loader
+        (:meth:`parameter_problems`) both call it."""
+
+    @classmethod
+    def parameter_problems(cls, values) -> list:
+        """``[(variable name, message), ...]`` for parameter / input `values` (by variable
+        name) that this FMU would refuse at ``fmi2ExitInitializationMode``: each variable's
+        range (exclusive bounds included), then :meth:`check_parameters` on all values
+        (start values for those not given). Empty if the FMU accepts them."""
+        by_name = {v.name: v for v in cls.table}
+        merged = {v.name: v.start for v in cls.table if v.causality in ("parameter", "input")}
+        out = []
+        for name, value in values.items():
+            v = by_name.get(name)
+            if v is None or v.causality not in ("parameter", "input"):
+                continue
+            value = v.coerce(value)
+            merged[name] = value
+            problem = v.problem(value)
+            if problem:
+                out.append((name, problem))
+        if out:
+            return out
+        try:
+            cls.check_parameters(merged)
+        except ParameterError as e:
+            out.append((e.name, str(e)))
+        return out
+
     # ------------------------------------------------------------------ hooks
     def setup(self) -> None:
         """Create hidden state (called at the end of ``__init__``)."""

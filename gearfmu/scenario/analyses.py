@@ -172,7 +172,22 @@ def scenario_analyses(scenario) -> list:
         return []
     ctx = _gear(scenario)
 
-    def bind(fn):
-        return lambda result, out_dir: fn(result, out_dir, ctx)
+    def bind(name, fn):
+        def run(result, out_dir):
+            from gearfmu.errors import ParameterError
+            from gearfmu.scenario.core import ScenarioValueError
+            try:
+                return fn(result, out_dir, ctx)
+            except ParameterError as e:
+                r = scenario.run
+                raise ScenarioValueError(
+                    scenario.file, f"analyses.{name}",
+                    f"the analysis cannot use this run's record: {e.name} = {e.value!r} "
+                    f"(needs {e.valid}); the record has {len(result.time)} samples from "
+                    f"run.start + run.transient = {r.start + r.transient!r} s to run.stop = "
+                    f"{r.stop!r} s every run.step * run.record_every = "
+                    f"{r.step * r.record_every!r} s") from None
+        run.__name__ = name
+        return run
 
-    return [bind(ANALYSES[name]) for name in scenario.analyses if name in ANALYSES]
+    return [bind(name, ANALYSES[name]) for name in scenario.analyses if name in ANALYSES]

@@ -275,6 +275,15 @@ class Scenario:
                       options=self.master_options(**overrides), unzip_dir=unzip_dir)
 
 
+#: recorded samples an analysis needs at least (spectrum: a uniform grid of 8, the
+#: section interpolation: 4)
+_MIN_SAMPLES = {"spectrum": 8, "poincare": 4, "orbit": 2, "mesh_force": 2}
+#: at most this many communication steps per run (``step = 1e-300`` fails at load)
+MAX_STEPS = 1e9
+#: a step must be at least this many ulps of the largest time of the run
+_RESOLUTION = 1e6
+
+
 # ---------------------------------------------------------------------- loading
 class _Checker:
     """Helpers that raise errors naming the file and the key."""
@@ -470,6 +479,7 @@ def load_scenario(path, *, fmu_dir=None) -> Scenario:
                         f"{var.causality!r}, variability {var.variability!r}; settable are "
                         "parameters, inputs and variables with initial='exact'/'approx'")
             params[pname] = _coerce(ck, info, var, value, key)
+        _check_rules(ck, model, params, f"{prefix}.parameters")
         fmus[cname] = FMUEntry(cname, resolved, declared, model, params)
 
     main = ck.string(doc, "main", "", default="gear" if "gear" in fmus else next(iter(fmus)))
@@ -495,15 +505,50 @@ def load_scenario(path, *, fmu_dir=None) -> Scenario:
     ck.keys(an_raw, ANALYSES, "analyses")
     for aname, cfg in an_raw.items():
         analyses[aname] = dict(ck.table(cfg, f"analyses.{aname}"))
+    n_samples = math.floor((run.stop - run.start - run.transient)
+                           / (run.step * run.record_every) + 1e-9) + 1
+    for aname in analyses:
+        need = _MIN_SAMPLES.get(aname, 0)
+        if n_samples < need:
+            ck.fail(ScenarioValueError, f"analyses.{aname}", f"needs at least {need} recorded "
+                    f"samples; run.start, run.transient, run.stop, run.step and "
+                    f"run.record_every give {n_samples}")
 
     # ---- sweep
     sweep = None
     if "sweep" in doc:
-        sweep = _sweep(ck, ck.table(doc["sweep"], "sweep"), fmus, infos)
+        sweep = _sweep(ck, ck.table(doc["sweep"], "sweep"), fmus, infos, connections)
 
     return Scenario(file=file.resolve(), name=name, description=description, mode=mode,
                     main=main, fmus=fmus, connections=tuple(connections), run=run,
                     analyses=analyses, sweep=sweep)
+
+
+def _definition(model):
+    """The gearfmu FMU definition class of `model`, or None for other FMUs."""
+    from gearfmu.fmi.build import REGISTERED_FMUS, load_definition
+    if model not in REGISTERED_FMUS:
+        return None
+    try:
+        return load_definition(model)
+    except Exception:  # noqa: BLE001 - not loadable here: the FMU checks at initialisation
+        return None
+
+
+def _check_rules(ck, model, params, key, *, what="", fixed_key=None):
+    """The FMU's own parameter rules (ranges with exclusive bounds, cross-parameter rules:
+    :meth:`gearfmu.fmi.FmuSlave.parameter_problems`) at load, with file and key."""
+    cls = _definition(model)
+    if cls is None:
+        return
+    try:
+        problems = cls.parameter_problems(params)
+    except Exception as e:  # noqa: BLE001 - e.g. a value of the wrong type
+        problems = [("", f"{type(e).__name__}: {e}")]
+    if problems:
+        name, msg = problems[0]
+        where = fixed_key or (f"{key}.{name}" if name in params else key)
+        ck.fail(ScenarioValueError, where, f"{msg}{what} ({model} refuses it at initialisation)")
 
 
 def _coerce(ck, info, var, value, key):
@@ -591,6 +636,16 @@ def _run(ck, t, fmus, infos, main, connections) -> RunConfig:
     if step > stop - start:
         ck.fail(ScenarioValueError, "run.step", f"{step!r} s is longer than the run "
                 f"({stop - start!r} s)")
+    n_steps = (stop - start) / step
+    if not n_steps <= MAX_STEPS:
+        ck.fail(ScenarioValueError, "run.step", f"{step!r} s gives {n_steps:.3g} communication "
+                f"steps from {start!r} to {stop!r} s; at most {MAX_STEPS:.0e}")
+    ulp = math.ulp(max(abs(start), abs(stop)))
+    if step < _RESOLUTION * ulp:
+        ck.fail(ScenarioValueError, "run.step", f"{step!r} s is below the time resolution at "
+                f"t = {max(abs(start), abs(stop)):.6g} s (one ulp = {ulp:.3g} s; a step must "
+                f"be at least {_RESOLUTION:.0e} ulp = {_RESOLUTION * ulp:.3g} s so that the "
+                "communication points are exact to 1e-6 of a step)")
     algorithm = ck.string(t, "algorithm", "run", default="gauss-seidel", choices=ALGORITHMS)
     transient = ck.number(t, "transient", "run", default=0.0)
     if not 0.0 <= transient < stop - start:
@@ -630,7 +685,7 @@ def _run(ck, t, fmus, infos, main, connections) -> RunConfig:
                      checkpoint_interval=ckpt)
 
 
-def _sweep(ck, t, fmus, infos) -> SweepConfig:
+def _sweep(ck, t, fmus, infos, connections=()) -> SweepConfig:
     ck.keys(t, _SWEEP_KEYS, "sweep")
     if "parameter" not in t:
         ck.fail(MissingKeyError, "sweep.parameter", "name the swept parameter, e.g. 'motor.Omega'")
@@ -680,6 +735,17 @@ def _sweep(ck, t, fmus, infos) -> SweepConfig:
         out = [_coerce(ck, infos[cname], var, v, "sweep.values") for v in out]
     transient = ck.integer(t, "transient", "sweep", default=300, minimum=0)
     points = ck.integer(t, "points", "sweep", default=100, minimum=1)
+    target = f"{cname}.{vname}"
+    for c in connections:
+        if str(c.target) == target:
+            ck.fail(ScenarioValueError, "sweep.parameter", f"{target!r} is an input connected "
+                    f"from {c.source}: the connection sets it at every step; sweep a parameter "
+                    f"(e.g. of {str(c.source).split('.', 1)[0]}) instead")
+    entry = fmus[cname]
+    for v in out:
+        _check_rules(ck, entry.model, {**entry.parameters, vname: v}, f"fmus.{cname}.parameters",
+                     what=f" with the swept value {cname}.{vname} = {v!r}",
+                     fixed_key="sweep.values")
     return SweepConfig(parameter=f"{cname}.{vname}", values=tuple(sorted(out)),
                        direction=direction, continuation=continuation,
                        transient=transient, points=points)
