@@ -10,6 +10,14 @@ Process exit
     and logging, skipping interpreter finalisation. Set ``GEARFMU_NORMAL_EXIT=1`` to get
     the normal shutdown (e.g. when calling ``pytest.main()`` from a longer-lived process).
 
+Temporary folder
+    The whole run (pytest's own tmp_path folders, fmpy's extractions, the co-simulation
+    master's temporary FMU folders, dask workers and child processes, which inherit
+    ``TMPDIR``) uses one folder ``gearfmu-tests-*`` in the system's temp folder, removed when
+    the run ends: extraction folders of FMUs freed late, of processes killed on purpose (the
+    sweep crash tests) or ended with ``os._exit`` are not left behind. Set
+    ``GEARFMU_KEEP_TMP=1`` to keep it (its path is printed).
+
 Fixtures
 --------
 fmu_path (session)
@@ -31,12 +39,40 @@ import pytest
 from gearfmu.fmi.process import exit_at_shutdown
 
 
+def pytest_configure(config):
+    import tempfile
+    root = tempfile.mkdtemp(prefix="gearfmu-tests-")
+    config._gearfmu_tmp = (root, os.environ.get("TMPDIR"), tempfile.tempdir)
+    os.environ["TMPDIR"] = root
+    tempfile.tempdir = root
+
+
+def _remove_session_tmp(config):
+    import shutil
+    import tempfile
+    saved = getattr(config, "_gearfmu_tmp", None)
+    if saved is None:
+        return
+    root, env, tdir = saved
+    config._gearfmu_tmp = None
+    if env is None:
+        os.environ.pop("TMPDIR", None)
+    else:
+        os.environ["TMPDIR"] = env
+    tempfile.tempdir = tdir
+    if os.environ.get("GEARFMU_KEEP_TMP"):
+        print(f"\ngearfmu tests: temporary files kept in {root}")
+    else:
+        shutil.rmtree(root, ignore_errors=True)
+
+
 def pytest_sessionstart(session):
     session.config._gearfmu_session = session
 
 
 @pytest.hookimpl(trylast=True)
 def pytest_unconfigure(config):
+    _remove_session_tmp(config)
     session = getattr(config, "_gearfmu_session", None)
     if session is None or os.environ.get("GEARFMU_NORMAL_EXIT"):
         return

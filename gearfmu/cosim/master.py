@@ -29,6 +29,7 @@ import math
 import os
 import shutil
 import tempfile
+import weakref
 import time as _time
 import warnings
 from collections.abc import Mapping
@@ -448,6 +449,9 @@ class System:
         else:
             if self._tempdir is None:
                 self._tempdir = tempfile.mkdtemp(prefix="gearfmu-cosim-")
+                # removed at close(); and, should a system never be closed, when it is
+                # collected or the interpreter exits normally
+                weakref.finalize(self, shutil.rmtree, self._tempdir, True)
             target = Path(self._tempdir) / f"{len(self._unzipped)}-{comp.info.path.stem}"
             fmpy.extract(key, unzipdir=os.fspath(target))
         self._unzipped[key] = os.path.abspath(target)
