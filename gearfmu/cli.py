@@ -148,10 +148,17 @@ def check_scheduler(address: str, timeout: float = 5.0) -> None:
     except Exception as e:  # noqa: BLE001 - distributed raises ValueError/TypeError
         raise SweepError(f"--scheduler {address!r}: not a scheduler address ({e}); e.g. "
                          "tcp://host:8786") from None
+    import asyncio
+
+    async def probe():
+        # a connection with the handshake of distributed's protocol, and no Client: a
+        # Client that fails to connect blocks later in its finaliser
+        from distributed.comm import connect
+        comm = await connect(address, timeout=timeout)
+        await comm.close()
+
     try:
-        from distributed import Client
-        with Client(address, timeout=f"{timeout}s", set_as_default=False):
-            pass
+        asyncio.run(probe())
     except Exception as e:  # noqa: BLE001 - OSError, TimeoutError, ValueError, ...
         why = str(e).splitlines()[0] if str(e) else type(e).__name__
         raise SweepError(f"--scheduler {address!r}: no dask scheduler reachable within "
