@@ -156,8 +156,7 @@ def main(argv=None) -> int:
 
         # ---- 2. co-simulation with gearfmu's master
         import bench_cosim as bc
-        from gearfmu import direct
-        from gearfmu.scenario import load_scenario, run_scenario, set_direct_runner
+        from gearfmu.scenario import load_scenario, run_scenario
 
         nat_fmus = {n: pathlib.Path(fmus[n, "native"]) for n in ("GearPair6", "Motor", "Load")}
         unzip = tmp / "unzipped"
@@ -168,24 +167,20 @@ def main(argv=None) -> int:
             p.write_text(bc._scenario_text(fmus=nat_fmus, TM=TM, periods=Np, **kw))
             return load_scenario(p)
 
-        direct.install()
         cos = []
-        try:
-            warm = tmp / "warm.toml"
-            warm.write_text(bc._scenario_text("cosim", nat_fmus, TM, 20, 1))
-            run_scenario(load_scenario(warm), tmp / "warm", progress=False, unzip_dir=unzip)
-            for frac, target in ((16, 2.0), (1, 1.3)):
-                sd = scen(f"direct-{frac}", mode="direct", frac=frac)
-                sc = scen(f"cosim-{frac}", mode="cosim", frac=frac)
-                bd = bcs = math.inf
-                for _ in range(a.repeat):
-                    r = run_scenario(sd, tmp / "d", progress=False, unzip_dir=unzip)
-                    bd = min(bd, r.summary["wall_time_s"])
-                    r = run_scenario(sc, tmp / "c", progress=False, unzip_dir=unzip)
-                    bcs = min(bcs, r.summary["step_time_s"])
-                cos.append((frac, target, bd, bcs, r.summary["steps"]))
-        finally:
-            set_direct_runner(None)
+        warm = tmp / "warm.toml"
+        warm.write_text(bc._scenario_text("cosim", nat_fmus, TM, 20, 1))
+        run_scenario(load_scenario(warm), tmp / "warm", progress=False, unzip_dir=unzip)
+        for frac, target in ((16, 2.0), (1, 1.3)):
+            sd = scen(f"direct-{frac}", mode="direct", frac=frac)
+            sc = scen(f"cosim-{frac}", mode="cosim", frac=frac)
+            bd = bcs = math.inf
+            for _ in range(a.repeat):
+                r = run_scenario(sd, tmp / "d", progress=False, unzip_dir=unzip, overwrite=True)
+                bd = min(bd, r.summary["wall_time_s"])
+                r = run_scenario(sc, tmp / "c", progress=False, unzip_dir=unzip, overwrite=True)
+                bcs = min(bcs, r.summary["step_time_s"])
+            cos.append((frac, target, bd, bcs, r.summary["steps"]))
         print()
         print(f"2. Motor + GearPair6 + Load, gearfmu master (Gauss-Seidel), native FMUs, "
               f"{Np} mesh periods, best of {a.repeat}")

@@ -294,13 +294,17 @@ def _write(path: Path, system: System, name: str, options, validate: bool) -> Pa
             _validate(data, "SystemStructureParameterValues.xsd", ssv_name)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(path.name + ".part")
-    with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as zf:
-        zf.writestr("SystemStructure.ssd", ssd_bytes)
-        for ssv_name, data in ssv_files.items():
-            zf.writestr(ssv_name, data)
-        for src, arc in sources.items():
-            zf.write(src, arc)
-    os.replace(tmp, path)
+    try:
+        with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as zf:
+            zf.writestr("SystemStructure.ssd", ssd_bytes)
+            for ssv_name, data in ssv_files.items():
+                zf.writestr(ssv_name, data)
+            for src, arc in sources.items():
+                zf.write(src, arc)
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)  # no .part left behind
+        raise
     return path
 
 
@@ -406,8 +410,12 @@ def write_osp_config(directory, components, connections=(), *,
             shutil.copyfile(src, directory / arc)
         out = directory / "OspSystemStructure.xml"
         tmp = out.with_name(out.name + ".part")
-        tmp.write_bytes(ET.tostring(root, encoding="UTF-8", xml_declaration=True))
-        os.replace(tmp, out)
+        try:
+            tmp.write_bytes(ET.tostring(root, encoding="UTF-8", xml_declaration=True))
+            os.replace(tmp, out)
+        except BaseException:
+            tmp.unlink(missing_ok=True)
+            raise
         return out
     finally:
         system.close()

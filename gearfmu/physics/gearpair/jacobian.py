@@ -27,7 +27,7 @@ from gearfmu.physics.bearing.jacobian import film_force_jac
 from gearfmu.physics.gearpair.kernels import (
     BEARING_LINEAR, MODE_APART, MODE_DRIVE, NH_MAX, P_B, P_BMODEL, P_CG, P_DAMP, P_DL, P_E0,
     P_EC, P_EPS2, P_ES, P_EU1, P_EU2, P_KC, P_KS, P_LB1, P_LB2, P_MODE, P_MU1, P_MU2, P_N1,
-    P_NH, P_OMEGA1, P_R1C, P_R2C, P_RR1, P_RR2, P_SIGMA, P_T1, P_T2, torque)
+    P_NH, P_OMEGA1, P_R1C, P_R2C, P_RR1, P_RR2, P_SIGMA, P_T1, P_T2)
 from gearfmu.physics.mesh import DAMPING_CONTACT, fourier
 
 _Z5 = (0.0, 0.0, 0.0, 0.0, 0.0)
