@@ -1,5 +1,8 @@
 """FMUs under faults (issue 12): states are plain data, resource URIs, NaN time, handles.
 
+These are the pythonfmu backend's (its C shim and slave; tests/test_native_fmus.py has the
+same checks of the native backend), so the FMUs here are built with backend="pythonfmu".
+
 Each test reproduces a failure the issue reports: a crafted state that ran code on
 deserialisation, a non-ASCII extraction folder that segfaulted in fmi2Instantiate, a NaN
 communication point that was accepted, a double free / use after free that crashed.
@@ -118,8 +121,8 @@ def _stepping(open_fmu, path, name="inst"):
 
 def test_bad_states_give_fmi2error_and_the_instance_stays_usable(open_fmu, fmu_path,
                                                                  tmp_path):
-    motor, log = _stepping(open_fmu, fmu_path("Motor"), "motor")
-    load, _ = _stepping(open_fmu, fmu_path("Load"), "load")
+    motor, log = _stepping(open_fmu, fmu_path("Motor", "pythonfmu"), "motor")
+    load, _ = _stepping(open_fmu, fmu_path("Load", "pythonfmu"), "load")
     motor.setReal([0], [100.0])  # omega
     motor.doStep(0.0, 0.1)
     st = motor.getFMUstate()
@@ -157,7 +160,7 @@ def test_bad_states_give_fmi2error_and_the_instance_stays_usable(open_fmu, fmu_p
 
 
 def test_nan_or_inconsistent_communication_points_give_fmi2error(open_fmu, fmu_path):
-    f, log = _stepping(open_fmu, fmu_path("Motor"))
+    f, log = _stepping(open_fmu, fmu_path("Motor", "pythonfmu"))
     f.doStep(0.0, 0.1)
     nan = float("nan")
     for t, h, reason in [(nan, 0.1, "currentCommunicationPoint = nan"),
@@ -215,7 +218,7 @@ _HANDLES = textwrap.dedent("""
 
 def test_use_after_free_and_double_free_are_caught(fmu_path, tmp_path):
     """In a child process: before the fix these crashed the process."""
-    r = subprocess.run([sys.executable, "-c", _HANDLES, os.fspath(fmu_path("Motor")),
+    r = subprocess.run([sys.executable, "-c", _HANDLES, os.fspath(fmu_path("Motor", "pythonfmu")),
                         os.fspath(tmp_path / "x")], capture_output=True, text=True, timeout=120)
     out = r.stdout.splitlines()
     assert r.returncode == 0 and out[-1] == "done", (r.returncode, r.stdout, r.stderr)
@@ -242,7 +245,7 @@ def test_fmu_runs_from_a_non_ascii_folder_with_percent(fmu_path, tmp_path):
     folder = tmp_path / "Gëar 100%41 ü"
     folder.mkdir()
     fmu = folder / "Gëar.fmu"
-    shutil.copy(fmu_path("Motor"), fmu)
+    shutil.copy(fmu_path("Motor", "pythonfmu"), fmu)
     unzip = folder / "x%2Fé"
     r = subprocess.run([sys.executable, "-c", _NON_ASCII, os.fspath(fmu), os.fspath(unzip)],
                        capture_output=True, text=True, timeout=120)
@@ -261,7 +264,7 @@ def test_resources_without_the_slave_module_are_refused(fmu_path, tmp_path):
     from fmpy import read_model_description
     from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
 
-    path = fmu_path("Load")
+    path = fmu_path("Load", "pythonfmu")
     unzip = fmpy.extract(os.fspath(path), unzipdir=os.fspath(tmp_path / "u"))
     os.remove(os.path.join(unzip, "resources", "slavemodule.txt"))
     md = read_model_description(os.fspath(path))
