@@ -44,6 +44,9 @@ def _parser():
                    help="native (default): the numba kernels compiled to machine code, no "
                         "Python at run time; pythonfmu: Python plugins that run in the "
                         "build environment")
+    b.add_argument("--platforms", default=None,
+                   help="native backend: comma-separated FMU platforms to build binaries for "
+                        "(linux64, win64); default: every one this machine can build")
     sub.add_parser("scenarios", help="list the shipped scenarios (run them by name)")
     r = sub.add_parser("run", help="run a scenario and write results/<name>/")
     r.add_argument("scenario", nargs="?", default=DEFAULT_SCENARIO,
@@ -165,7 +168,15 @@ def main(argv=None) -> int:
     try:
         if a.cmd == "build":
             from gearfmu.fmi.build import build_all
-            for path in build_all(a.out, backend=a.backend):
+            platforms = None
+            if a.platforms is not None:
+                platforms = [p.strip() for p in a.platforms.split(",") if p.strip()]
+            elif a.backend == "native":
+                from gearfmu.fmi.native.build import platform_status
+                for plat, why in platform_status().items():
+                    if why is not None:
+                        print(f"not building {plat}: {why}")
+            for path in build_all(a.out, backend=a.backend, platforms=platforms):
                 print(f"built {path} ({a.backend})")
             return 0
         if a.cmd == "scenarios":

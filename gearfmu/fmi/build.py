@@ -205,7 +205,8 @@ machine code, no Python at run time) and ``pythonfmu`` (the steps of the module 
 
 def build_fmu(definition: str | os.PathLike, outdir: str | os.PathLike = "fmus", *,
               packages: Iterable[str | os.PathLike] = (),
-              shim: str | os.PathLike | None = None, backend: str = "native") -> Path:
+              shim: str | os.PathLike | None = None, backend: str = "native",
+              platforms: Iterable[str] | None = None) -> Path:
     """Build one FMU.
 
     Parameters
@@ -223,6 +224,10 @@ def build_fmu(definition: str | os.PathLike, outdir: str | os.PathLike = "fmus",
         :func:`build_all`); default: compile one (pythonfmu backend).
     backend : {"native", "pythonfmu"}
         See :data:`BACKENDS`.
+    platforms : iterable of str or None
+        Native backend: the binaries to build (``"linux64"``, ``"win64"``); default every
+        platform this machine can build (:func:`gearfmu.fmi.native.build.platform_status`).
+        The pythonfmu backend builds ``linux64`` only.
 
     Returns
     -------
@@ -242,7 +247,9 @@ def build_fmu(definition: str | os.PathLike, outdir: str | os.PathLike = "fmus",
         raise BuildError(f"--out {outdir}: not a directory")
     if backend == "native":
         from .native.build import build_native_fmu
-        return build_native_fmu(load_definition(path), path, outdir)
+        return build_native_fmu(load_definition(path), path, outdir, platforms=platforms)
+    if platforms is not None and list(platforms) != ["linux64"]:
+        raise BuildError(f"the pythonfmu backend builds linux64 only, not {list(platforms)}")
     packages = [Path(p).resolve() for p in packages]
     outdir.mkdir(parents=True, exist_ok=True)
     saved_path = list(sys.path)
@@ -305,7 +312,8 @@ def _build(cls: type[FmuSlave], path: Path, packages: list[Path], outdir: Path, 
 
 
 def build_all(outdir: str | os.PathLike = "fmus", *,
-              names: Iterable[str] | None = None, backend: str = "native") -> list[Path]:
+              names: Iterable[str] | None = None, backend: str = "native",
+              platforms: Iterable[str] | None = None) -> list[Path]:
     """Build every registered FMU (or the given `names`) into `outdir`.
 
     Parameters
@@ -314,6 +322,8 @@ def build_all(outdir: str | os.PathLike = "fmus", *,
     names : iterable of str or None
         Subset of :data:`REGISTERED_FMUS`; default all.
     backend : {"native", "pythonfmu"}
+    platforms : iterable of str or None
+        See :func:`build_fmu`.
 
     Returns
     -------
@@ -322,7 +332,10 @@ def build_all(outdir: str | os.PathLike = "fmus", *,
     """
     names = REGISTERED_FMUS if names is None else tuple(names)
     if backend == "native":
-        return [build_fmu(name, outdir, backend="native") for name in names]
+        return [build_fmu(name, outdir, backend="native", platforms=platforms)
+                for name in names]
+    if platforms is not None and list(platforms) != ["linux64"]:
+        raise BuildError(f"the pythonfmu backend builds linux64 only, not {list(platforms)}")
     with tempfile.TemporaryDirectory(prefix="gearfmu_shim_") as tmp:
         shim = compile_shim(Path(tmp) / "shim.so")
         return [build_fmu(name, outdir, shim=shim, backend="pythonfmu") for name in names]

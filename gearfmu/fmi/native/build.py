@@ -1,33 +1,41 @@
-"""Build a native FMU: modelDescription.xml and one shared library with no Python in it.
+"""Build a native FMU: modelDescription.xml and, per platform, one shared library with no
+Python in it.
 
 Steps (:func:`build_native_fmu`):
 
-1. the kernels of the FMU's adapter are compiled to an object in a child process
-   (:mod:`gearfmu.fmi.native.compile`);
+1. the kernels of the FMU's adapter are compiled to one object per platform, from the same
+   LLVM IR, in a child process (:mod:`gearfmu.fmi.native.compile`);
 2. ``model.h`` is generated from the variable table (:mod:`gearfmu.fmi.native.codegen`);
    the GUID is a hash of the model description (written with a placeholder GUID), the
-   generated header, the C sources and the object, so an FMU with other content has
+   generated header, the C sources and the objects, so an FMU with other content has
    another GUID and the same content the same one;
-3. ``cc`` compiles ``fmi2_layer.c`` (the generic FMI 2.0 layer) and ``runtime.c`` (numba's
-   allocator on malloc/free, its Python error path as a flag) and links them with the
-   object: ``-shared -fPIC -fvisibility=hidden``, a version script exporting ``fmi2*``
-   only, ``-Bsymbolic`` (the binary's own calls never bind to a host's symbols of the same
-   names, e.g. numba's allocator in a Python host), ``-z defs`` (nothing left undefined
-   but libc/libm), stripped;
-4. the FMU zip: ``modelDescription.xml`` and ``binaries/linux64/<model>.so``.
+3. per platform, a C compiler compiles ``fmi2_layer.c`` (the generic FMI 2.0 layer) and
+   ``runtime.c`` (numba's allocator on malloc/free, its Python error path as a flag) and
+   links them with that platform's object:
 
-The binary needs libc and libm only. Other platforms need: the target triple of the
-platform (the object is emitted by llvmlite for it: ``x86_64-pc-windows-gnu`` gives COFF
-for win64, ``x86_64-apple-darwin`` / ``arm64-apple-darwin`` give Mach-O), a C compiler and
-linker for it (mingw-w64 gcc; clang with ld64), the export list in that linker's form (a
-``.def`` file or ``__declspec(dllexport)``; ``-exported_symbols_list``) and the
-``binaries/win64`` / ``darwin64`` folder; see issue 16.
+   * ``linux64``: ``cc -shared -fPIC -fvisibility=hidden``, a version script exporting
+     ``fmi2*`` only, ``-Bsymbolic`` (the binary's own calls never bind to a host's symbols
+     of the same names, e.g. numba's allocator in a Python host), ``-z defs`` (nothing
+     left undefined but libc/libm), stripped; needs libc and libm only;
+   * ``win64``: ``x86_64-w64-mingw32-gcc -shared`` (``$GEARFMU_MINGW_CC`` to choose
+     another) with static libgcc, no time stamp, stripped; the DLL exports the
+     ``__declspec(dllexport)`` fmi2* functions only and imports from KERNEL32.dll and
+     msvcrt.dll only (checked with objdump);
+4. the FMU zip: ``modelDescription.xml`` and ``binaries/<platform>/<model>.so|.dll``.
+
+``platforms=None`` builds every platform this machine can build (:func:`platform_status`
+says which and why not). macOS would be built the same way: the object for
+``x86_64-apple-darwin`` / ``arm64-apple-darwin`` (Mach-O, emitted by llvmlite as for
+win64), linked by clang with ld64 (``-dynamiclib``, an ``-exported_symbols_list`` of the
+fmi2* names) into ``binaries/darwin64/<model>.dylib``; it needs an Apple SDK / linker,
+which this project's build machines do not have.
 """
 from __future__ import annotations
 
 import hashlib
 import os
 import platform
+import re
 import shutil
 import subprocess
 import tempfile
@@ -40,12 +48,17 @@ from .codegen import GUID_PLACEHOLDER, model_header
 from .compile import compile_in_child
 from .spec import adapter_for
 
-__all__ = ["build_native_fmu", "find_compiler", "PLATFORM", "LAYER_SOURCE", "RUNTIME_SOURCE"]
+__all__ = ["build_native_fmu", "find_compiler", "find_mingw", "platform_status", "PLATFORM",
+           "PLATFORMS", "LAYER_SOURCE", "RUNTIME_SOURCE"]
 
 HERE = Path(__file__).resolve().parent
 LAYER_SOURCE = HERE / "fmi2_layer.c"
 RUNTIME_SOURCE = HERE / "runtime.c"
 PLATFORM = "linux64"
+PLATFORMS = ("linux64", "win64")
+"""FMU platforms the native backend builds (each where :func:`platform_status` allows)."""
+MINGW = "x86_64-w64-mingw32-gcc"
+SUFFIX = {"linux64": ".so", "win64": ".dll"}
 _EXPORTS = "{\n  global: fmi2*;\n  local: *;\n};\n"
 _FMI_HEADERS = ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h")
 
@@ -86,20 +99,66 @@ def _run(cmd, cwd):
     return proc
 
 
-def build_native_fmu(cls, definition: Path, outdir: Path) -> Path:
-    """Build the native FMU of class `cls` (defined in `definition`) into `outdir`."""
+def find_mingw() -> str:
+    """The win64 cross compiler (``$GEARFMU_MINGW_CC``, else ``x86_64-w64-mingw32-gcc``);
+    BuildError (with how to get it) if absent."""
+    name = os.environ.get("GEARFMU_MINGW_CC") or MINGW
+    if shutil.which(name.split()[0]):
+        return name
+    raise BuildError(f"win64 needs the mingw-w64 cross compiler {name} (not on PATH; on "
+                     f"Debian/Ubuntu: apt-get install gcc-mingw-w64-x86-64)")
+
+
+def platform_status() -> dict:
+    """``{platform: None if this machine can build it, else the reason why not}``."""
+    status = {}
     if platform.system() != "Linux" or platform.machine() != "x86_64":
-        raise BuildError(f"native FMUs are built on linux x86_64 only so far (this is "
-                         f"{platform.system()} {platform.machine()}); see the module "
-                         f"docstring of gearfmu.fmi.native.build for other platforms")
-    cc = find_compiler()
+        status["linux64"] = (f"native FMUs are built on linux x86_64 only so far (this is "
+                             f"{platform.system()} {platform.machine()})")
+    else:
+        try:
+            find_compiler()
+            status["linux64"] = None
+        except BuildError as e:
+            status["linux64"] = str(e)
+    try:
+        find_mingw()
+        status["win64"] = None
+    except BuildError as e:
+        status["win64"] = str(e)
+    return status
+
+
+def _platforms(platforms) -> list:
+    status = platform_status()
+    if platforms is None:
+        chosen = [p for p in PLATFORMS if status[p] is None]
+        if not chosen:
+            raise BuildError("no platform can be built here: " + "; ".join(
+                f"{p}: {why}" for p, why in status.items()))
+        return chosen
+    platforms = list(dict.fromkeys(platforms))
+    unknown = [p for p in platforms if p not in PLATFORMS]
+    if unknown or not platforms:
+        raise BuildError(f"unknown platforms {unknown} (known: {', '.join(PLATFORMS)})")
+    for p in platforms:
+        if status[p] is not None:
+            raise BuildError(f"{p}: {status[p]}")
+    return [p for p in PLATFORMS if p in platforms]
+
+
+def build_native_fmu(cls, definition: Path, outdir: Path, platforms=None) -> Path:
+    """Build the native FMU of class `cls` (defined in `definition`) into `outdir`, with a
+    binary for each of `platforms` (default: every one :func:`platform_status` allows)."""
+    platforms = _platforms(platforms)
     spec = adapter_for(cls)
     model = cls.__name__
     outdir = Path(outdir)
     outdir.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(prefix=f"gearfmu_native_{model}_") as tmp:
         tmp = Path(tmp)
-        symbols = compile_in_child(Path(definition), tmp / "kernels.o")
+        objects = {p: tmp / f"kernels-{p}.o" for p in platforms}
+        symbols = compile_in_child(Path(definition), objects)
         _fmi_headers(tmp)
         shutil.copy(LAYER_SOURCE, tmp / "fmi2_layer.c")
         shutil.copy(RUNTIME_SOURCE, tmp / "runtime.c")
@@ -108,28 +167,76 @@ def build_native_fmu(cls, definition: Path, outdir: Path) -> Path:
                                        backend="native")
         header0 = model_header(cls, spec, symbols, GUID_PLACEHOLDER)
         guid = _guid(xml0, header0.encode(), LAYER_SOURCE.read_bytes(),
-                     RUNTIME_SOURCE.read_bytes(), (tmp / "kernels.o").read_bytes())
+                     RUNTIME_SOURCE.read_bytes(),
+                     *(p.encode() + b"\0" + objects[p].read_bytes() for p in platforms))
         (tmp / "model.h").write_text(model_header(cls, spec, symbols, guid))
         # no generation date: two builds from the same sources are the same bytes
         xml = build_model_description(cls, guid=guid, backend="native")
-        so = f"{model}.so"
-        # relative file names only: no path of this machine ends up in the binary
-        _run(cc.split() + ["-shared", "-fPIC", "-O2", "-std=gnu11", "-fvisibility=hidden",
-                           "-I.", "fmi2_layer.c", "runtime.c", "kernels.o", "-o", so,
-                           "-Wl,--version-script=exports.map", "-Wl,-Bsymbolic", "-Wl,-z,defs",
-                           "-s", "-lm"], cwd=tmp)
-        _check_exports(tmp / so)
+        binaries = {}
+        for plat in platforms:
+            out = f"{model}{SUFFIX[plat]}"
+            # relative file names only: no path of this machine ends up in the binary
+            if plat == "linux64":
+                _run(find_compiler().split() + [
+                    "-shared", "-fPIC", "-O2", "-std=gnu11", "-fvisibility=hidden", "-I.",
+                    "fmi2_layer.c", "runtime.c", objects[plat].name, "-o", out,
+                    "-Wl,--version-script=exports.map", "-Wl,-Bsymbolic", "-Wl,-z,defs",
+                    "-s", "-lm"], cwd=tmp)
+                _check_exports(tmp / out)
+            else:
+                _run(find_mingw().split() + [
+                    "-shared", "-O2", "-std=gnu11", "-I.", "fmi2_layer.c", "runtime.c",
+                    objects[plat].name, "-o", out, "-static-libgcc", "-Wl,--no-insert-timestamp",
+                    "-s", "-lm"], cwd=tmp)
+                _check_dll(tmp / out)
+            binaries[f"binaries/{plat}/{out}"] = (tmp / out).read_bytes()
         partial = outdir / f".{model}.fmu.partial"
         with zipfile.ZipFile(partial, "w", zipfile.ZIP_DEFLATED) as z:
             stamp = (1980, 1, 1, 0, 0, 0)
             info = zipfile.ZipInfo("modelDescription.xml", date_time=stamp)
             z.writestr(info, xml, zipfile.ZIP_DEFLATED)
-            info = zipfile.ZipInfo(f"binaries/{PLATFORM}/{so}", date_time=stamp)
-            info.external_attr = 0o755 << 16
-            z.writestr(info, (tmp / so).read_bytes(), zipfile.ZIP_DEFLATED)
+            for name, data in binaries.items():
+                info = zipfile.ZipInfo(name, date_time=stamp)
+                info.external_attr = 0o755 << 16
+                z.writestr(info, data, zipfile.ZIP_DEFLATED)
         target = outdir / f"{model}.fmu"
         os.replace(partial, target)
     return target
+
+
+WIN64_IMPORTS = {"kernel32.dll", "msvcrt.dll"}
+"""The only DLLs a win64 binary may import (no mingw runtime DLL)."""
+
+
+def dll_imports_exports(dll: Path) -> tuple[list, list]:
+    """(imported DLL names, exported symbol names) of a PE DLL, read with mingw's objdump."""
+    objdump = shutil.which("x86_64-w64-mingw32-objdump") or shutil.which("objdump")
+    if not objdump:
+        raise BuildError("no objdump to check the win64 DLL with")
+    text = _run([objdump, "-p", str(dll)], cwd=dll.parent).stdout
+    imports = re.findall(r"^\s*DLL Name: (\S+)", text, re.M)
+    exports, in_table = [], False
+    for line in text.splitlines():
+        if line.startswith("[Ordinal/Name Pointer] Table"):
+            in_table = True
+            continue
+        if in_table:
+            m = re.match(r"\s*\[\s*\d+\]\s+(\S+)", line)
+            if not m:
+                break
+            exports.append(m[1])
+    return imports, exports
+
+
+def _check_dll(dll: Path) -> None:
+    """Only fmi2* exported; imports from KERNEL32.dll and msvcrt.dll only."""
+    imports, exports = dll_imports_exports(dll)
+    bad = [e for e in exports if not e.startswith("fmi2")]
+    if bad or not exports:
+        raise BuildError(f"{dll.name} exports {bad[:10] or 'nothing'}: fmi2* only expected")
+    extra = [i for i in imports if i.lower() not in WIN64_IMPORTS]
+    if extra:
+        raise BuildError(f"{dll.name} imports {extra}: only {sorted(WIN64_IMPORTS)} allowed")
 
 
 def _check_exports(so: Path) -> None:

@@ -7,21 +7,28 @@ architecture's baseline CPU (x86-64: ``cpu="x86-64"``, no extra features; not th
 machine's) emits a position-independent object. The entry points keep numba's symbol
 names (``cfunc._ZN...``); the generated C layer declares them with asm labels.
 
+One object per FMU platform (:data:`TRIPLES`): ``linux64`` is the module as numba wrote
+it (ELF); for ``win64`` the same IR is retargeted (:func:`retarget`: the triple
+``x86_64-pc-windows-gnu``, no datalayout and no target-cpu / target-features attributes,
+the data layout of a target machine for that triple) and emitted as COFF. The kernels are
+compiled by numba once; every platform's object comes from the same IR.
+
 This runs in a child process (:func:`compile_in_child`), started with
 ``NUMBA_CPU_NAME=generic`` (numba then optimises for the baseline, so the IR carries no
 host-only instructions) and ``GEARFMU_NUMBA_CACHE=0`` (a kernel loaded from numba's disk
 cache has object code only, no IR to link); the build process's own numba state stays as
 it was.
 
-Compiled objects are cached by content (:func:`cache_key`: every source of the package and
-of the FMU definitions, the definition, numba / llvmlite / Python versions, the machine and
-the target CPU) in ``$GEARFMU_CACHE_DIR`` or ``~/.cache/gearfmu/native`` (``$XDG_CACHE_HOME``):
+Compiled objects are cached by content (:func:`cache_key`: every source of the package
+but the link step's and of the FMU definitions, the definition, numba / llvmlite / Python
+versions, the machine, the target CPU and the platform) in ``$GEARFMU_CACHE_DIR`` or
+``~/.cache/gearfmu/native`` (``$XDG_CACHE_HOME``):
 a rebuild from the same sources, also from another environment, takes seconds instead of a
 minute. ``GEARFMU_CACHE_DIR=""`` turns the cache off.
 
 Command line (what the child runs)::
 
-    python -m gearfmu.fmi.native.compile DEFINITION OUT.o OUT.json
+    python -m gearfmu.fmi.native.compile DEFINITION OUT.json PLATFORM=OUT.o...
 """
 from __future__ import annotations
 
@@ -32,10 +39,15 @@ import subprocess
 import sys
 from pathlib import Path
 
-__all__ = ["compile_kernels", "compile_in_child", "TARGET_CPU"]
+__all__ = ["compile_kernels", "compile_in_child", "TARGET_CPU", "TRIPLES", "retarget"]
 
 TARGET_CPU = {"x86_64": "x86-64", "aarch64": "generic"}
 """Baseline CPU of each architecture the objects are compiled for."""
+
+TRIPLES = {"linux64": None, "win64": "x86_64-pc-windows-gnu"}
+"""LLVM target triple of each FMU platform (None: the module's own, i.e. the build
+machine's). Not buildable here but the same way: ``darwin64`` ``x86_64-apple-darwin``,
+``aarch64-darwin`` ``arm64-apple-darwin`` (Mach-O objects, linked with clang / ld64)."""
 
 
 def _signatures():
@@ -54,8 +66,20 @@ def _baseline(ir: str, cpu: str) -> str:
     return re.sub(r'"target-features"="[^"]*"', '"target-features"=""', ir)
 
 
-def compile_kernels(kernels: dict, obj_path: Path) -> dict:
-    """Compile ``{"init": fn, ...}`` to the object `obj_path`; returns ``{kernel: symbol}``."""
+def retarget(ir: str, triple: str) -> str:
+    """LLVM IR `ir` for another target `triple`: its triple replaced, its datalayout and
+    the functions' target-cpu / target-features attributes dropped (the data layout is set
+    from the target machine after parsing)."""
+    ir = re.sub(r'^target triple = "[^"]*"', f'target triple = "{triple}"', ir, flags=re.M)
+    ir = re.sub(r'^target datalayout = "[^"]*"\n', "", ir, flags=re.M)
+    ir = re.sub(r' ?"target-cpu"="[^"]*"', "", ir)
+    return re.sub(r' ?"target-features"="[^"]*"', "", ir)
+
+
+def compile_kernels(kernels: dict, objects: dict) -> dict:
+    """Compile ``{"init": fn, ...}`` to one object per platform (``objects``: ``{platform:
+    path}``, platforms of :data:`TRIPLES`); returns ``{kernel: symbol}`` (the same names on
+    every platform)."""
     import platform
 
     import llvmlite.binding as llvm
@@ -65,21 +89,36 @@ def compile_kernels(kernels: dict, obj_path: Path) -> dict:
     unknown = set(kernels) - set(sigs)
     if unknown:
         raise ValueError(f"unknown kernel names {sorted(unknown)} (known: {sorted(sigs)})")
+    bad = set(objects) - set(TRIPLES)
+    if bad:
+        raise ValueError(f"unknown platforms {sorted(bad)} (known: {sorted(TRIPLES)})")
     cpu = os.environ.get("GEARFMU_NATIVE_CPU") or TARGET_CPU.get(platform.machine(), "generic")
-    symbols, module = {}, None
+    symbols, irs = {}, []
     for name, fn in kernels.items():
         c = cfunc(sigs[name], cache=False)(fn)
         symbols[name] = c.native_name
-        mod = llvm.parse_assembly(_baseline(c._library.get_llvm_str(), cpu))
-        if module is None:
-            module = mod
-        else:
-            module.link_in(mod)
-    module.verify()
-    target = llvm.Target.from_triple(module.triple)
-    tm = target.create_target_machine(cpu=cpu, features="", reloc="pic", codemodel="default",
-                                      opt=3)
-    Path(obj_path).write_bytes(tm.emit_object(module))
+        irs.append(c._library.get_llvm_str())
+    for plat, obj_path in objects.items():
+        triple = TRIPLES[plat]
+        tcpu = cpu                       # the target's baseline, whatever builds it
+        if triple is not None and not os.environ.get("GEARFMU_NATIVE_CPU"):
+            tcpu = TARGET_CPU.get(triple.split("-")[0], "generic")
+        module = None
+        for ir in irs:
+            mod = llvm.parse_assembly(_baseline(ir, tcpu) if triple is None
+                                      else retarget(ir, triple))
+            if module is None:
+                module = mod
+            else:
+                module.link_in(mod)
+        target = llvm.Target.from_triple(triple or module.triple)
+        tm = target.create_target_machine(cpu=tcpu, features="", reloc="pic",
+                                          codemodel="default", opt=3)
+        if triple is not None:
+            module.triple = triple
+            module.data_layout = str(tm.target_data)
+        module.verify()
+        Path(obj_path).write_bytes(tm.emit_object(module))
     return symbols
 
 
@@ -92,8 +131,13 @@ def cache_dir() -> Path | None:
     return Path(base) / "gearfmu" / "native"
 
 
-def cache_key(definition: Path) -> str:
-    """SHA-256 of everything that determines the object of `definition`."""
+_LINK_ONLY = ("fmi/native/build.py", "fmi/native/codegen.py")
+"""Package sources that the object does not depend on (the C layer, the link, packaging)."""
+
+
+def cache_key(definition: Path, plat: str = "linux64") -> str:
+    """SHA-256 of everything that determines the object of `definition` for platform
+    `plat` (its target triple is part of the key)."""
     import hashlib
     import platform
 
@@ -104,54 +148,67 @@ def cache_key(definition: Path) -> str:
     import gearfmu.fmus
     from .. import bundle
 
+    pkg = Path(gearfmu.__file__).parent
     h = hashlib.sha256()
-    for part in (bundle.source_hash(Path(gearfmu.__file__).parent),
-                 bundle.source_hash(Path(gearfmu.fmus.__file__).parent),
+    for src in bundle._sources(pkg):       # the package's sources but the link step's
+        rel = src.relative_to(pkg).as_posix()
+        if rel not in _LINK_ONLY:
+            h.update(rel.encode() + b"\0" + src.read_bytes() + b"\0")
+    for part in (bundle.source_hash(Path(gearfmu.fmus.__file__).parent),
                  Path(definition).read_text(), numba.__version__, llvmlite.__version__,
                  platform.python_version(), platform.machine(),
-                 os.environ.get("GEARFMU_NATIVE_CPU", "")):
+                 os.environ.get("GEARFMU_NATIVE_CPU", ""), plat, TRIPLES.get(plat)):
         h.update(str(part).encode() + b"\0")
     return h.hexdigest()[:32]
 
 
-def compile_in_child(definition: Path, obj_path: Path, timeout: float = 900.0) -> dict:
-    """Run :func:`main` in a fresh interpreter (or take the object from the cache); returns
-    ``{kernel: symbol}``."""
+def compile_in_child(definition: Path, objects: dict, timeout: float = 900.0) -> dict:
+    """The objects ``{platform: path}`` of `definition`: taken from the cache, the missing
+    ones compiled by :func:`main` in one fresh interpreter; returns ``{kernel: symbol}``."""
     import shutil
 
     cache = cache_dir()
-    key = cache_key(definition) if cache is not None else None
-    if key is not None:
-        obj_c, json_c = cache / f"{key}.o", cache / f"{key}.json"
-        try:
-            symbols = json.loads(json_c.read_text())
-            shutil.copyfile(obj_c, obj_path)
-            return symbols
-        except (OSError, ValueError):
-            pass
-    symbols = _compile_in_child(definition, obj_path, timeout)
-    if key is not None:
-        try:
-            cache.mkdir(parents=True, exist_ok=True)
-            tmp_o, tmp_j = cache / f".{key}-{os.getpid()}.o", cache / f".{key}-{os.getpid()}.json"
-            shutil.copyfile(obj_path, tmp_o)
-            os.replace(tmp_o, obj_c)
-            tmp_j.write_text(json.dumps(symbols))
-            os.replace(tmp_j, json_c)                         # the object first, then its index
-        except OSError:
-            pass                                              # no cache: still built
+    symbols, missing = None, {}
+    for plat, obj_path in objects.items():
+        if cache is not None:
+            key = cache_key(definition, plat)
+            try:
+                symbols = json.loads((cache / f"{key}.json").read_text())
+                shutil.copyfile(cache / f"{key}.o", obj_path)
+                continue
+            except (OSError, ValueError):
+                pass
+        missing[plat] = obj_path
+    if not missing:
+        return symbols
+    symbols = _compile_in_child(definition, missing, timeout)
+    if cache is not None:
+        for plat, obj_path in missing.items():
+            key = cache_key(definition, plat)
+            obj_c, json_c = cache / f"{key}.o", cache / f"{key}.json"
+            try:
+                cache.mkdir(parents=True, exist_ok=True)
+                tmp_o = cache / f".{key}-{os.getpid()}.o"
+                tmp_j = cache / f".{key}-{os.getpid()}.json"
+                shutil.copyfile(obj_path, tmp_o)
+                os.replace(tmp_o, obj_c)
+                tmp_j.write_text(json.dumps(symbols))
+                os.replace(tmp_j, json_c)                     # the object first, then its index
+            except OSError:
+                pass                                          # no cache: still built
     return symbols
 
 
-def _compile_in_child(definition: Path, obj_path: Path, timeout: float) -> dict:
+def _compile_in_child(definition: Path, objects: dict, timeout: float) -> dict:
     from ..cbridge import BuildError
 
-    json_path = Path(obj_path).with_suffix(".json")
+    json_path = Path(next(iter(objects.values()))).with_suffix(".json")
     env = dict(os.environ, NUMBA_CPU_NAME=os.environ.get("GEARFMU_NATIVE_CPU") or "generic",
                GEARFMU_NUMBA_CACHE="0")
     env.pop("NUMBA_CPU_FEATURES", None)
     proc = subprocess.run([sys.executable, "-m", "gearfmu.fmi.native.compile",
-                           str(definition), str(obj_path), str(json_path)],
+                           str(definition), str(json_path),
+                           *(f"{plat}={path}" for plat, path in objects.items())],
                           env=env, capture_output=True, text=True, timeout=timeout)
     if proc.returncode != 0:
         raise BuildError(f"compiling the numba kernels of {definition} failed "
@@ -163,10 +220,11 @@ def main(argv=None) -> int:
     from ..build import load_definition
     from .spec import adapter_for
 
-    definition, obj, out = (argv or sys.argv[1:])[:3]
+    definition, out, *targets = argv or sys.argv[1:]
+    objects = dict(t.split("=", 1) for t in targets)
     cls = load_definition(definition)
     spec = adapter_for(cls)
-    symbols = compile_kernels(spec.kernels(), Path(obj))
+    symbols = compile_kernels(spec.kernels(), {k: Path(v) for k, v in objects.items()})
     Path(out).write_text(json.dumps(symbols))
     return 0
 

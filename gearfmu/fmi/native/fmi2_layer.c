@@ -34,6 +34,11 @@
  * The checksum detects corruption, not deliberate tampering: the payload is plain data,
  * and every value it holds is one the instance could hold anyway.
  */
+#if defined(_WIN32) && !defined(__USE_MINGW_ANSI_STDIO)
+/* mingw-w64: the C99 printf family of libmingwex (linked statically), not msvcrt's: %zu,
+ * %lld and two-digit exponents as on linux64, so messages are the same on both */
+#define __USE_MINGW_ANSI_STDIO 1
+#endif
 #include <math.h>
 #include <stdarg.h>
 #include <stddef.h>
