@@ -1,9 +1,11 @@
 /*
- * A minimal FMI 2.0 co-simulation host in plain C, for tests/test_fmu_c_host.py.
+ * A minimal FMI 2.0 co-simulation host in plain C, for tests/test_fmu_c_host.py and (built
+ * with mingw-w64, run under Wine) tests/test_win64.py.
  *
- *   host BINARY.so RESOURCE_URI GUID COMMAND...
+ *   host BINARY.so|BINARY.dll RESOURCE_URI GUID COMMAND...
  *
- * dlopens the FMU binary (RTLD_NOW | RTLD_LOCAL, as simulation tools do) and runs the
+ * dlopens the FMU binary (RTLD_NOW | RTLD_LOCAL, as simulation tools do; LoadLibrary on
+ * Windows) and runs the
  * commands in order, one FMU instance at a time. Each command may end in "=S" to expect
  * status S (0 OK .. 4 Fatal); without it, OK or Warning is expected. The host prints one
  * line per command and per log message, and exits with 0 if every status was as expected
@@ -19,9 +21,26 @@
  *                        N steps of size H from the current time; before step k the
  *                        input VIN is set to U0 + k DU; after it prints
  *                        "ramp T_END U VALUE_OF_VOUT"
+ *   steps:N:H            N steps of size H from the current time (grid t0 + n H)
+ *   save:FILE            fmi2GetFMUstate + fmi2SerializeFMUstate, the bytes to FILE
+ *   load:FILE            fmi2DeSerializeFMUstate of FILE's bytes + fmi2SetFMUstate; the
+ *                        host's time from fmi2GetRealStatus(fmi2LastSuccessfulTime)
  *   term | free          fmi2Terminate, fmi2FreeInstance
+ * (FILE: a relative name, since ':' separates the arguments.)
  */
+#ifdef _WIN32
+#include <windows.h>
+#define OPEN_LIBRARY(path) ((void *)LoadLibraryA(path))
+#define LIBRARY_SYMBOL(lib, name) ((void *)GetProcAddress((HMODULE)(lib), name))
+#define CLOSE_LIBRARY(lib) FreeLibrary((HMODULE)(lib))
+#define LIBRARY_ERROR() "LoadLibrary failed"
+#else
 #include <dlfcn.h>
+#define OPEN_LIBRARY(path) dlopen(path, RTLD_NOW | RTLD_LOCAL)
+#define LIBRARY_SYMBOL(lib, name) dlsym(lib, name)
+#define CLOSE_LIBRARY(lib) dlclose(lib)
+#define LIBRARY_ERROR() dlerror()
+#endif
 #include <math.h>
 #include <stdarg.h>
 #include <stdio.h>
@@ -51,7 +70,21 @@ static void logger(void *env, const char *name, fmi2Status status, const char *c
 }
 
 #define LOAD(var, name) \
-    if (!(*(void **)&var = dlsym(lib, name))) { fprintf(stderr, "missing %s\n", name); return 2; }
+    if (!(*(void **)&var = LIBRARY_SYMBOL(lib, name))) { fprintf(stderr, "missing %s\n", name); return 2; }
+
+static void *read_file(const char *path, size_t *n) {
+    FILE *f = fopen(path, "rb");
+    char *buf;
+    long size;
+    if (!f) return NULL;
+    fseek(f, 0, SEEK_END);
+    size = ftell(f);
+    fseek(f, 0, SEEK_SET);
+    buf = malloc(size > 0 ? (size_t)size : 1);
+    *n = buf ? fread(buf, 1, (size_t)size, f) : 0;
+    fclose(f);
+    return buf;
+}
 
 int main(int argc, char **argv) {
     void *lib;
@@ -64,6 +97,12 @@ int main(int argc, char **argv) {
     fmi2Status (*set_integer)(fmi2Component, const fmi2ValueReference *, size_t, const int *);
     fmi2Status (*do_step)(fmi2Component, double, double, int);
     void (*free_instance)(fmi2Component);
+    fmi2Status (*get_state)(fmi2Component, void **), (*set_state)(fmi2Component, void *);
+    fmi2Status (*free_state)(fmi2Component, void **);
+    fmi2Status (*state_size)(fmi2Component, void *, size_t *);
+    fmi2Status (*serialize)(fmi2Component, void *, char *, size_t);
+    fmi2Status (*deserialize)(fmi2Component, const char *, size_t, void **);
+    fmi2Status (*real_status)(fmi2Component, int, double *);
     fmi2CallbackFunctions callbacks = {logger, calloc, free, NULL, NULL};
     fmi2Component c = NULL;
     double t = 0.0;
@@ -73,13 +112,17 @@ int main(int argc, char **argv) {
         fprintf(stderr, "usage: %s BINARY.so RESOURCE_URI GUID COMMAND...\n", argv[0]);
         return 2;
     }
-    lib = dlopen(argv[1], RTLD_NOW | RTLD_LOCAL);
-    if (!lib) { fprintf(stderr, "dlopen failed: %s\n", dlerror()); return 2; }
+    lib = OPEN_LIBRARY(argv[1]);
+    if (!lib) { fprintf(stderr, "loading %s failed: %s\n", argv[1], LIBRARY_ERROR()); return 2; }
     LOAD(instantiate, "fmi2Instantiate"); LOAD(setup, "fmi2SetupExperiment");
     LOAD(enter, "fmi2EnterInitializationMode"); LOAD(exit_init, "fmi2ExitInitializationMode");
     LOAD(terminate, "fmi2Terminate"); LOAD(set_real, "fmi2SetReal"); LOAD(get_real, "fmi2GetReal");
     LOAD(set_integer, "fmi2SetInteger"); LOAD(do_step, "fmi2DoStep");
     LOAD(free_instance, "fmi2FreeInstance");
+    LOAD(get_state, "fmi2GetFMUstate"); LOAD(set_state, "fmi2SetFMUstate");
+    LOAD(free_state, "fmi2FreeFMUstate"); LOAD(state_size, "fmi2SerializedFMUstateSize");
+    LOAD(serialize, "fmi2SerializeFMUstate"); LOAD(deserialize, "fmi2DeSerializeFMUstate");
+    LOAD(real_status, "fmi2GetRealStatus");
 
     for (i = 4; i < argc; ++i) {
         char cmd[512], *expect, *arg[8] = {0};
@@ -130,6 +173,41 @@ int main(int argc, char **argv) {
                 printf("ramp %.17g %.17g %.17g\n", t, u, y);
                 if (!isfinite(y)) ok = 0;
             }
+        } else if (!strcmp(arg[0], "steps")) {
+            int k, steps = atoi(arg[1]);
+            double h = atof(arg[2]), t0 = t;
+            for (k = 0; k < steps && st <= fmi2Warning; ++k) {
+                st = do_step(c, t, h, 0);
+                if (st <= fmi2Warning) t = t0 + (k + 1) * h;
+            }
+            printf("steps %d t %.17g\n", k, t);
+        } else if (!strcmp(arg[0], "save")) {
+            void *s = NULL;
+            size_t n = 0;
+            char *buf = NULL;
+            FILE *f;
+            st = get_state(c, &s);
+            if (st <= fmi2Warning) st = state_size(c, s, &n);
+            if (st <= fmi2Warning && !(buf = malloc(n))) st = fmi2Fatal;
+            if (st <= fmi2Warning) st = serialize(c, s, buf, n);
+            if (st <= fmi2Warning) {
+                if (!(f = fopen(arg[1], "wb")) || fwrite(buf, 1, n, f) != n) st = fmi2Fatal;
+                if (f) fclose(f);
+            }
+            if (s) free_state(c, &s);
+            free(buf);
+            printf("saved %zu bytes\n", n);
+        } else if (!strcmp(arg[0], "load")) {
+            void *s = NULL;
+            size_t n = 0;
+            char *buf = read_file(arg[1], &n);
+            if (!buf) st = fmi2Fatal;
+            else st = deserialize(c, buf, n, &s);
+            if (st <= fmi2Warning) st = set_state(c, s);
+            if (st <= fmi2Warning) st = real_status(c, 2 /* fmi2LastSuccessfulTime */, &t);
+            if (s) free_state(c, &s);
+            free(buf);
+            printf("loaded %zu bytes t %.17g\n", n, t);
         } else if (!strcmp(arg[0], "term")) {
             st = terminate(c);
         } else if (!strcmp(arg[0], "free")) {
@@ -147,6 +225,6 @@ int main(int argc, char **argv) {
         }
         fflush(stdout);
     }
-    dlclose(lib);
+    CLOSE_LIBRARY(lib);
     return ok ? 0 : 1;
 }
