@@ -124,13 +124,18 @@ def test_numba_static_equilibrium_equals_scipy():
 
 # ---------------------------------------------------------------- self-contained
 def test_binaries_need_libc_libm_only_export_fmi2_only_hold_no_build_path(fmu_path, tmp_path):
+    from gearfmu.fmi.native.build import platform_status
+
     paths = _native(fmu_path, NATIVE)
     assert len(paths) >= 4
     forbidden = {str(ROOT), sys.prefix, str(Path.home()), os.path.realpath(sys.prefix)}
     for path in paths:
         with zipfile.ZipFile(path) as z:
             names = z.namelist()
-            assert names == ["modelDescription.xml", f"binaries/linux64/{path.stem}.so"], names
+            expected = ["modelDescription.xml", f"binaries/linux64/{path.stem}.so"]
+            if platform_status()["win64"] is None:            # tests/test_win64.py
+                expected.append(f"binaries/win64/{path.stem}.dll")
+            assert names == expected, names
             blobs = {n: z.read(n) for n in names}
             z.extractall(tmp_path / path.stem)
         for n, data in blobs.items():
