@@ -27,7 +27,7 @@ from fmpy import read_model_description
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import FMU2Slave
 
-from gearfmu.params import GearPairParams
+from gearfmu.physics.params import GearPairParams
 
 P = GearPairParams()
 TM = 2 * math.pi / (P.n1 * round(0.15 * P.omega0, 6))
