@@ -273,3 +273,89 @@ class Normalisation:
         w0 = self.omega0
         return (law.M0 * s, law.c1 * w0 * s, law.c2 * w0 * w0 * s,
                 law.A_t * s, law.nu / w0, law.A_phi * s, law.k)
+
+
+# ==========================================================================================
+# from the paper's dimensionless data to SI (docs/calibration.md)
+# ==========================================================================================
+@dataclass(frozen=True)
+class PaperMapping:
+    """The map from the paper's dimensionless data to an SI :class:`GearPairParams`.
+
+    The paper prints its model data normalised by eq. (13) with a characteristic length x_c
+    (section 5: "the bearing radial clearance is chosen as the characteristic length x_c"):
+    ``M20 = 0.0185`` (eq. 27, torque / (k0 x_c R2)), ``b/Cr = 1.312``, ``e_c1 / x_c = 0.05``,
+    and the remark that at ``M20 = 0.0163`` the tooth load balances the weight of gear 1,
+    ``0.0163 k0 x_c = m1 g``. With the gear data (``base``: n1, R_i, m_i, I_i, bearing, zeta_g)
+    this fixes every SI value:
+
+    * ``k0 = m1 g / (balance_M20 x_c)``;
+    * ``M_i = M_hat k0 x_c R_i`` (physical torques independent of x_c);
+    * ``e_c1 = e_c1_hat x_c`` (``e_ref = "x_c"``, eq. 13) or ``e_c1_hat Cr`` (``"Cr"``);
+    * ``b = b_hat Cr`` (``b_ref = "Cr"``: the paper prints b_g = b/Cr) or ``b_hat x_c``.
+
+    ``x_c = None`` means x_c = Cr (the paper's statement), and then :meth:`params` is the
+    nominal set :class:`GearPairParams` () bit for bit (``tests/test_calibration.py``).
+
+    The kernels keep their own normalisation by Cr (:class:`Normalisation`): a normalised
+    torque of the paper (by ``k0 x_c R``) is ``x_c / Cr`` times the code's (by ``k0 Cr R``);
+    :meth:`torque_factor` gives that factor.
+    """
+
+    x_c: float | None = None
+    M20: float = _M20_NOMINAL
+    M10: float | None = None
+    balance_M20: float = _BALANCE_M20
+    e_c1_hat: float = 0.05
+    e_ref: str = "x_c"
+    b_hat: float = 1.312
+    b_ref: str = "Cr"
+    base: GearPairParams | None = None
+
+    def __post_init__(self):
+        if self.x_c is not None and not _pos(self.x_c):
+            raise ParameterError("x_c", self.x_c, "> 0 or None (= Cr)", "m")
+        for name in ("e_ref", "b_ref"):
+            if getattr(self, name) not in ("x_c", "Cr"):
+                raise ParameterError(name, getattr(self, name), "'x_c' or 'Cr'")
+
+    @property
+    def gear(self) -> GearPairParams:
+        return self.base if self.base is not None else GearPairParams()
+
+    @property
+    def xc(self) -> float:
+        """The characteristic length [m]."""
+        return self.gear.clearance if self.x_c is None else float(self.x_c)
+
+    @property
+    def torque_factor(self) -> float:
+        """x_c / Cr: the code's normalised torque (by k0 Cr R) per unit of the paper's."""
+        return self.xc / self.gear.clearance
+
+    def k0(self) -> float:
+        g = self.gear
+        return g.m1 * g.g / (self.balance_M20 * self.xc)
+
+    def torque_si(self, M_hat: float, gear: int) -> float:
+        """``M_hat k0 x_c R_i`` [N m] (eq. 27, the expression order of the nominal set)."""
+        g, xc = self.gear, self.xc
+        R = g.R1 if gear == 1 else g.R2
+        return M_hat * g.m1 * g.g / (self.balance_M20 * xc) * xc * R
+
+    def params(self, M10: float | None = None, M20: float | None = None,
+               alpha: float = 0.0) -> GearPairParams:
+        """The SI set, loaded with the paper's normalised torques (default: this mapping's
+        M10, M20; ``alpha``: the speed-squared load of eq. 27)."""
+        g, xc, Cr = self.gear, self.xc, self.gear.clearance
+        M20 = self.M20 if M20 is None else M20
+        M10 = (self.M10 if self.M10 is not None else M20) if M10 is None else M10
+        e_len = xc if self.e_ref == "x_c" else Cr
+        b_len = Cr if self.b_ref == "Cr" else xc
+        k0 = self.k0()
+        P = g.replace(k0=k0, e_cos=(self.e_c1_hat * e_len,), backlash=self.b_hat * b_len)
+        c2 = 0.0
+        if alpha:
+            c2 = self.torque_si(alpha, 2) / P.omega0 ** 2
+        return P.replace(M1=TorqueLaw(M0=self.torque_si(M10, 1)),
+                         M2=TorqueLaw(M0=self.torque_si(M20, 2), c2=c2))
