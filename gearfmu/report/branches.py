@@ -26,7 +26,8 @@ class Branches(_Kind):
                      "transient": _Opt("int", 3200, "integration: mesh periods discarded"),
                      "record": _Opt("pint", 640, "integration: mesh periods analysed")}
     paper_keys = ("hopf_Omega1", "hopf_frequency_ratio", "flips", "saddle_nodes",
-                  "peak_mesh_force", "critical_speed", "hopf_kind", "stable_window", "hopf_trend")
+                  "peak_mesh_force", "critical_speed", "hopf_kind", "stable_window", "hopf_trend",
+                  "hopf_frequency")
 
     def validate(self, path, opts, curves):
         for i, c in enumerate(curves):
@@ -181,9 +182,11 @@ class Branches(_Kind):
                       f"{_g(v - onset, 2)} above the onset")
             if w["sqrt_law"] is not None:
                 a, spread, n = w["sqrt_law"]
-                s += (f"; close above the onset the settled amplitudes follow a sqrt(Omega1 - "
-                      f"onset) with a = {_g(a, 3)} (spread {_g(100 * spread, 2)} % over {n} speeds), "
-                      "the signature of a supercritical Hopf point")
+                s += (f"; close above the onset a fit of the settled amplitudes to a sqrt(Omega1 - "
+                      f"onset) law gives a = {_g(a, 3)} with a spread of {_g(100 * spread, 2)} % over "
+                      f"{n} speeds" + (", consistent with a supercritical Hopf point" if spread < 0.05
+                                       else ": too scattered to call the Hopf point supercritical; "
+                                       "only 'not subcritical at this resolution' is shown"))
             s += "."
         if w["hysteresis"] is not None:
             s += (f" The settled up and down motions differ over [{_g(w['hysteresis'][0])}, "
@@ -259,11 +262,11 @@ class Branches(_Kind):
             res.headline.append(Headline(6, f"Hopf point of the constant solutions ({tag})",
                                          f"at {_g(d['onset'])} (= linear onset), "
                                          + ("subcritical" if whirl["subcritical"] else
-                                            "supercritical: amplitude "
-                                            f"{_g(law[0], 3)} sqrt(Omega1 - {_g(d['onset'])}) Cr, no "
-                                            "periodic motion below the onset" if law else
                                             "not subcritical at the sweep's resolution "
-                                            f"({_g(whirl['spacing'], 2)})")
+                                            f"({_g(whirl['spacing'], 2)}): no periodic motion below "
+                                            "the onset" + (f"; a sqrt(Omega1 - onset) fit of the "
+                                                           f"amplitude scatters by {_g(100 * law[1], 2)} %"
+                                                           if law else ""))
                                          + (f"; hysteresis over [{_g(whirl['hysteresis'][0])}, "
                                             f"{_g(whirl['hysteresis'][1])}]" if whirl["hysteresis"] else ""),
                                          _pv(sc, "hopf_kind"),

@@ -19,7 +19,7 @@ class Campbell(_Kind):
                "torque_scan": _Opt("floats", None, "M20 values: onset against torque, weight balance"),
                "whirl_sweep": _WHIRL_SWEEP}
     paper_keys = ("onset_Omega1", "half_speed", "balance_M20", "onset_vs_torque",
-                  "critical_mode", "whirl_frequency_ratio")
+                  "critical_mode", "whirl_frequency_ratio", "onset_half_speed_ratio")
 
     def plan(self, sc):
         o = sc.study
@@ -113,7 +113,9 @@ class Campbell(_Kind):
                 f"the lowest; its frequency there is {_g(d['onset_frequency'])} = "
                 f"{_g(d['onset_frequency'] / d['onset'], 3)} Omega1; lowest natural frequency / "
                 f"(Omega1/2) = {_g(ratio, 3)}; the Omega1/2 line meets the lowest frequency at "
-                f"{_g(d['half_speed'])}. Journal eccentricities at the onset: "
+                f"{_g(d['half_speed'])}"
+                + (f", {_g(100 * (d['half_speed'] / d['onset'] - 1), 2)} % above the onset"
+                   if d.get("half_speed") else "") + ". Journal eccentricities at the onset: "
                 f"{_g(d['eccentricities_at_onset'], 3)}.")
         else:
             res.findings.append("The linearised model is stable over the whole range.")
@@ -191,4 +193,15 @@ class Campbell(_Kind):
         if wsum is not None and "whirl_frequency_ratio" in p:
             res.headline.append(Headline(4.5, f"frequency of the periodic branch / Omega1 near its Hopf "
                                          f"point ({tag})", _g(wsum["ratio_near_onset"], 3),
-                                         _pv(sc, "whirl_frequency_ratio"), ""))
+                                         _pv(sc, "whirl_frequency_ratio"), _fall_text(wsum)))
+
+
+def _fall_text(wsum):
+    """Whether the frequency of the periodic motions falls below Omega1/2 (Fig. 7(a))."""
+    r = wsum.get("ratios") or []
+    if not r:
+        return ""
+    lo = min(r, key=lambda t: t[1])
+    return (f"lowest {_g(lo[1], 3)} Omega1 (at {_g(lo[0])}), {_g(r[-1][1], 3)} at {_g(r[-1][0])}: "
+            + ("it falls below one half, as in the paper" if lo[1] < 0.48 else
+               "no clear fall below Omega1/2 (within 0.02 of it): not the paper's trend"))

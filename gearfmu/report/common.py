@@ -128,10 +128,12 @@ def _plot_branch_data(ax, data, key, color, label, thin=False, marks=True):
     first = True
     for sub in data["branches"]:
         r = sub["rows"]
-        lw = (0.7 if thin else 1.4) if sub["period_multiple"] == 1 else (0.6 if thin else 0.9)
+        one = sub["period_multiple"] == 1
+        lw = (0.8 if thin else 1.8) if one else (0.5 if thin else 0.7)
         for x, y, st in _segments(r["Omega1"], r[key], r["stable"]):
-            ax.plot(x, y, "-" if st else "--", color=color, lw=lw,
-                    alpha=0.55 if thin else 1.0, label=label if first else None)
+            ax.plot(x, y, ("-" if st else "--") if one else ("-" if st else ":"), color=color, lw=lw,
+                    alpha=(0.55 if thin else 1.0) * (1.0 if one else 0.75),
+                    label=label if first else None)
             first = False
     if marks:
         for b in data["bifurcations"]:
@@ -142,8 +144,11 @@ def _plot_branch_data(ax, data, key, color, label, thin=False, marks=True):
 def _bif_legend(ax):
     from matplotlib.lines import Line2D
     h, lab = ax.get_legend_handles_labels()
-    extra = [Line2D([], [], color="0.3", ls="-", label="stable"),
-             Line2D([], [], color="0.3", ls="--", label="unstable")]
+    extra = [Line2D([], [], color="0.3", ls="-", lw=1.8, label="n = 1 (period T_M), stable"),
+             Line2D([], [], color="0.3", ls="--", lw=1.8, label="n = 1, unstable"),
+             Line2D([], [], color="0.3", ls="-", lw=0.7, alpha=0.75,
+                    label="n >= 2 (period n T_M, born at flips), stable"),
+             Line2D([], [], color="0.3", ls=":", lw=0.7, alpha=0.75, label="n >= 2, unstable")]
     extra += [Line2D([], [], marker=m, color="tab:red", ls="", mfc="none", label=k)
               for k, m in _MARK.items()]
     ax.legend(handles=h + extra, fontsize=7, ncol=2)

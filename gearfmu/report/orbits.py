@@ -11,6 +11,19 @@ from gearfmu.report.kinds import _Kind
 from gearfmu.report.branches import _label_runs
 
 
+def job_lyapunov(params, Omega1, transient, periods):
+    from gearfmu.analysis.lyapunov import largest_lyapunov
+    return largest_lyapunov(params, Omega1, transient=transient, periods=periods)
+
+
+def _lyap_text(ly):
+    """The exponent with its spread and what it says."""
+    lam, sp = ly["lyapunov"], ly["spread"]
+    verdict = ("chaotic (positive)" if lam > 3 * sp and lam > 0.01 else
+               "periodic (negative)" if lam < -3 * sp and lam < -0.01 else "zero within its spread")
+    return f"lambda_1 = {lam:+.3f} per forcing period (halves differ by {sp:.3f}: {verdict})"
+
+
 class Orbits(_Kind):
     """Orbits by long-time integration (module docstring)."""
 
@@ -20,6 +33,8 @@ class Orbits(_Kind):
                "section_points": _Opt("pint", 256, "stroboscopic points (mesh periods recorded)"),
                "record": _Opt("pint", 64, "mesh periods of orbit drawn"),
                "samples": _Opt("pint", 32, "samples per mesh period"),
+               "lyapunov": _Opt("int", 0, "forcing periods of the largest-Lyapunov-exponent estimate "
+                                "at each speed (0: none; gearfmu.analysis.lyapunov)"),
                "branch": _Opt("table", None, "continuation across the range", sub={
                    "Omega1_range": _Opt("range", _REQUIRED),
                    "max_period_multiple": _Opt("pint", 2)}),
@@ -39,6 +54,10 @@ class Orbits(_Kind):
         plan.sweeps["orbits"] = SweepTask(
             ResponsePoint(sc.params, o["transient"], o["section_points"], o["samples"], 0.0, True),
             o["Omega1"], continuation=False)
+        if o["lyapunov"]:
+            for v in o["Omega1"]:
+                plan.jobs[f"lyap{v!r}"] = Job(job_lyapunov, (sc.params, v, o["transient"], o["lyapunov"]),
+                                              f"{sc.name}: Lyapunov exponent at {v:g}")
         if o["branch"]:
             b = o["branch"]
             plan.jobs["branch"] = Job(job_branches, (sc.params, b["Omega1_range"],
@@ -82,8 +101,8 @@ class Orbits(_Kind):
                 ax.locator_params(nbins=5)
                 if max(np.ptp(U), np.ptp(V)) > 0.8:          # a whirl: show the clearance
                     ax.plot(np.cos(th), np.sin(th), color="0.7", lw=0.6)
-                    ax.set_aspect("equal", adjustable="box")
                 ax.margins(0.08)
+                ax.set_aspect("equal", adjustable="datalim")  # orbits on equal axes
                 ax.set_title(f"Omega1 = {v:g}: {lab}", fontsize=9)
             else:
                 ax.text(0.5, 0.5, f"Omega1 = {v:g}\nFAILED", ha="center", transform=ax.transAxes)
@@ -97,7 +116,9 @@ class Orbits(_Kind):
                              "whirl_ratio": r.get("whirl_ratio") if ok else None,
                              # a whirl only when that line dominates the motion
                              "whirl": bool(ok and r.get("whirl_fraction", 0) > 0.5),
-                             "F_mesh_max": r.get("F_mesh_max") if ok else None, "error": err})
+                             "F_mesh_max": r.get("F_mesh_max") if ok else None, "error": err,
+                             "lyapunov": (jobs.get(f"lyap{v!r}") if isinstance(jobs.get(f"lyap{v!r}"), dict)
+                                          else None)})
         if have_dg:
             ax = fig.add_subplot(gs[nrow - 1, :])
             xs, ys = [], []
@@ -121,6 +142,7 @@ class Orbits(_Kind):
                                                   r["expected"] != r["label"] else "")
             + (f", max eccentricity {_g(r['ecc_max'], 3)}" if r["ecc_max"] is not None else "")
             + (f", whirl at {_g(r['whirl_ratio'], 3)} of the spin frequency" if r["whirl"] else "")
+            + (f", {_lyap_text(r['lyapunov'])}" if r["lyapunov"] else "")
             for r in out_rows)
         res.findings.append(f"Orbits of the driving-gear centre after {o['transient']} mesh periods, "
                             f"classified from {o['section_points']} stroboscopic points at T_M: {txt}.")
@@ -208,12 +230,25 @@ class Orbits(_Kind):
                                          else f"{_g(p['cascade'][0])}-{_g(p['cascade'][-1])}",
                                          "at lower speed, with everything else, in this set"))
         if "orbit_speeds" in p:
-            txt = ", ".join(f"{_g(r['Omega1'])} {r['label']}" for r in nums["orbits"])
-            res.headline.append(Headline(11, f"orbits at the speeds of {tag} (period 1, 2, 4, 8, chaos)",
-                                         txt, ", ".join(_g(x) for x in p["orbit_speeds"])
-                                         if isinstance(p["orbit_speeds"], list) else str(p["orbit_speeds"]),
-                                         "all as expected" if nums.get("expected_ok") else
-                                         "differs from the expectation"))
+            txt = ", ".join(f"{_g(r['Omega1'])} {r['label']}"
+                            + (f" (lambda_1 {r['lyapunov']['lyapunov']:+.3f})" if r.get("lyapunov") else "")
+                            for r in nums["orbits"])
+            ps = p["orbit_speeds"] if isinstance(p["orbit_speeds"], list) else []
+            exp = [r for r in nums["orbits"] if r["expected"]]
+            note = (f"{len(nums['orbits'])} orbits for the paper's {len(ps)}, at this set's speeds; "
+                    + (f"the motion types are the ones the speeds were chosen for ({'all' if nums.get('expected_ok') else 'NOT all'} "
+                       f"of {len(exp)} found; the paper's types are read from its text: doublings, then chaos)"
+                       if exp else "no expected types given"))
+            chaos = [r for r in nums["orbits"] if r["label"] == "chaotic"]
+            if chaos:
+                ly = [r["lyapunov"] for r in chaos if r.get("lyapunov")]
+                note += ("; chaos backed by a positive largest Lyapunov exponent" if ly and all(
+                    x["lyapunov"] > 3 * x["spread"] and x["lyapunov"] > 0.01 for x in ly)
+                    else "; the chaos label has no positive Lyapunov exponent to back it" if ly
+                    else "; the chaos label rests on the Poincare-point test only")
+            res.headline.append(Headline(11, f"orbits at the speeds of {tag}", txt,
+                                         ", ".join(_g(x) for x in ps) if ps else str(p["orbit_speeds"]),
+                                         note))
         if "whirl" in p:
             big = [r for r in nums["orbits"] if r["amp"] is not None and r["whirl"]]
             if big:

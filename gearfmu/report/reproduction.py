@@ -14,10 +14,13 @@ from gearfmu.report.branches import Branches
 from gearfmu.report.campbell import Campbell
 from gearfmu.report.orbits import Orbits, SixVsFive
 from gearfmu.report.train import TrainModes, TrainResponse
+from gearfmu.report.speed_scale import SpeedScale
+from gearfmu.report.compare import paper_table
 
 
 KINDS = {"branches": Branches(), "campbell": Campbell(), "orbits": Orbits(),
-         "six_vs_five": SixVsFive(), "train_modes": TrainModes(), "train_response": TrainResponse()}
+         "six_vs_five": SixVsFive(), "train_modes": TrainModes(), "train_response": TrainResponse(),
+         "speed_scale": SpeedScale()}
 
 
 # ==========================================================================================
@@ -216,6 +219,14 @@ def _report(results: dict, wall, cmd, quick, scheduler, core) -> str:
     L += ["## Headline numbers", "", "| quantity | this set | paper | note |", "| --- | --- | --- | --- |"]
     for h in rows:
         L.append("| " + " | ".join(_cell(x) for x in (h.quantity, h.ours, h.paper, h.comment)) + " |")
+    table = paper_table(results)
+    if table:
+        L += ["", "## Every number the paper prints, against ours", "",
+              "Generated from the computed results (`gearfmu/report/compare.py`); the paper's "
+              "values from the scenarios' `[paper]` tables. Ratio: ours / paper (the middle of an "
+              "interval). For speeds, the ratio divided by the onset's ratio shows whether one "
+              "speed scale would reconcile the number (1: it would). docs/calibration.md studies "
+              "the speed scale.", ""] + table
     failed = [r for r in results.values() if r.status != "ok"]
     if failed:
         L += ["", "Not shown or incomplete: " + "; ".join(

@@ -1,0 +1,153 @@
+"""The speed-scale study of issue #17 (docs/calibration.md).
+
+A *reading* of the paper is a :class:`~gearfmu.physics.params.PaperMapping` (the map from its
+dimensionless data to SI) with **one** free parameter fitted to **one** number, the paper's
+linearised onset ``Omega1 = 0.195`` (Fig. 5):
+
+* ``A``: x_c = Cr, the nominal set (no fit; today's numbers).
+* ``B1``, ``B2``, ``B3``: the characteristic length x_c free and fitted, with k0 =
+  m1 g / (0.0163 x_c); e and b scaled with x_c or Cr (B1: e = 0.05 x_c, b = 1.312 Cr;
+  B2: e = 0.05 Cr; B3: both with x_c).
+* ``C``: x_c = Cr as printed; both polar inertias multiplied by s (the inertia split
+  m1/m = m1 / (s m_nominal)), s fitted.
+
+Every other number (:data:`PAPER`) is then a prediction. :func:`measure` computes them: the
+linearised onset, the Hopf point of the n = 1 branch at zeta_g = 0.05 and 0.005, the
+saddle-nodes and flips of the n = 1 branch, and the flips of the n = 2 branches (the start of
+the cascade of Fig. 11). ``bench/calibration.py`` runs the study; the report's ``speed_scale``
+scenario runs it too.
+"""
+from __future__ import annotations
+
+import time
+import warnings
+
+from scipy import optimize
+
+from gearfmu.physics.params import GearPairParams, PaperMapping
+
+#: the paper's printed numbers a speed scale must reproduce: key -> (where, value or interval)
+PAPER = {
+    "onset": ("Fig. 5: linearised onset (the fitted number)", 0.195),
+    "hopf": ("Fig. 5 text: Hopf point of the nominal branch, zeta_g = 0.05", 0.198),
+    "hopf_z005": ("Fig. 12: Hopf point at zeta_g = 0.005, between the periodic orbit at 0.19 "
+                  "and the quasi-periodic one at 0.1963", (0.19, 0.1963)),
+    "flip1_z005": ("Fig. 11: first period doubling at zeta_g = 0.005, between the orbits at "
+                   "0.08 and 0.1", (0.08, 0.1)),
+    "flip2_z005": ("Fig. 11: next period doubling, between the orbits at 0.1 and 0.1053",
+                   (0.1, 0.1053)),
+}
+
+#: the fitted number (Fig. 5)
+TARGET_ONSET = 0.195
+#: brentq tolerance of the fits, relative to the fitted parameter
+FIT_RTOL = 1e-6
+#: the onset's own tolerance (onset_speed's brentq xtol)
+ONSET_XTOL = 1e-10
+
+
+def onset(P: GearPairParams) -> float | None:
+    """Linearised onset of instability over Omega1 in [0.005, 1.5]."""
+    from gearfmu.analysis.linearised import onset_speed
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return onset_speed(P, (0.005, 1.5), n_scan=80, xtol=ONSET_XTOL)
+
+
+def fit(make, lo: float, hi: float, target: float = TARGET_ONSET) -> float:
+    """The parameter q in [lo, hi] with onset(make(q).params()) = target."""
+    return optimize.brentq(lambda q: onset(make(q).params()) - target, lo, hi,
+                           xtol=FIT_RTOL * lo, rtol=FIT_RTOL)
+
+
+def mapping_B(x_c: float, e_ref: str = "x_c", b_ref: str = "Cr", n1: int = 32) -> PaperMapping:
+    return PaperMapping(x_c=x_c, e_ref=e_ref, b_ref=b_ref, base=GearPairParams().replace(n1=n1))
+
+
+def mapping_C(s: float, n1: int = 32) -> PaperMapping:
+    g0 = GearPairParams()
+    return PaperMapping(base=g0.replace(n1=n1, I1=g0.I1 * s, I2=g0.I2 * s))
+
+
+def reading(name: str):
+    """(description, mapping, fitted parameter name, fitted value) of a named reading.
+    ``B1-n12`` etc.: reading B1 / C with another tooth count (n1 does not enter the
+    linearised onset, so the fit is the same)."""
+    base, _, n = name.partition("-n")
+    n1 = int(n) if n else 32
+    if base == "A":
+        return "x_c = Cr, the nominal set", PaperMapping(base=GearPairParams().replace(n1=n1)), None, None
+    refs = {"B1": ("x_c", "Cr"), "B2": ("Cr", "Cr"), "B3": ("x_c", "x_c")}
+    if base in refs:
+        e, b = refs[base]
+        xc = fit(lambda q: mapping_B(q, e, b, n1), 2e-4, 1.5e-3)
+        return (f"x_c fitted; e = 0.05 {e}, b = 1.312 {b}" + (f", n1 = {n1}" if n else ""),
+                mapping_B(xc, e, b, n1), "x_c", xc)
+    if base == "C":
+        s = fit(lambda q: mapping_C(q, n1), 5.0, 14.0)
+        return ("x_c = Cr; inertias x s fitted (m1/m)" + (f", n1 = {n1}" if n else ""),
+                mapping_C(s, n1), "s", s)
+    raise KeyError(name)
+
+
+READINGS = ("A", "B1", "B2", "B3", "C")
+
+
+def _bifurcations(P, on, zeta, full):
+    from gearfmu.report.jobs import job_branches
+    Q = P.replace(zeta_g=zeta)
+    hi = 1.08 * on
+    if full:
+        d = job_branches(Q, (0.015, hi), [0.015, 0.5 * on, 0.92 * on], 2)
+    else:
+        d = job_branches(Q, (0.9 * on, hi), [0.9 * on], 1)
+    return [{k: b[k] for k in ("kind", "Omega1", "period_multiple")} for b in d["bifurcations"]]
+
+
+def _summary(bifs):
+    n1 = [b for b in bifs if b["period_multiple"] == 1]
+    n2 = [b for b in bifs if b["period_multiple"] == 2]
+    hopf = [b["Omega1"] for b in n1 if b["kind"] == "hopf"]
+    return {"hopf": min(hopf) if hopf else None,
+            "flips": sorted(b["Omega1"] for b in n1 if b["kind"] == "flip"),
+            "saddle_nodes": sorted(b["Omega1"] for b in n1 if b["kind"] == "saddle-node"),
+            "flips_n2": sorted(b["Omega1"] for b in n2 if b["kind"] == "flip")}
+
+
+def measure(name: str, full: bool = True) -> dict:
+    """Every number of the study for one reading (``full=False``: onset and Hopf points
+    only, from the branch over [0.9, 1.08] x onset)."""
+    t0 = time.perf_counter()
+    desc, mp, pname, pval = reading(name)
+    P = mp.params()
+    on = onset(P)
+    out = {"name": name, "description": desc, "fitted": pname, "fitted_value": pval,
+           "x_c": mp.xc, "k0": P.k0, "omega0": P.omega0, "m1_over_m": P.m1 / P.m, "n1": P.n1,
+           "e_c1": P.e_cos[0], "backlash": P.backlash, "onset": on,
+           "onset_rad_s": on * P.omega0 if on else None}
+    for zeta, tag in ((0.05, ""), (0.005, "_z005")):
+        for k, v in _summary(_bifurcations(P, on, zeta, full)).items():
+            out[k + tag] = v
+    f1 = out["flips_z005"]
+    out["flip1_z005"] = f1[0] if (full and f1) else None
+    f2 = [f for f in out["flips_n2_z005"] if f1 and f > f1[0]]
+    out["flip2_z005"] = f2[0] if (full and f2) else None
+    out["seconds"] = time.perf_counter() - t0
+    return out
+
+
+def ratio(value, paper):
+    """ours / paper (the middle of an interval), or None."""
+    if value is None:
+        return None
+    ref = 0.5 * (paper[0] + paper[1]) if isinstance(paper, tuple) else paper
+    return value / ref
+
+
+def inside(value, paper):
+    """Whether value matches: inside the interval, or within 2 % of a number."""
+    if value is None:
+        return False
+    if isinstance(paper, tuple):
+        return paper[0] <= value <= paper[1]
+    return abs(value / paper - 1) <= 0.02
