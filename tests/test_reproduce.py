@@ -52,6 +52,7 @@ def test_every_scenario_runs_and_the_report_is_complete(quick):
     text = quick.report.read_text()
     assert "gearfmu reproduce" in text and "--quick" in text and "wall time" in text
     assert "## Headline numbers" in text and "| quantity | this set | paper | note |" in text
+    assert "## Every number the paper prints, against ours" in text
     for n in names:
         r = quick.results[n]
         assert f"### {r.title}" in text and f"({n}.png)" in text
@@ -85,13 +86,17 @@ def test_hopf_point_and_its_frequency(quick):
     assert h["frequency_over_Omega1"] == pytest.approx(0.5, abs=0.05)
 
 
-def test_period_doubling_at_low_speed_in_the_nominal_case(quick):
+def test_period_doubling_at_low_speed_in_the_fig8c_case(quick):
+    """Fig. 11 in the paper's case zeta_g = 0.005: period 1, 2, then chaos backed by a positive
+    largest Lyapunov exponent; the first doubling at the flip of the n = 1 branch."""
     n = nums(quick, "fig11")
-    assert [r["label"] for r in n["orbits"]] == ["period-1", "period-2", "period-4"]
-    assert n["cascade"]["steps"]["1->2"] == pytest.approx(0.0300, abs=5e-4)
-    flips = [b["Omega1"] for b in nums(quick, "fig4c")["this set"]["bifurcations"]
-             if b["kind"] == "flip"]
-    assert any(abs(f - 0.0300) < 5e-4 for f in flips)
+    assert [r["label"] for r in n["orbits"]] == ["period-1", "period-2", "chaotic"]
+    ly = [r["lyapunov"]["lyapunov"] for r in n["orbits"]]
+    assert ly[0] < 0 and ly[1] < 0 and ly[2] > 0.05
+    assert n["cascade"]["steps"]["1->2"] == pytest.approx(0.02774, abs=5e-4)
+    rows = {r.quantity: r for r in __import__("gearfmu.report.compare", fromlist=["x"]).paper_rows(quick.results)}
+    assert rows["first period doubling (1 -> 2), zeta_g of Fig. 8(c)"].ours == n["cascade"]["steps"]["1->2"]
+    assert rows["linearised onset of instability, Omega1"].ours == nums(quick, "fig5")["onset"]
 
 
 def test_flips_persist_at_the_highest_torque_in_this_set(quick):
@@ -136,10 +141,10 @@ def test_failed_scenario_is_marked_and_the_rest_written(tmp_path):
     d.mkdir()
     shutil.copy(SCEN / "table1.toml", d / "table1.toml")
     (d / "broken.toml").write_text((SCEN / "fig12.toml").read_text().replace(
-        "[torque]", "[gearpair]\nviscosity = -1.0\n\n[torque]"))
+        "[gearpair]\n", "[gearpair]\nviscosity = -1.0\n"))
     # valid, but journal contact (eps_contact = 0.2) stops every integration
     (d / "crash.toml").write_text((SCEN / "fig12.toml").read_text().replace(
-        "[torque]", "[gearpair]\neps_contact = 0.2\n\n[torque]"))
+        "[gearpair]\n", "[gearpair]\neps_contact = 0.2\n"))
     out = tmp_path / "report"
     code = reproduce_command(out, quick=True, scenario_dir=d, scheduler="synchronous",
                              progress=False)

@@ -4,7 +4,7 @@ import numpy as np
 from gearfmu.scenario.core import ScenarioError
 from gearfmu.report.schema import _Opt, _REQUIRED
 from gearfmu.report.points import ResponsePoint
-from gearfmu.report.jobs import job_branches
+from gearfmu.report.jobs import HALVED, convergence, job_branches
 from gearfmu.report.execute import Job, JobFailure, Plan, SweepTask
 from gearfmu.report.common import Headline, _COLORS, _YLAB, _bif_legend, _bifs_text, _failed_points, _figure, _g, _hopf, _plot_branch_data, _pv, _save, _sweep_rows
 from gearfmu.report.kinds import _Kind, _MEASURES, _WHIRL_SWEEP, _whirl_plan, _whirl_summary
@@ -17,6 +17,11 @@ class Branches(_Kind):
                "starts": _Opt("pfloats", None, "speeds the branch is started from (default lo)"),
                "max_period_multiple": _Opt("pint", 2, "deepest period multiple switched onto at flips"),
                "plot": _Opt("strs", ("U1_amp",), "measures plotted", choices=_MEASURES),
+               "inset": _Opt("range", None, "a zoom of the first panel over [lo, hi] (Fig. 8(c))"),
+               "no_stable_ranges": _Opt("bool", False, "shade and list the speed ranges where no "
+                                        "computed periodic motion is stable (Fig. 8(c))"),
+               "convergence": _Opt("bool", False, "recompute the first curve with every tolerance "
+                                   "and step halved and report how far the bifurcations move"),
                "whirl_sweep": _WHIRL_SWEEP}
     curve_options = {"method": _Opt("str", "continuation", choices=("continuation", "integration")),
                      "linearised": _Opt("bool", False, "eight-coefficient bearings, b = 0 (Fig. 8(a))"),
@@ -52,6 +57,12 @@ class Branches(_Kind):
                                                             tuple(starts), o["max_period_multiple"],
                                                             co["linearised"]),
                                              f"{sc.name}: {c.label}")
+        if o["convergence"]:
+            c = sc.curves[0]
+            starts = c.options["starts"] or o["starts"] or (lo,)
+            plan.jobs["converged"] = Job(job_branches, (c.params, o["Omega1_range"], tuple(starts),
+                                                        o["max_period_multiple"], c.options["linearised"],
+                                                        HALVED), f"{sc.name}: halved tolerances")
         _whirl_plan(sc, o, sc.curves[0].params, plan)
         return plan
 
@@ -60,6 +71,7 @@ class Branches(_Kind):
         keys = o["plot"]
         fig, axes = _figure(len(keys), 1, (7.5, 2.6 + 2.4 * len(keys)), sharex=True)
         main = None
+        inset = None
         failed = []
         nums = res.numbers
         ci = 0
@@ -95,6 +107,21 @@ class Branches(_Kind):
             for ax, k in zip(axes[:, 0], keys):
                 _plot_branch_data(ax, d, k, color, c.label, thin=co["reference"],
                                   marks=not co["reference"] or len(sc.curves) == 1)
+            if o["inset"]:
+                if inset is None:
+                    inset = axes[0, 0].inset_axes([0.45, 0.42, 0.38, 0.5])
+                _plot_branch_data(inset, d, keys[0], color, None, thin=co["reference"],
+                                  marks=not co["reference"])
+            if o["no_stable_ranges"] and not co["reference"]:
+                gaps = _no_stable_ranges(d)
+                nums.setdefault("no_stable_ranges", {})[c.label] = gaps
+                for ax in axes[:, 0]:
+                    for a, b in gaps:
+                        ax.axvspan(a, b, color=color, alpha=0.12, lw=0)
+                res.findings.append(
+                    f"**{c.label}**: speed ranges with no stable periodic motion among the computed "
+                    f"branches (n <= {o['max_period_multiple']}; shaded): "
+                    + (", ".join(f"[{_g(a)}, {_g(b)}]" for a, b in gaps) or "none") + ".")
             if main is None and not co["reference"]:
                 main = (c, d)
             nums[c.label] = {"bifurcations": d["bifurcations"], "onset": d["onset"],
@@ -124,8 +151,42 @@ class Branches(_Kind):
             ax.grid(alpha=0.3)
         axes[-1, 0].set_xlabel("Omega1 = omega1 / omega0")
         axes[0, 0].set_title(sc.title, fontsize=10)
+        if inset is not None:
+            a, b = o["inset"]
+            inset.set_xlim(a, b)
+            ys = [y for sub in (jobs[f"curve{i}"]["branches"] for i in range(len(sc.curves))
+                                if isinstance(jobs.get(f"curve{i}"), dict))
+                  for s_ in sub for x, y in zip(s_["rows"]["Omega1"], s_["rows"][keys[0]]) if a <= x <= b]
+            if ys:
+                inset.set_ylim(min(ys) * 0.95, max(ys) * 1.05)
+            for k_, gaps in (nums.get("no_stable_ranges") or {}).items():
+                for g0, g1 in gaps:
+                    inset.axvspan(g0, g1, color="tab:blue", alpha=0.12, lw=0)
+            inset.tick_params(labelsize=6)
+            inset.set_title(f"inset: [{_g(a)}, {_g(b)}]", fontsize=7)
+            axes[0, 0].indicate_inset_zoom(inset, edgecolor="0.5")
         _bif_legend(axes[0, 0])
         res.figures.append(_save(fig, out_dir, sc.name))
+        conv = jobs.get("converged")
+        if conv is not None:
+            d0 = jobs.get("curve0")
+            if isinstance(conv, JobFailure) or not isinstance(d0, dict):
+                failed.append(f"convergence check: {conv}")
+            else:
+                cv = convergence(d0, conv)
+                nums["convergence"] = cv
+                res.findings.append(
+                    "**Convergence** (the first curve again with every tolerance, the monodromy's "
+                    "difference step and the largest continuation step halved): the "
+                    f"{len(cv['moves'])} located bifurcations move by at most {_g(cv['max_shift'], 2)} "
+                    f"in Omega1 ({_g(cv['max_rel_shift'], 2)} relative)"
+                    + (", less than the last of the 4 significant digits reported"
+                       if cv["max_rel_shift"] is not None and cv["max_rel_shift"] < 5e-5 else
+                       ", more than the 4 significant digits reported: read them to the digits "
+                       "that stand") + "; "
+                    + ", ".join(f"{k} {_g(x)}: {s:+.1e}" for k, n, x, s in cv["moves"] if n == 1)
+                    + (f"; not found again: {', '.join(f'{k} (n = {n}) {_g(x)}' for k, n, x in cv['unmatched'])}"
+                       if cv["unmatched"] else "") + ".")
         if failed:
             res.fail("; ".join(failed), partial=bool(main or whirl))
         self._headline(sc, res, main, whirl)
@@ -321,3 +382,39 @@ def _stable_window(d):
     if not flips:
         return None
     return (max(flips), h["Omega1"])
+
+
+def _no_stable_ranges(d, min_width=1e-4):
+    """Speed intervals of the covered range where none of the computed branches (any n) has a
+    stable orbit: the complement of the union of their stable runs."""
+    runs = []
+    for sub in d["branches"]:
+        r = sub["rows"]
+        x, st = np.asarray(r["Omega1"], float), np.asarray(r["stable"], bool)
+        i = 0
+        while i < len(x):
+            if st[i]:
+                j = i
+                while j + 1 < len(x) and st[j + 1]:
+                    j += 1
+                runs.append((float(min(x[i:j + 1])), float(max(x[i:j + 1]))))
+                i = j + 1
+            else:
+                i += 1
+    runs.sort()
+    merged = []
+    for a, b in runs:
+        if merged and a <= merged[-1][1] + 1e-9:
+            merged[-1] = (merged[-1][0], max(merged[-1][1], b))
+        else:
+            merged.append((a, b))
+    lo = min(c[0] for c in d["covered"])
+    hi = max(c[1] for c in d["covered"])
+    gaps, at = [], lo
+    for a, b in merged:
+        if a - at > min_width:
+            gaps.append((at, a))
+        at = max(at, b)
+    if hi - at > min_width:
+        gaps.append((at, hi))
+    return gaps

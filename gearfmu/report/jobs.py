@@ -36,12 +36,32 @@ def _dedupe_bifurcations(bifs):
     return sorted(out, key=lambda d: d["Omega1"])
 
 
-def job_branches(params, Omega1_range, starts, max_period_multiple, linearised=False):
+#: the refinement of the convergence check: every tolerance, difference step and the largest
+#: continuation step halved
+HALVED = 0.5
+
+
+def numerical_options(refine: float = 1.0):
+    """(ContinuationOptions, ShootingOptions): the defaults, with tolerances, the monodromy's
+    difference step and the largest arclength step multiplied by ``refine``."""
+    from gearfmu.analysis import ContinuationOptions, ShootingOptions
+    c, s = ContinuationOptions(), ShootingOptions()
+    if refine == 1.0:
+        return c, s
+    return (ContinuationOptions(ds=c.ds * refine, ds_max=c.ds_max * refine, tol=c.tol * refine,
+                                locate_tol=c.locate_tol * refine),
+            ShootingOptions(rtol=s.rtol * refine, atol=s.atol * refine, fd_step=s.fd_step * refine,
+                            tol=s.tol * refine, step_tol=s.step_tol * refine))
+
+
+def job_branches(params, Omega1_range, starts, max_period_multiple, linearised=False, refine=1.0):
     """Frequency-response diagram of one curve (Figs. 4, 6, 8, 9): the branch of eq. (18)
     followed from each start speed not already covered, with its flip-born branches; the
-    linear onset and half-speed crossing of the same parameters."""
+    linear onset and half-speed crossing of the same parameters. ``refine``: tolerances and
+    steps scaled (:func:`numerical_options`; the convergence check uses 0.5)."""
     from gearfmu.analysis import frequency_response, half_speed_crossing, onset_speed
     from gearfmu.analysis.shooting import ShootingError
+    copt, sopt = numerical_options(refine)
 
     lo, hi = Omega1_range
     subs, bifs, errors, covered = [], [], [], []
@@ -51,7 +71,8 @@ def job_branches(params, Omega1_range, starts, max_period_multiple, linearised=F
         try:
             br = frequency_response(params, (lo, hi), linearised=linearised, Omega1_start=s,
                                     switch_flips=(max_period_multiple > 1 and not linearised),
-                                    max_period_multiple=max_period_multiple, progress=False)
+                                    max_period_multiple=max_period_multiple, progress=False,
+                                    options=copt, shooting=sopt)
         except ShootingError as e:
             errors.append(f"start Omega1 = {s:g}: {e}")
             continue
@@ -150,3 +171,24 @@ def job_train_modes(Omega1, n_modes_list, n_report):
         out[n] = {k: (np.asarray(v) if isinstance(v, np.ndarray) else v) for k, v in r.items()
                   if k != "path"}
     return out
+
+
+def convergence(base: dict, refined: dict) -> dict:
+    """How far each bifurcation of ``base`` moves in ``refined`` (the same branches with
+    tolerances and steps halved): matched by kind and period multiple, nearest in Omega1.
+    ``{"moves": [(kind, n, Omega1, shift)], "max_shift", "unmatched"}``."""
+    moves, unmatched = [], []
+    for b in base["bifurcations"]:
+        cand = [r["Omega1"] for r in refined["bifurcations"]
+                if r["kind"] == b["kind"] and r["period_multiple"] == b["period_multiple"]]
+        if not cand:
+            unmatched.append((b["kind"], b["period_multiple"], b["Omega1"]))
+            continue
+        near = min(cand, key=lambda x: abs(x - b["Omega1"]))
+        if abs(near - b["Omega1"]) > 0.01 * b["Omega1"]:
+            unmatched.append((b["kind"], b["period_multiple"], b["Omega1"]))
+            continue
+        moves.append((b["kind"], b["period_multiple"], b["Omega1"], near - b["Omega1"]))
+    return {"moves": moves, "max_shift": max((abs(m[3]) for m in moves), default=None),
+            "max_rel_shift": max((abs(m[3]) / m[2] for m in moves), default=None),
+            "unmatched": unmatched}
