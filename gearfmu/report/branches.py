@@ -4,7 +4,7 @@ import numpy as np
 from gearfmu.scenario.core import ScenarioError
 from gearfmu.report.schema import _Opt, _REQUIRED
 from gearfmu.report.points import ResponsePoint
-from gearfmu.report.jobs import HALVED, convergence, job_branches
+from gearfmu.report.jobs import HALVED, convergence, job_branches, job_force_history
 from gearfmu.report.execute import Job, JobFailure, Plan, SweepTask
 from gearfmu.report.common import Headline, _COLORS, _YLAB, _bif_legend, _bifs_text, _failed_points, _figure, _g, _hopf, _plot_branch_data, _pv, _save, _sweep_rows
 from gearfmu.report.kinds import _Kind, _MEASURES, _WHIRL_SWEEP, _whirl_plan, _whirl_summary
@@ -17,6 +17,8 @@ class Branches(_Kind):
                "starts": _Opt("pfloats", None, "speeds the branch is started from (default lo)"),
                "max_period_multiple": _Opt("pint", 2, "deepest period multiple switched onto at flips"),
                "plot": _Opt("strs", ("U1_amp",), "measures plotted", choices=_MEASURES),
+               "force_insets": _Opt("pfloats", None, "speeds of insets with the mesh force over "
+                                    "one period of the n = 1 orbit of the first curve (Fig. 9)"),
                "inset": _Opt("range", None, "a zoom of the first panel over [lo, hi] (Fig. 8(c))"),
                "no_stable_ranges": _Opt("bool", False, "shade and list the speed ranges where no "
                                         "computed periodic motion is stable (Fig. 8(c))"),
@@ -57,6 +59,9 @@ class Branches(_Kind):
                                                             tuple(starts), o["max_period_multiple"],
                                                             co["linearised"]),
                                              f"{sc.name}: {c.label}")
+        for v in o["force_insets"] or ():
+            plan.jobs[f"force{v!r}"] = Job(job_force_history, (sc.curves[0].params, v),
+                                           f"{sc.name}: mesh force at {v:g}")
         if o["convergence"]:
             c = sc.curves[0]
             starts = c.options["starts"] or o["starts"] or (lo,)
@@ -151,6 +156,22 @@ class Branches(_Kind):
             ax.grid(alpha=0.3)
         axes[-1, 0].set_xlabel("Omega1 = omega1 / omega0")
         axes[0, 0].set_title(sc.title, fontsize=10)
+        fi = [jobs.get(f"force{v!r}") for v in o["force_insets"] or ()]
+        fi = [x for x in fi if isinstance(x, dict)]
+        if fi:
+            k = len(fi)
+            for j, h in enumerate(fi):
+                ia = axes[0, 0].inset_axes([0.04 + j * 0.96 / k, 0.6, 0.96 / k - 0.05, 0.33])
+                ia.plot(h["t"], h["F"], lw=0.8, color="k")
+                ia.axhline(1.0, color="tab:red", lw=0.5, ls=":")
+                ia.set_title(f"Omega1 = {h['Omega1']:g} ({'stable' if h['stable'] else 'unstable'})",
+                             fontsize=6)
+                ia.tick_params(labelsize=5)
+                ia.set_xlabel("t / T_M", fontsize=5, labelpad=0)
+            res.findings.append("Insets: the mesh force over one period of the n = 1 orbit (red dotted: "
+                                "its static value 1), at " + "; ".join(
+                                    f"{_g(h['Omega1'])} (peak {_g(h['F_max'], 3)}, "
+                                    f"{'stable' if h['stable'] else 'unstable'})" for h in fi) + ".")
         if inset is not None:
             a, b = o["inset"]
             inset.set_xlim(a, b)

@@ -192,3 +192,15 @@ def convergence(base: dict, refined: dict) -> dict:
     return {"moves": moves, "max_shift": max((abs(m[3]) for m in moves), default=None),
             "max_rel_shift": max((abs(m[3]) / m[2] for m in moves), default=None),
             "unmatched": unmatched}
+
+
+def job_force_history(params, Omega1):
+    """The mesh force over one period of the n = 1 orbit at Omega1 (Fig. 9's insets): Newton
+    shooting from a 300-period transient; t / T_M, f_g / (M10/R1), stability."""
+    from gearfmu.analysis import ParameterFamily, orbit_measures, shoot
+    fam = ParameterFamily(params, "Omega1")
+    orb = shoot(fam, float(Omega1), transient=300)
+    meas, tau, Y, fg = orbit_measures(fam, orb)
+    Fs = fam.static_tooth_force(float(Omega1))
+    return {"t": tau / fam.mesh_period(float(Omega1)), "F": fg / Fs, "stable": bool(orb.stable),
+            "F_max": meas.F_mesh_max, "Omega1": float(Omega1)}

@@ -83,13 +83,15 @@ class SpeedScale(_Kind):
                        ("m1_over_m", "m1/m"), ("n1", "n1"), ("onset_rad_s", "onset [rad/s]")):
             lines.append(f"| {lab} | | " + " | ".join(
                 (", ".join(_g(x) for x in got[n].get(k)) or "none") if isinstance(got[n].get(k), list)
-                else _g(got[n].get(k)) for n in names) + " |")
+                else "—" if got[n].get(k) is None else _g(got[n].get(k)) for n in names) + " |")
         res.findings.append("Each reading fits one parameter to the onset 0.195 and predicts the "
                             "rest (ratio = ours / paper, the middle of an interval; \"matches\": "
                             "inside the paper's interval, or within 2 % of its number):\n\n"
                             + "\n".join(lines))
+        short = {"onset": "onset", "hopf": "Hopf 0.198", "hopf_z005": "Hopf at zeta_g 0.005 (Fig. 12)",
+                 "flip1_z005": "first doubling (Fig. 11)", "flip2_z005": "second doubling (Fig. 11)"}
         for n, d in got.items():
-            miss = [PAPER[k][0].split(":")[0] for k in keys if k != "onset" and not inside(d.get(k), PAPER[k][1])]
+            miss = [short.get(k, k) for k in keys if k != "onset" and not inside(d.get(k), PAPER[k][1])]
             res.headline.append(Headline(
                 0.5, "speed scale: readings fitted to the onset 0.195 (docs/calibration.md)",
                 f"{n} ({d['description']}): onset {_g(d['onset'])}, Hopf {_g(d.get('hopf'))}, "
