@@ -14,10 +14,11 @@ import json
 import sys
 from pathlib import Path
 
-from gearfmu.analysis.calibration import PAPER, READINGS, inside, measure, ratio
+from gearfmu.analysis.calibration import PAPER, READINGS, derived, inside, measure, ratio
 
-#: sensitivity variants: the tooth count (not a fit: n1 does not enter the linearised onset)
-VARIANTS = ("B1-n12", "B1-n16", "B1-n20", "C-n16", "C-n20")
+#: what a second fitted parameter, the tooth count, would need (n1 does not enter the linearised
+#: onset, so the first fit is unchanged): not readings of their own
+VARIANTS = ("B1-n10", "B1-n12", "C-n20")
 
 
 def _fmt(v, nd=4):
@@ -61,12 +62,16 @@ def main(argv=None):
     out = Path(a.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     results = json.loads(out.read_text()) if out.exists() and a.only else {}
+    for r in results.values():
+        if "flips_z005" in r:
+            derived(r)
     for name in a.only or list(READINGS) + list(VARIANTS):
         r = measure(name, full=not a.quick)
-        results[name] = r
+        results[name] = {**results.get(name, {}), **r}   # a quick run keeps stored branches
+        r = results[name]
         print(f"{name}: {r['description']}: onset {r['onset']:.5g}, Hopf {_fmt(r['hopf'])}, "
-              f"Hopf(0.005) {_fmt(r['hopf_z005'])}, flips(0.005) {_fmt(r['flips_z005'])}, "
-              f"n=2 flips(0.005) {_fmt(r['flips_n2_z005'])} [{r['seconds']:.0f} s]", flush=True)
+              f"Hopf(0.005) {_fmt(r['hopf_z005'])}, flips(0.005) {_fmt(r.get('flips_z005'))}, "
+              f"n=2 flips(0.005) {_fmt(r.get('flips_n2_z005'))} [{r['seconds']:.0f} s]", flush=True)
         out.write_text(json.dumps(results, indent=1))
     print(table(results))
     return 0

@@ -108,3 +108,30 @@ def test_paper_table_carries_the_computed_numbers():
 def rows_of(res):
     from gearfmu.report.compare import paper_rows
     return {r.quantity: r for r in paper_rows(res)}
+
+
+# ------------------------------------------------------------------ the study's key numbers
+#: (onset, Hopf at zeta_g = 0.05, Hopf at 0.005) as docs/calibration.md reports them
+KEY = {"A": (0.07285, 0.07504, 0.07470), "B1": (0.1950, 0.2054, 0.1995),
+       "B2": (0.1950, 0.1952, 0.1951), "B3": (0.1950, 0.2054, 0.1995),
+       "C": (0.1950, 0.2151, 0.2051)}
+
+
+@pytest.mark.parametrize("name", list(KEY))
+def test_key_numbers_of_each_reading(name):
+    """Recomputed from the parameter set at its reported fitted value. Tolerance: half a unit
+    of the last reported digit (the onset is located to 1e-10, the Hopf points to the
+    continuation's 1e-9; the rounding of the fitted value moves the onset by < 2e-5)."""
+    from gearfmu.analysis.calibration import hopf_points, parameter_set
+    got = hopf_points(parameter_set(name))
+    for g, want in zip(got, KEY[name]):
+        digits = 4 - int(math.floor(math.log10(abs(want)))) - 1
+        assert g == pytest.approx(want, abs=0.5 * 10 ** -digits + 2e-5), (name, got)
+
+
+def test_fit_of_xc_reproduces_the_reported_value():
+    from gearfmu.analysis.calibration import FITTED, onset, reading
+    _, mp, pname, xc = reading("B2")
+    assert pname == "x_c" and xc == pytest.approx(FITTED["B2"], rel=1e-4)
+    assert onset(mp.params()) == pytest.approx(0.195, abs=1e-6)
+    assert mp.params().k0 * xc == pytest.approx(P0.m1 * P0.g / 0.0163, rel=1e-14)

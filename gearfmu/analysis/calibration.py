@@ -92,31 +92,83 @@ def reading(name: str):
 
 READINGS = ("A", "B1", "B2", "B3", "C")
 
+#: the fitted values docs/calibration.md reports (5 digits): x_c [m] of B1-B3, s of C
+FITTED = {"B1": 5.4637e-4, "B2": 5.4637e-4, "B3": 5.4637e-4, "C": 9.0769}
 
-def _bifurcations(P, on, zeta, full):
+
+def parameter_set(name: str) -> GearPairParams:
+    """The SI set of a reading at its reported fitted value (no fit): ``A`` is the nominal
+    set; ``B1``-``B3``, ``C`` as in docs/calibration.md."""
+    if name == "A":
+        return PaperMapping().params()
+    refs = {"B1": ("x_c", "Cr"), "B2": ("Cr", "Cr"), "B3": ("x_c", "x_c")}
+    if name in refs:
+        return mapping_B(FITTED[name], *refs[name]).params()
+    if name == "C":
+        return mapping_C(FITTED["C"]).params()
+    raise KeyError(name)
+
+
+def hopf_points(P: GearPairParams) -> tuple:
+    """(onset, Hopf at zeta_g = 0.05, Hopf at zeta_g = 0.005) of a set."""
+    on = onset(P)
+    out = [on]
+    for zeta in (0.05, 0.005):
+        h = [b["Omega1"] for b in _bifurcations(P, on, zeta, False)
+             if b["kind"] == "hopf" and b["period_multiple"] == 1]
+        out.append(min(h) if h else None)
+    return tuple(out)
+
+
+def _bifurcations(P, on, zeta, full, period_multiple=2):
+    """``full``: bifurcations of the n = 1 branch over [0.015, 1.08 onset] (started also at
+    half the onset and at 0.92 of it: at low mesh damping the low-speed resonance is a
+    separate folded branch), with the n = 2 branches born at its flips when
+    ``period_multiple`` is 2. Otherwise the n = 1 branch over [0.9, 1.3] x onset only (the
+    Hopf point)."""
     from gearfmu.report.jobs import job_branches
     Q = P.replace(zeta_g=zeta)
-    hi = 1.08 * on
     if full:
-        d = job_branches(Q, (0.015, hi), [0.015, 0.5 * on, 0.92 * on], 2)
+        d = job_branches(Q, (0.015, 1.08 * on), [0.015, 0.5 * on, 0.92 * on], period_multiple)
     else:
-        d = job_branches(Q, (0.9 * on, hi), [0.9 * on], 1)
+        d = job_branches(Q, (0.9 * on, 1.3 * on), [0.9 * on], 1)
     return [{k: b[k] for k in ("kind", "Omega1", "period_multiple")} for b in d["bifurcations"]]
 
 
 def _summary(bifs):
     n1 = [b for b in bifs if b["period_multiple"] == 1]
     n2 = [b for b in bifs if b["period_multiple"] == 2]
-    hopf = [b["Omega1"] for b in n1 if b["kind"] == "hopf"]
-    return {"hopf": min(hopf) if hopf else None,
-            "flips": sorted(b["Omega1"] for b in n1 if b["kind"] == "flip"),
+    return {"flips": sorted(b["Omega1"] for b in n1 if b["kind"] == "flip"),
             "saddle_nodes": sorted(b["Omega1"] for b in n1 if b["kind"] == "saddle-node"),
             "flips_n2": sorted(b["Omega1"] for b in n2 if b["kind"] == "flip")}
 
 
+def cascade_start(flips, flips_n2):
+    """(first, second) period doubling of the cascade: the flips of the n = 1 branch pair up
+    around the speed ranges where it is unstable through -1 (each with its n = 2 branch); the
+    cascade is in the widest such range. Its lower flip is the first doubling (1 -> 2), the
+    first flip of the n = 2 branches above it the second (2 -> 4). Narrow pairs (period-2
+    bubbles inside a resonance) are not the cascade."""
+    f = sorted(flips or [])
+    pairs = list(zip(f[0::2], f[1::2]))
+    if not pairs:
+        return None, None
+    a, b = max(pairs, key=lambda p: p[1] - p[0])
+    second = [x for x in sorted(flips_n2 or []) if a < x < b]
+    return a, (second[0] if second else None)
+
+
+def derived(out: dict) -> dict:
+    """The cascade numbers from the flip lists (also for stored results)."""
+    out["flip1_z005"], out["flip2_z005"] = cascade_start(out.get("flips_z005"), out.get("flips_n2_z005"))
+    return out
+
+
 def measure(name: str, full: bool = True) -> dict:
-    """Every number of the study for one reading (``full=False``: onset and Hopf points
-    only, from the branch over [0.9, 1.08] x onset)."""
+    """Every number of the study for one reading: the onset; the Hopf points at zeta_g =
+    0.05 and 0.005 (n = 1 branch over [0.9, 1.3] x onset); with ``full``, the saddle-nodes and
+    flips of the n = 1 branch at zeta_g = 0.05 (Fig. 4(c)) and, at 0.005, those of the n = 1
+    branch and of its n = 2 branches (Fig. 11), and the cascade's first two doublings."""
     t0 = time.perf_counter()
     desc, mp, pname, pval = reading(name)
     P = mp.params()
@@ -126,12 +178,14 @@ def measure(name: str, full: bool = True) -> dict:
            "e_c1": P.e_cos[0], "backlash": P.backlash, "onset": on,
            "onset_rad_s": on * P.omega0 if on else None}
     for zeta, tag in ((0.05, ""), (0.005, "_z005")):
-        for k, v in _summary(_bifurcations(P, on, zeta, full)).items():
-            out[k + tag] = v
-    f1 = out["flips_z005"]
-    out["flip1_z005"] = f1[0] if (full and f1) else None
-    f2 = [f for f in out["flips_n2_z005"] if f1 and f > f1[0]]
-    out["flip2_z005"] = f2[0] if (full and f2) else None
+        h = [b["Omega1"] for b in _bifurcations(P, on, zeta, False)
+             if b["kind"] == "hopf" and b["period_multiple"] == 1]
+        out["hopf" + tag] = min(h) if h else None
+    if full:
+        for zeta, tag, n in ((0.05, "", 1), (0.005, "_z005", 2)):
+            for k, v in _summary(_bifurcations(P, on, zeta, True, n)).items():
+                out[k + tag] = v
+        derived(out)
     out["seconds"] = time.perf_counter() - t0
     return out
 
