@@ -74,9 +74,13 @@ class Branches(_Kind):
     def finish(self, sc, jobs, sweeps, out_dir, res):
         o = sc.study
         keys = o["plot"]
-        fig, axes = _figure(len(keys), 1, (7.5, 2.6 + 2.4 * len(keys)), sharex=True)
+        zoom = bool(o["inset"])
+        fig, axes = _figure(len(keys) + zoom, 1, (7.5, 2.6 + 2.4 * (len(keys) + zoom)), sharex=not zoom)
+        if zoom:                                  # the zoom is a panel of its own, below
+            inset, axes = axes[-1, 0], axes[:-1]
+        else:
+            inset = None
         main = None
-        inset = None
         failed = []
         nums = res.numbers
         ci = 0
@@ -112,9 +116,7 @@ class Branches(_Kind):
             for ax, k in zip(axes[:, 0], keys):
                 _plot_branch_data(ax, d, k, color, c.label, thin=co["reference"],
                                   marks=not co["reference"] or len(sc.curves) == 1)
-            if o["inset"]:
-                if inset is None:
-                    inset = axes[0, 0].inset_axes([0.45, 0.42, 0.38, 0.5])
+            if inset is not None:
                 _plot_branch_data(inset, d, keys[0], color, None, thin=co["reference"],
                                   marks=not co["reference"])
             if o["no_stable_ranges"] and not co["reference"]:
@@ -182,11 +184,14 @@ class Branches(_Kind):
                 inset.set_ylim(min(ys) * 0.95, max(ys) * 1.05)
             for k_, gaps in (nums.get("no_stable_ranges") or {}).items():
                 for g0, g1 in gaps:
-                    inset.axvspan(g0, g1, color="tab:blue", alpha=0.12, lw=0)
-            inset.tick_params(labelsize=6)
-            inset.set_title(f"inset: [{_g(a)}, {_g(b)}]", fontsize=7)
-            axes[0, 0].indicate_inset_zoom(inset, edgecolor="0.5")
-        _bif_legend(axes[0, 0])
+                    inset.axvspan(g0, g1, color="0.5", alpha=0.15, lw=0)
+            inset.set_title(f"zoom of the top panel over Omega1 in [{_g(a)}, {_g(b)}] "
+                            "(the paper's inset)", fontsize=9)
+            inset.set_xlabel("Omega1 = omega1 / omega0")
+            inset.set_ylabel(_YLAB[keys[0]])
+            inset.grid(alpha=0.3)
+        # the legend goes where no inset is
+        _bif_legend(axes[-1, 0] if (o["force_insets"] and len(axes) > 1) else axes[0, 0])
         res.figures.append(_save(fig, out_dir, sc.name))
         conv = jobs.get("converged")
         if conv is not None:

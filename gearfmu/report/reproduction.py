@@ -140,21 +140,24 @@ def reproduce_command(out="docs/report", only=None, quick: bool = False, **kw) -
 
 
 _WHY = """The paper prints only the bearing data, M20 = 0.0185, alpha = 0, zeta_g = 0.05,
-b/Cr = 1.312, e_c1 = 0.05 Cr and R2 = 2 R1. The gears (module 5 mm, 32/64 teeth, solid steel
-discs 80 mm wide), the mesh stiffness (k0 = m1 g / (0.0163 Cr), from the paper's remark that
-the tooth load balances the driving gear's weight at M20 = 0.0163) and the train geometry
-are this project's documented choice (the project's physics notes, section 4;
+b/Cr = 1.312, e_c1 = 0.05 (over x_c = Cr), R2 = 2 R1 and the torque 0.0163 at which the tooth
+load balances the driving gear's weight. The gears (module 5 mm, 32/64 teeth, solid steel discs
+80 mm wide), the mesh stiffness k0 = m1 g / (0.0163 Cr) that this balance implies, and the
+train geometry are this project's documented choice (docs/physics.md section 5;
 `python -c "from gearfmu.physics.params import describe; print(describe())"`). With them the
-nominal tooth load F = 0.0185 k0 Cr nearly cancels the weight of the driving gear, so its
-journal bearing carries only {load} m1 g: a lightly loaded journal whirls early, and every
-speed of the study (onset, Hopf point, cascade) sits lower than the paper's, by a factor of
-about 2.6. A search over 171 plausible steel gear designs under the paper's constraints found
-none that reaches the paper's onset 0.195 at the nominal torque (physics notes, section 4):
-the numbers below are this set's, not tuned to the paper, and the comparison is of the
-relations and shapes (physics notes, section 6): onset where Omega1/2 meets the lowest
-natural frequency, Hopf frequency near Omega1/2, cascade to chaos at low speed, jump to
-near-clearance whirl above the Hopf point, mesh force well above its static value, reduced
-train matching the complete one. Where a relation itself does not hold, the row says so."""
+driving-gear bearing carries {load} m1 g at the nominal torque. Every speed of the study then
+sits below the paper's by a factor that is nearly the same for the bearing-controlled onset and
+Hopf point (0.37-0.39) and for the mesh-controlled period-doubling cascade (0.30-0.31): a speed
+scale, not the bearing load alone, separates the two sets. docs/calibration.md studies it. The
+characteristic length x_c fitted to the onset moves the onset and the Hopf point onto the
+paper's but leaves the cascade where it is; the inertia split moves both, by different factors;
+no reading with one fitted parameter reproduces all of the paper's speeds (section "Speed scale"
+below). The numbers are therefore this set's, not tuned to the paper. The table "Every number
+the paper prints, against ours" gives their ratios, and the figures compare the relations and
+shapes: onset where Omega1/2 meets the lowest natural frequency, Hopf frequency near Omega1/2,
+cascade to chaos at low speed, jump to near-clearance whirl above the Hopf point, mesh force
+well above its static value, reduced train matching the complete one. Where a relation itself
+does not hold, the text says so."""
 
 
 def _md(text):
