@@ -20,6 +20,9 @@ class Branches(_Kind):
                "force_insets": _Opt("pfloats", None, "speeds of insets with the mesh force over "
                                     "one period of the n = 1 orbit of the first curve (Fig. 9)"),
                "inset": _Opt("range", None, "a zoom of the first panel over [lo, hi] (Fig. 8(c))"),
+               "compare_nonlinearity": _Opt("bool", False, "compare the curves' non-linear effects: "
+                                            "bifurcation counts, n >= 2 branches, ranges without a "
+                                            "stable motion (Fig. 6(a))"),
                "no_stable_ranges": _Opt("bool", False, "shade and list the speed ranges where no "
                                         "computed periodic motion is stable (Fig. 8(c))"),
                "convergence": _Opt("bool", False, "recompute the first curve with every tolerance "
@@ -193,6 +196,28 @@ class Branches(_Kind):
         # the legend goes where no inset is
         _bif_legend(axes[-1, 0] if (o["force_insets"] and len(axes) > 1) else axes[0, 0])
         res.figures.append(_save(fig, out_dir, sc.name))
+        if o["compare_nonlinearity"]:
+            parts = []
+            for i, c in enumerate(sc.curves):
+                d = jobs.get(f"curve{i}")
+                if not isinstance(d, dict):
+                    continue
+                n1 = [b for b in d["bifurcations"] if b["period_multiple"] == 1 and b["kind"] != "hopf"]
+                gaps = _no_stable_ranges(d)
+                width = sum(b - a for a, b in gaps if b < (d["onset"] or 1.0))
+                amp = max(float(np.max(s_["rows"]["U1_pp"])) for s_ in d["branches"]
+                          if s_["period_multiple"] == 1 and s_["rows"]["Omega1"].size)
+                nums.setdefault("nonlinearity", {})[c.label] = {
+                    "n1_bifurcations": len(n1), "n_sub_branches": sum(s_["period_multiple"] > 1 for s_ in d["branches"]),
+                    "unstable_width_below_onset": width, "max_U1_pp": amp}
+                parts.append(f"{c.label}: {len(n1)} saddle-nodes and flips on the n = 1 branch, "
+                             f"{sum(s_['period_multiple'] > 1 for s_ in d['branches'])} branches of "
+                             f"period 2 T_M or more, no stable periodic motion over a total of "
+                             f"{_g(width, 3)} in Omega1 below the onset, largest dynamic |U1| "
+                             f"(max - min) {_g(amp, 3)}")
+            if parts:
+                res.findings.append("**Non-linear effects compared** (the paper: less forcing "
+                                    "weakens them): " + "; ".join(parts) + ".")
         conv = jobs.get("converged")
         if conv is not None:
             d0 = jobs.get("curve0")
