@@ -25,7 +25,7 @@ class Branches(_Kind):
                                             "stable motion (Fig. 6(a))"),
                "no_stable_ranges": _Opt("bool", False, "shade and list the speed ranges where no "
                                         "computed periodic motion is stable (Fig. 8(c))"),
-               "convergence": _Opt("bool", False, "recompute the first curve with every tolerance "
+               "convergence": _Opt("bool", False, "recompute the first non-reference curve with every tolerance "
                                    "and step halved and report how far the bifurcations move"),
                "whirl_sweep": _WHIRL_SWEEP}
     curve_options = {"method": _Opt("str", "continuation", choices=("continuation", "integration")),
@@ -66,7 +66,7 @@ class Branches(_Kind):
             plan.jobs[f"force{v!r}"] = Job(job_force_history, (sc.curves[0].params, v),
                                            f"{sc.name}: mesh force at {v:g}")
         if o["convergence"]:
-            c = sc.curves[0]
+            c = sc.curves[_checked_curve(sc)]
             starts = c.options["starts"] or o["starts"] or (lo,)
             plan.jobs["converged"] = Job(job_branches, (c.params, o["Omega1_range"], tuple(starts),
                                                         o["max_period_multiple"], c.options["linearised"],
@@ -220,14 +220,14 @@ class Branches(_Kind):
                                     "weakens them): " + "; ".join(parts) + ".")
         conv = jobs.get("converged")
         if conv is not None:
-            d0 = jobs.get("curve0")
+            d0 = jobs.get(f"curve{_checked_curve(sc)}")
             if isinstance(conv, JobFailure) or not isinstance(d0, dict):
                 failed.append(f"convergence check: {conv}")
             else:
                 cv = convergence(d0, conv)
                 nums["convergence"] = cv
                 res.findings.append(
-                    "**Convergence** (the first curve again with every tolerance, the monodromy's "
+                    f"**Convergence** ({sc.curves[_checked_curve(sc)].label} again with every tolerance, the monodromy's "
                     "difference step and the largest continuation step halved): the "
                     f"{len(cv['moves'])} located bifurcations move by at most {_g(cv['max_shift'], 2)} "
                     f"in Omega1 ({_g(cv['max_rel_shift'], 2)} relative)"
@@ -469,3 +469,12 @@ def _no_stable_ranges(d, min_width=1e-4):
     if hi - at > min_width:
         gaps.append((at, hi))
     return gaps
+
+
+def _checked_curve(sc):
+    """Index of the curve the convergence check repeats: the first continuation curve that is
+    not the reference, else the first."""
+    for i, c in enumerate(sc.curves):
+        if c.options["method"] == "continuation" and not c.options["reference"]:
+            return i
+    return 0
