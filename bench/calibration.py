@@ -18,7 +18,7 @@ from gearfmu.analysis.calibration import PAPER, READINGS, derived, inside, measu
 
 #: what a second fitted parameter, the tooth count, would need (n1 does not enter the linearised
 #: onset, so the first fit is unchanged): not readings of their own
-VARIANTS = ("B1-n10", "B1-n12", "C-n20")
+VARIANTS = ("B1-n10", "B1-n11", "B1-n12", "C-n20")
 
 
 def _fmt(v, nd=4):
