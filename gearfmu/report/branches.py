@@ -4,7 +4,7 @@ import numpy as np
 from gearfmu.scenario.core import ScenarioError
 from gearfmu.report.schema import _Opt, _REQUIRED
 from gearfmu.report.points import ResponsePoint
-from gearfmu.report.jobs import job_branches
+from gearfmu.report.jobs import HALVED, convergence, job_branches, job_force_history
 from gearfmu.report.execute import Job, JobFailure, Plan, SweepTask
 from gearfmu.report.common import Headline, _COLORS, _YLAB, _bif_legend, _bifs_text, _failed_points, _figure, _g, _hopf, _plot_branch_data, _pv, _save, _sweep_rows
 from gearfmu.report.kinds import _Kind, _MEASURES, _WHIRL_SWEEP, _whirl_plan, _whirl_summary
@@ -17,6 +17,16 @@ class Branches(_Kind):
                "starts": _Opt("pfloats", None, "speeds the branch is started from (default lo)"),
                "max_period_multiple": _Opt("pint", 2, "deepest period multiple switched onto at flips"),
                "plot": _Opt("strs", ("U1_amp",), "measures plotted", choices=_MEASURES),
+               "force_insets": _Opt("pfloats", None, "speeds of insets with the mesh force over "
+                                    "one period of the n = 1 orbit of the first curve (Fig. 9)"),
+               "inset": _Opt("range", None, "a zoom of the first panel over [lo, hi] (Fig. 8(c))"),
+               "compare_nonlinearity": _Opt("bool", False, "compare the curves' non-linear effects: "
+                                            "bifurcation counts, n >= 2 branches, ranges without a "
+                                            "stable motion (Fig. 6(a))"),
+               "no_stable_ranges": _Opt("bool", False, "shade and list the speed ranges where no "
+                                        "computed periodic motion is stable (Fig. 8(c))"),
+               "convergence": _Opt("bool", False, "recompute the first non-reference curve with every tolerance "
+                                   "and step halved and report how far the bifurcations move"),
                "whirl_sweep": _WHIRL_SWEEP}
     curve_options = {"method": _Opt("str", "continuation", choices=("continuation", "integration")),
                      "linearised": _Opt("bool", False, "eight-coefficient bearings, b = 0 (Fig. 8(a))"),
@@ -26,7 +36,8 @@ class Branches(_Kind):
                      "transient": _Opt("int", 3200, "integration: mesh periods discarded"),
                      "record": _Opt("pint", 640, "integration: mesh periods analysed")}
     paper_keys = ("hopf_Omega1", "hopf_frequency_ratio", "flips", "saddle_nodes",
-                  "peak_mesh_force", "critical_speed", "hopf_kind", "stable_window", "hopf_trend")
+                  "peak_mesh_force", "critical_speed", "hopf_kind", "stable_window", "hopf_trend",
+                  "hopf_frequency")
 
     def validate(self, path, opts, curves):
         for i, c in enumerate(curves):
@@ -51,13 +62,27 @@ class Branches(_Kind):
                                                             tuple(starts), o["max_period_multiple"],
                                                             co["linearised"]),
                                              f"{sc.name}: {c.label}")
+        for v in o["force_insets"] or ():
+            plan.jobs[f"force{v!r}"] = Job(job_force_history, (sc.curves[0].params, v),
+                                           f"{sc.name}: mesh force at {v:g}")
+        if o["convergence"]:
+            c = sc.curves[_checked_curve(sc)]
+            starts = c.options["starts"] or o["starts"] or (lo,)
+            plan.jobs["converged"] = Job(job_branches, (c.params, o["Omega1_range"], tuple(starts),
+                                                        o["max_period_multiple"], c.options["linearised"],
+                                                        HALVED), f"{sc.name}: halved tolerances")
         _whirl_plan(sc, o, sc.curves[0].params, plan)
         return plan
 
     def finish(self, sc, jobs, sweeps, out_dir, res):
         o = sc.study
         keys = o["plot"]
-        fig, axes = _figure(len(keys), 1, (7.5, 2.6 + 2.4 * len(keys)), sharex=True)
+        zoom = bool(o["inset"])
+        fig, axes = _figure(len(keys) + zoom, 1, (7.5, 2.6 + 2.4 * (len(keys) + zoom)), sharex=not zoom)
+        if zoom:                                  # the zoom is a panel of its own, below
+            inset, axes = axes[-1, 0], axes[:-1]
+        else:
+            inset = None
         main = None
         failed = []
         nums = res.numbers
@@ -94,6 +119,19 @@ class Branches(_Kind):
             for ax, k in zip(axes[:, 0], keys):
                 _plot_branch_data(ax, d, k, color, c.label, thin=co["reference"],
                                   marks=not co["reference"] or len(sc.curves) == 1)
+            if inset is not None:
+                _plot_branch_data(inset, d, keys[0], color, None, thin=co["reference"],
+                                  marks=not co["reference"])
+            if o["no_stable_ranges"] and not co["reference"]:
+                gaps = _no_stable_ranges(d)
+                nums.setdefault("no_stable_ranges", {})[c.label] = gaps
+                for ax in axes[:, 0]:
+                    for a, b in gaps:
+                        ax.axvspan(a, b, color=color, alpha=0.12, lw=0)
+                res.findings.append(
+                    f"**{c.label}**: speed ranges with no stable periodic motion among the computed "
+                    f"branches (n <= {o['max_period_multiple']}; shaded): "
+                    + (", ".join(f"[{_g(a)}, {_g(b)}]" for a, b in gaps) or "none") + ".")
             if main is None and not co["reference"]:
                 main = (c, d)
             nums[c.label] = {"bifurcations": d["bifurcations"], "onset": d["onset"],
@@ -123,8 +161,83 @@ class Branches(_Kind):
             ax.grid(alpha=0.3)
         axes[-1, 0].set_xlabel("Omega1 = omega1 / omega0")
         axes[0, 0].set_title(sc.title, fontsize=10)
-        _bif_legend(axes[0, 0])
+        fi = [jobs.get(f"force{v!r}") for v in o["force_insets"] or ()]
+        fi = [x for x in fi if isinstance(x, dict)]
+        if fi:
+            k = len(fi)
+            for j, h in enumerate(fi):
+                ia = axes[0, 0].inset_axes([0.04 + j * 0.96 / k, 0.6, 0.96 / k - 0.05, 0.33])
+                ia.plot(h["t"], h["F"], lw=0.8, color="k")
+                ia.axhline(1.0, color="tab:red", lw=0.5, ls=":")
+                ia.set_title(f"Omega1 = {h['Omega1']:g} ({'stable' if h['stable'] else 'unstable'})",
+                             fontsize=6)
+                ia.tick_params(labelsize=5)
+                ia.set_xlabel("t / T_M", fontsize=5, labelpad=0)
+            res.findings.append("Insets: the mesh force over one period of the n = 1 orbit (red dotted: "
+                                "its static value 1), at " + "; ".join(
+                                    f"{_g(h['Omega1'])} (peak {_g(h['F_max'], 3)}, "
+                                    f"{'stable' if h['stable'] else 'unstable'})" for h in fi) + ".")
+        if inset is not None:
+            a, b = o["inset"]
+            inset.set_xlim(a, b)
+            ys = [y for sub in (jobs[f"curve{i}"]["branches"] for i in range(len(sc.curves))
+                                if isinstance(jobs.get(f"curve{i}"), dict))
+                  for s_ in sub for x, y in zip(s_["rows"]["Omega1"], s_["rows"][keys[0]]) if a <= x <= b]
+            if ys:
+                inset.set_ylim(min(ys) * 0.95, max(ys) * 1.05)
+            for k_, gaps in (nums.get("no_stable_ranges") or {}).items():
+                for g0, g1 in gaps:
+                    inset.axvspan(g0, g1, color="0.5", alpha=0.15, lw=0)
+            inset.set_title(f"zoom of the top panel over Omega1 in [{_g(a)}, {_g(b)}] "
+                            "(the paper's inset)", fontsize=9)
+            inset.set_xlabel("Omega1 = omega1 / omega0")
+            inset.set_ylabel(_YLAB[keys[0]])
+            inset.grid(alpha=0.3)
+        # the legend goes where no inset is
+        _bif_legend(axes[-1, 0] if (o["force_insets"] and len(axes) > 1) else axes[0, 0])
         res.figures.append(_save(fig, out_dir, sc.name))
+        if o["compare_nonlinearity"]:
+            parts = []
+            for i, c in enumerate(sc.curves):
+                d = jobs.get(f"curve{i}")
+                if not isinstance(d, dict):
+                    continue
+                n1 = [b for b in d["bifurcations"] if b["period_multiple"] == 1 and b["kind"] != "hopf"]
+                gaps = _no_stable_ranges(d)
+                width = sum(b - a for a, b in gaps if b < (d["onset"] or 1.0))
+                amp = max(float(np.max(s_["rows"]["U1_pp"])) for s_ in d["branches"]
+                          if s_["period_multiple"] == 1 and s_["rows"]["Omega1"].size)
+                nums.setdefault("nonlinearity", {})[c.label] = {
+                    "n1_bifurcations": len(n1), "n_sub_branches": sum(s_["period_multiple"] > 1 for s_ in d["branches"]),
+                    "unstable_width_below_onset": width, "max_U1_pp": amp}
+                parts.append(f"{c.label}: {len(n1)} saddle-nodes and flips on the n = 1 branch, "
+                             f"{sum(s_['period_multiple'] > 1 for s_ in d['branches'])} branches of "
+                             f"period 2 T_M or more, no stable periodic motion over a total of "
+                             f"{_g(width, 3)} in Omega1 below the onset, largest dynamic |U1| "
+                             f"(max - min) {_g(amp, 3)}")
+            if parts:
+                res.findings.append("**Non-linear effects compared** (the paper: less forcing "
+                                    "weakens them): " + "; ".join(parts) + ".")
+        conv = jobs.get("converged")
+        if conv is not None:
+            d0 = jobs.get(f"curve{_checked_curve(sc)}")
+            if isinstance(conv, JobFailure) or not isinstance(d0, dict):
+                failed.append(f"convergence check: {conv}")
+            else:
+                cv = convergence(d0, conv)
+                nums["convergence"] = cv
+                res.findings.append(
+                    f"**Convergence** ({sc.curves[_checked_curve(sc)].label} again with every tolerance, the monodromy's "
+                    "difference step and the largest continuation step halved): the "
+                    f"{len(cv['moves'])} located bifurcations move by at most {_g(cv['max_shift'], 2)} "
+                    f"in Omega1 ({_g(cv['max_rel_shift'], 2)} relative)"
+                    + (", less than the last of the 4 significant digits reported"
+                       if cv["max_rel_shift"] is not None and cv["max_rel_shift"] < 5e-5 else
+                       ", more than the 4 significant digits reported: read them to the digits "
+                       "that stand") + "; "
+                    + ", ".join(f"{k} {_g(x)}: {s:+.1e}" for k, n, x, s in cv["moves"] if n == 1)
+                    + (f"; not found again: {', '.join(f'{k} (n = {n}) {_g(x)}' for k, n, x in cv['unmatched'])}"
+                       if cv["unmatched"] else "") + ".")
         if failed:
             res.fail("; ".join(failed), partial=bool(main or whirl))
         self._headline(sc, res, main, whirl)
@@ -181,9 +294,11 @@ class Branches(_Kind):
                       f"{_g(v - onset, 2)} above the onset")
             if w["sqrt_law"] is not None:
                 a, spread, n = w["sqrt_law"]
-                s += (f"; close above the onset the settled amplitudes follow a sqrt(Omega1 - "
-                      f"onset) with a = {_g(a, 3)} (spread {_g(100 * spread, 2)} % over {n} speeds), "
-                      "the signature of a supercritical Hopf point")
+                s += (f"; close above the onset a fit of the settled amplitudes to a sqrt(Omega1 - "
+                      f"onset) law gives a = {_g(a, 3)} with a spread of {_g(100 * spread, 2)} % over "
+                      f"{n} speeds" + (", consistent with a supercritical Hopf point" if spread < 0.05
+                                       else ": too scattered to call the Hopf point supercritical; "
+                                       "only 'not subcritical at this resolution' is shown"))
             s += "."
         if w["hysteresis"] is not None:
             s += (f" The settled up and down motions differ over [{_g(w['hysteresis'][0])}, "
@@ -259,11 +374,11 @@ class Branches(_Kind):
             res.headline.append(Headline(6, f"Hopf point of the constant solutions ({tag})",
                                          f"at {_g(d['onset'])} (= linear onset), "
                                          + ("subcritical" if whirl["subcritical"] else
-                                            "supercritical: amplitude "
-                                            f"{_g(law[0], 3)} sqrt(Omega1 - {_g(d['onset'])}) Cr, no "
-                                            "periodic motion below the onset" if law else
                                             "not subcritical at the sweep's resolution "
-                                            f"({_g(whirl['spacing'], 2)})")
+                                            f"({_g(whirl['spacing'], 2)}): no periodic motion below "
+                                            "the onset" + (f"; a sqrt(Omega1 - onset) fit of the "
+                                                           f"amplitude scatters by {_g(100 * law[1], 2)} %"
+                                                           if law else ""))
                                          + (f"; hysteresis over [{_g(whirl['hysteresis'][0])}, "
                                             f"{_g(whirl['hysteresis'][1])}]" if whirl["hysteresis"] else ""),
                                          _pv(sc, "hopf_kind"),
@@ -318,3 +433,48 @@ def _stable_window(d):
     if not flips:
         return None
     return (max(flips), h["Omega1"])
+
+
+def _no_stable_ranges(d, min_width=1e-4):
+    """Speed intervals of the covered range where none of the computed branches (any n) has a
+    stable orbit: the complement of the union of their stable runs."""
+    runs = []
+    for sub in d["branches"]:
+        r = sub["rows"]
+        x, st = np.asarray(r["Omega1"], float), np.asarray(r["stable"], bool)
+        i = 0
+        while i < len(x):
+            if st[i]:
+                j = i
+                while j + 1 < len(x) and st[j + 1]:
+                    j += 1
+                runs.append((float(min(x[i:j + 1])), float(max(x[i:j + 1]))))
+                i = j + 1
+            else:
+                i += 1
+    runs.sort()
+    merged = []
+    for a, b in runs:
+        if merged and a <= merged[-1][1] + 1e-9:
+            merged[-1] = (merged[-1][0], max(merged[-1][1], b))
+        else:
+            merged.append((a, b))
+    lo = min(c[0] for c in d["covered"])
+    hi = max(c[1] for c in d["covered"])
+    gaps, at = [], lo
+    for a, b in merged:
+        if a - at > min_width:
+            gaps.append((at, a))
+        at = max(at, b)
+    if hi - at > min_width:
+        gaps.append((at, hi))
+    return gaps
+
+
+def _checked_curve(sc):
+    """Index of the curve the convergence check repeats: the first continuation curve that is
+    not the reference, else the first."""
+    for i, c in enumerate(sc.curves):
+        if c.options["method"] == "continuation" and not c.options["reference"]:
+            return i
+    return 0

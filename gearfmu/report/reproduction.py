@@ -14,10 +14,13 @@ from gearfmu.report.branches import Branches
 from gearfmu.report.campbell import Campbell
 from gearfmu.report.orbits import Orbits, SixVsFive
 from gearfmu.report.train import TrainModes, TrainResponse
+from gearfmu.report.speed_scale import SpeedScale
+from gearfmu.report.compare import paper_table
 
 
 KINDS = {"branches": Branches(), "campbell": Campbell(), "orbits": Orbits(),
-         "six_vs_five": SixVsFive(), "train_modes": TrainModes(), "train_response": TrainResponse()}
+         "six_vs_five": SixVsFive(), "train_modes": TrainModes(), "train_response": TrainResponse(),
+         "speed_scale": SpeedScale()}
 
 
 # ==========================================================================================
@@ -138,21 +141,24 @@ def reproduce_command(out="docs/report", only=None, quick: bool = False, **kw) -
 
 
 _WHY = """The paper prints only the bearing data, M20 = 0.0185, alpha = 0, zeta_g = 0.05,
-b/Cr = 1.312, e_c1 = 0.05 Cr and R2 = 2 R1. The gears (module 5 mm, 32/64 teeth, solid steel
-discs 80 mm wide), the mesh stiffness (k0 = m1 g / (0.0163 Cr), from the paper's remark that
-the tooth load balances the driving gear's weight at M20 = 0.0163) and the train geometry
-are this project's documented choice (the project's physics notes, section 4;
+b/Cr = 1.312, e_c1 = 0.05 (over x_c = Cr), R2 = 2 R1 and the torque 0.0163 at which the tooth
+load balances the driving gear's weight. The gears (module 5 mm, 32/64 teeth, solid steel discs
+80 mm wide), the mesh stiffness k0 = m1 g / (0.0163 Cr) that this balance implies, and the
+train geometry are this project's documented choice (docs/physics.md section 5;
 `python -c "from gearfmu.physics.params import describe; print(describe())"`). With them the
-nominal tooth load F = 0.0185 k0 Cr nearly cancels the weight of the driving gear, so its
-journal bearing carries only {load} m1 g: a lightly loaded journal whirls early, and every
-speed of the study (onset, Hopf point, cascade) sits lower than the paper's, by a factor of
-about 2.6. A search over 171 plausible steel gear designs under the paper's constraints found
-none that reaches the paper's onset 0.195 at the nominal torque (physics notes, section 4):
-the numbers below are this set's, not tuned to the paper, and the comparison is of the
-relations and shapes (physics notes, section 6): onset where Omega1/2 meets the lowest
-natural frequency, Hopf frequency near Omega1/2, cascade to chaos at low speed, jump to
-near-clearance whirl above the Hopf point, mesh force well above its static value, reduced
-train matching the complete one. Where a relation itself does not hold, the row says so."""
+driving-gear bearing carries {load} m1 g at the nominal torque. Every speed of the study then
+sits below the paper's by a factor that is nearly the same for the bearing-controlled onset and
+Hopf point (0.37-0.39) and for the mesh-controlled period-doubling cascade (0.30-0.31): a speed
+scale, not the bearing load alone, separates the two sets. docs/calibration.md studies it. The
+characteristic length x_c fitted to the onset moves the onset and the Hopf point onto the
+paper's but leaves the cascade where it is; the inertia split moves both, by different factors;
+no reading with one fitted parameter reproduces all of the paper's speeds (section "Speed scale"
+below). The numbers are therefore this set's, not tuned to the paper. The table "Every number
+the paper prints, against ours" gives their ratios, and the figures compare the relations and
+shapes: onset where Omega1/2 meets the lowest natural frequency, Hopf frequency near Omega1/2,
+cascade to chaos at low speed, jump to near-clearance whirl above the Hopf point, mesh force
+well above its static value, reduced train matching the complete one. Where a relation itself
+does not hold, the text says so."""
 
 
 def _md(text):
@@ -217,6 +223,14 @@ def _report(results: dict, wall, cmd, quick, scheduler, core) -> str:
     L += ["## Headline numbers", "", "| quantity | this set | paper | note |", "| --- | --- | --- | --- |"]
     for h in rows:
         L.append("| " + " | ".join(_cell(x) for x in (h.quantity, h.ours, h.paper, h.comment)) + " |")
+    table = paper_table(results)
+    if table:
+        L += ["", "## Every number the paper prints, against ours", "",
+              "Generated from the computed results (`gearfmu/report/compare.py`); the paper's "
+              "values from the scenarios' `[paper]` tables. Ratio: ours / paper (the middle of an "
+              "interval). For speeds, the ratio divided by the onset's ratio shows whether one "
+              "speed scale would reconcile the number (1: it would). docs/calibration.md studies "
+              "the speed scale.", ""] + table
     failed = [r for r in results.values() if r.status != "ok"]
     if failed:
         L += ["", "Not shown or incomplete: " + "; ".join(
