@@ -9,6 +9,9 @@ ROOT = Path(__file__).resolve().parents[1]
 #: package -> the gearfmu packages it may import at module level (docs/architecture.md).
 #: physics <-> integrate is the one pair: the integrator dispatches on the model table
 #: (physics.rhs), the model classes drive the integrator (imported lazily by their packages).
+#: modules every layer may use: the error types, atomic file writes, the plain-data format
+BASE = {"errors", "atomicio", "state_format"}
+
 ALLOWED = {
     "physics": {"_jit", "errors", "integrate"},
     "integrate": {"_jit", "errors", "physics"},
@@ -48,11 +51,15 @@ def test_no_package_imports_a_higher_layer():
         if pkg not in ALLOWED:
             continue
         for node in ast.parse(f.read_text()).body:           # module level only
-            names = [node.module] if isinstance(node, ast.ImportFrom) and node.module and not node.level \
-                else [a.name for a in node.names] if isinstance(node, ast.Import) else []
+            if isinstance(node, ast.ImportFrom) and node.module and not node.level:
+                # "from gearfmu import state_format" imports the module gearfmu.state_format
+                names = [f"gearfmu.{a.name}" if a.name != "__version__" else "gearfmu"
+                         for a in node.names] if node.module == "gearfmu" else [node.module]
+            else:
+                names = [a.name for a in node.names] if isinstance(node, ast.Import) else []
             for name in names:
                 dep = "fmus" if name.startswith("gearfmu.fmus") else _package(name)
-                if dep and dep != pkg and dep not in ALLOWED[pkg]:
+                if dep and dep != pkg and dep not in ALLOWED[pkg] | BASE:
                     bad.append(f"{f.relative_to(ROOT)}: {pkg} imports {name}")
     assert bad == []
 

@@ -21,8 +21,8 @@ import zlib
 import numpy as np
 import pytest
 
-from gearfmu.fmi import state_format
-from gearfmu.fmi.state_format import StateFormatError
+from gearfmu import state_format
+from gearfmu.state_format import StateFormatError
 
 
 class _Marker:

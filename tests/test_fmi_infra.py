@@ -235,7 +235,7 @@ def test_rollback_replays_bit_for_bit(open_fmu, stepper_fmu):
     again = run(slave, 0.07, 12)
     assert again == first  # exact: same bits
     # and the hidden state is what made the replay exact: the saved state holds it
-    from gearfmu.fmi import state_format
+    from gearfmu import state_format
     _, saved = state_format.unpack(bytes(slave.serializeFMUstate(state)))
     assert set(saved["hidden"]) == {"y", "h_int", "t_int", "phase", "n_sub"}
     assert saved["hidden"]["n_sub"] > 7 and 0 < saved["hidden"]["h_int"] <= 1e-2

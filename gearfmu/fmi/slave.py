@@ -62,7 +62,7 @@ binary (:mod:`gearfmu.fmi.cbridge`) that returns the worst status logged during 
 FMU state (``fmi2GetFMUstate`` / ``fmi2SetFMUstate`` / serialisation) is: every stored
 variable value, the attributes named in `hidden_state` (numpy arrays are copied), the
 communication time and the FMI state of the instance. Serialisation is plain data in the
-layout of :mod:`gearfmu.fmi.state_format` (bit-exact for floats and arrays; reading it runs no
+layout of :mod:`gearfmu.state_format` (bit-exact for floats and arrays; reading it runs no
 code), with the identity ``"<model>;<table signature>;<GUID>"``. A state that does not parse
 (garbage, truncated, altered: checksum) or that belongs to another FMU (model, table or GUID)
 is refused with ``fmi2Error`` naming the reason; the instance stays as it was and usable. The
@@ -85,7 +85,8 @@ from pythonfmu.enums import Fmi2Causality, Fmi2Initial, Fmi2Status, Fmi2Variabil
 
 from gearfmu import __version__ as _gearfmu_version
 from gearfmu.errors import BearingContactError, GearfmuError, IntegrationError, ParameterError
-from gearfmu.fmi import bundle, state_format
+from gearfmu import state_format
+from gearfmu.fmi import bundle
 from gearfmu.fmi.variables import Variable, VariableTable
 
 __all__ = ["FmuSlave", "StepDiscard", "Mode"]

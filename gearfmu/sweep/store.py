@@ -3,7 +3,7 @@
 A point file is plain data: ``np.load(allow_pickle=False)`` of an ``.npz`` whose entries are
 ``meta`` (JSON text), ``points`` and ``result__*`` (numeric arrays), and the state handed to
 the next point either as ``state`` (a numeric array) or ``state_frame`` (the bytes of
-:mod:`gearfmu.fmi.state_format` with identity ``"sweep-state"``: numbers, strings, bytes,
+:mod:`gearfmu.state_format` with identity ``"sweep-state"``: numbers, strings, bytes,
 numeric arrays, lists and dicts of them). Reading one runs no code. A file that does not
 parse (damaged, truncated, an unknown entry, a pickled state of an older gearfmu) is not used:
 its point is recomputed, and the file's name and the reason are reported
@@ -28,7 +28,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 import numpy as np
-from gearfmu.fmi import state_format
+from gearfmu import state_format
 from gearfmu.sweep.spec import _POINTS_DIR, SweepError
 
 _STATE_IDENTITY = "sweep-state"

@@ -32,7 +32,7 @@
  *    registry of live handles (ids are never reused in a process). A call with a freed or
  *    unknown instance returns fmi2Error (message on stderr: there is no logger left to use);
  *    a state freed twice, or a freed state set or serialized, gives fmi2Error with a message.
- * 7. States. fmi2DeSerializeFMUstate checks the frame of gearfmu.fmi.state_format (magic,
+ * 7. States. fmi2DeSerializeFMUstate checks the frame of gearfmu.state_format (magic,
  *    layout version, lengths, CRC-32) and that the state's GUID is this instance's before
  *    the inner library sees the bytes; a refused state gives fmi2Error naming the reason.
  *
@@ -445,7 +445,7 @@ static fmi2FMUstate inner_state(Shim *s, fmi2FMUstate st, const char *function) 
     return NULL;
 }
 
-/* ---- the state frame of gearfmu.fmi.state_format (checked before the inner library) ---- */
+/* ---- the state frame of gearfmu.state_format (checked before the inner library) ---- */
 static uint32_t crc32_update(uint32_t crc, const unsigned char *p, size_t n) {
     size_t i;
     int k;
