@@ -103,8 +103,12 @@ def test_model_description_is_complete(fmu_path, name, backend):
     if backend == "pythonfmu":
         assert "resources/gearfmu/__init__.py" in names
         assert f"resources/gearfmu_fmu_{name}.py" in names
-    else:  # the binary is all there is
-        assert names == {"modelDescription.xml", f"binaries/linux64/{name}.so"}
+    else:  # the binaries are all there is (win64 too where the cross compiler is installed)
+        from gearfmu.fmi.native.build import platform_status
+        expected = {"modelDescription.xml", f"binaries/linux64/{name}.so"}
+        if platform_status()["win64"] is None:
+            expected.add(f"binaries/win64/{name}.dll")
+        assert names == expected
     assert not any("__pycache__" in n for n in names)
 
 
