@@ -337,7 +337,8 @@ def test_cluster_sweep_equals_serial_sweep(cluster, tmp_path):
         assert sorted(map(key, res.records)) == sorted((b, v) for b in ("up", "down") for v in vals)
     for a, b in zip(sorted(par.records, key=key), sorted(ser.records, key=key), strict=True):
         assert key(a) == key(b) and a.label == b.label
-        assert a.points is not None and a.points.shape == (40, 4)
+        # n_points = 40 section points of the 10 kernel states (5 DOF and their rates)
+        assert a.points is not None and a.points.shape == (40, 10)
         assert np.array_equal(a.points, b.points)
 
 
