@@ -109,7 +109,8 @@ def bench_cosim(args, tmp):
     import numpy as np
 
     from gearfmu.physics.params import GearPairParams
-    from gearfmu.scenario.core import load_scenario, run_scenario
+    from gearfmu.scenario.load import load_scenario
+    from gearfmu.scenario.run import run_scenario
 
     # the FMUs log that this process imported a gearfmu tree differing from the bundled copy
     # when files change during the run (colleagues editing); not a result of the benchmark
@@ -312,7 +313,7 @@ class _ScenarioSweep:
     """The [sweep] of a shipped scenario, as `gearfmu run` does it."""
 
     def __init__(self, path):
-        from gearfmu.scenario.core import load_scenario
+        from gearfmu.scenario.load import load_scenario
         self.scenario = load_scenario(path)
 
     def __call__(self, out_dir, scheduler, resume=False):

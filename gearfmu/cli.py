@@ -125,7 +125,8 @@ def _missing_fmus(path: Path) -> list[str]:
 def _load_building(scenario: Path, fmu_dir):
     """load_scenario; FMUs it misses that gearfmu ships are built into ``fmu_dir`` (default
     ``./fmus``) first, with a message."""
-    from gearfmu.scenario.core import MissingFMUError, load_scenario
+    from gearfmu.scenario.types import MissingFMUError
+    from gearfmu.scenario.load import load_scenario
     try:
         return load_scenario(scenario, fmu_dir=fmu_dir)
     except MissingFMUError:
@@ -193,7 +194,7 @@ def _run(scenario, out, fmu_dir, progress, scheduler, *, overwrite=False, fresh=
          retry_failed=False) -> int:
     from gearfmu.atomicio import check_output_dir
     from gearfmu.scenario.catalog import resolve_scenario
-    from gearfmu.scenario.core import prepare_output, run_scenario
+    from gearfmu.scenario.run import prepare_output, run_scenario
     from gearfmu.scenario.analyses import scenario_analyses
     path = resolve_scenario(scenario)
     # the output location first: a file or an unwritable folder fails before any work
@@ -252,7 +253,7 @@ def main(argv=None) -> int:
     from gearfmu.atomicio import OutputError
     from gearfmu.cosim.errors import CosimError
     from gearfmu.errors import GearfmuError, ParameterError
-    from gearfmu.scenario.core import ScenarioError
+    from gearfmu.scenario.types import ScenarioError
     from gearfmu.sweep import SweepError
     from gearfmu.sweep.store import FingerprintError
     try:
@@ -285,7 +286,7 @@ def main(argv=None) -> int:
                         overwrite=a.overwrite, fresh=a.fresh, retry_failed=a.retry_failed)
         if a.cmd == "export-ssp":
             from gearfmu.scenario.catalog import resolve_scenario
-            from gearfmu.scenario.core import check_ssp_output, export_ssp
+            from gearfmu.scenario.run import check_ssp_output, export_ssp
             check_ssp_output(a.output)  # before building any FMU
             export_ssp(_load_building(resolve_scenario(a.scenario), a.fmu_dir), a.output,
                        exact_ns_step=a.exact_ns_step, osp_dir=a.osp)

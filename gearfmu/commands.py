@@ -228,7 +228,7 @@ def load_train_scenario(scenario=None):
 def _train_of_scenario(path, opts):
     import tomllib
     from gearfmu.scenario.catalog import resolve_scenario
-    from gearfmu.scenario.core import ScenarioSyntaxError, ScenarioValueError
+    from gearfmu.scenario.types import ScenarioSyntaxError, ScenarioValueError
     from gearfmu.scenario.options import system_model
     path = resolve_scenario(path)
     try:

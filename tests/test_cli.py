@@ -67,9 +67,9 @@ def fmu_dir(fmu_path):
 
 
 def test_cosim_equals_direct_for_constant_torques(tmp_path, fmu_dir):
-    from gearfmu.scenario.core import run_scenario
+    from gearfmu.scenario.run import run_scenario
     from gearfmu.scenario.analyses import scenario_analyses
-    from gearfmu.scenario.core import load_scenario
+    from gearfmu.scenario.load import load_scenario
     res = {}
     for mode in ("cosim", "direct"):      # the scenario's mode chooses the runner
         sc = load_scenario(_scenario(tmp_path, fmu_dir, mode))

@@ -48,7 +48,8 @@ def env(fmu_path, tmp_path_factory):
 
 def _run(env, name, *, mode="cosim", step, stop, system=COUPLED, algorithm="gauss-seidel",
          record=("gear.omega1", "gear.u1"), gear_extra="", max_rejections=4, run_extra=""):
-    from gearfmu.scenario.core import load_scenario, run_scenario
+    from gearfmu.scenario.load import load_scenario
+    from gearfmu.scenario.run import run_scenario
 
     f = env["fmus"]
     rec = "" if record is None else "record = [" + ", ".join(f'"{r}"' for r in record) + "]"

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from gearfmu.scenario.core import load_scenario
+from gearfmu.scenario.load import load_scenario
 from gearfmu.scenario.sweep import run_scenario_sweep
 
 W0 = 4176.36358875631

@@ -19,7 +19,8 @@ import pytest
 import toyfmus
 from gearfmu.atomicio import OutputError
 from gearfmu.cosim.errors import StepRejectedError
-from gearfmu.scenario.core import load_scenario, run_scenario
+from gearfmu.scenario.load import load_scenario
+from gearfmu.scenario.run import run_scenario
 
 SCN = """\
 name = "osc"
@@ -232,7 +233,7 @@ step = {step}
 
 
 def _load_error(tmp_path, params="", start=0.0, stop=0.1, step=1e-3, extra=""):
-    from gearfmu.scenario.core import ScenarioError
+    from gearfmu.scenario.types import ScenarioError
     p = tmp_path / "g.toml"
     p.write_text(GEAR.format(params=params, start=start, stop=stop, step=step, extra=extra))
     with pytest.raises(ScenarioError) as e:
@@ -281,7 +282,7 @@ def test_sweep_of_a_connected_input_fails_at_load(tmp_path, fmu):
         '[sweep]\nparameter = "b.x_in"\nvalues = [0.0, 1.0]\ncontinuation = false\n')
     p = tmp_path / "sw.toml"
     p.write_text(text)
-    from gearfmu.scenario.core import ScenarioError
+    from gearfmu.scenario.types import ScenarioError
     with pytest.raises(ScenarioError, match=r"sweep.parameter: 'b.x_in' is an input connected "
                        r"from a.x"):
         load_scenario(p)

@@ -40,7 +40,7 @@ def test_shipped_scenarios_by_name(tmp_path, monkeypatch):
     assert {"nominal", "whirl", "flexible-train", "paper/fig5", "paper/table1"} <= set(names)
     assert resolve_scenario("whirl") == names["whirl"]
     assert resolve_scenario("fig5") == names["paper/fig5"] == resolve_scenario("paper/fig5.toml")
-    from gearfmu.scenario.core import ScenarioError
+    from gearfmu.scenario.types import ScenarioError
     with pytest.raises(ScenarioError) as e:
         resolve_scenario("no-such-scenario")
     assert e.value.key == "(file)" and "whirl" in e.value.reason

@@ -25,7 +25,7 @@ import shutil
 import pytest
 
 from gearfmu.report import KINDS, default_scenario_dir, load_paper_scenario, load_paper_scenarios, reproduce, reproduce_command
-from gearfmu.scenario.core import ScenarioError
+from gearfmu.scenario.types import ScenarioError
 
 SCEN = default_scenario_dir()
 

@@ -22,7 +22,9 @@ import pytest
 
 import toyfmus
 from gearfmu.cosim import simulate
-from gearfmu.scenario.core import CausalityError, MissingFMUError, MissingKeyError, Result, ScenarioError, ScenarioSyntaxError, ScenarioTypeError, ScenarioValueError, UnknownKeyError, UnknownVariableError, export_ssp, load_scenario, run_scenario
+from gearfmu.scenario.types import CausalityError, MissingFMUError, MissingKeyError, ScenarioError, ScenarioSyntaxError, ScenarioTypeError, ScenarioValueError, UnknownKeyError, UnknownVariableError
+from gearfmu.scenario.run import Result, export_ssp, run_scenario
+from gearfmu.scenario.load import load_scenario
 
 BASE = """\
 name = "osc2"
@@ -293,7 +295,7 @@ def test_progress_estimate_leaves_out_the_first_step(monkeypatch, capsys):
     work (numba kernels loaded or compiled). Fake clock: start at 0, first step done at
     100 s, 10 more steps by 111 s -> 1.1 s per step, 89 steps left -> about 98 s (the rate
     since the start would say 898 s)."""
-    import gearfmu.scenario.core as S
+    import gearfmu.scenario.run as S
 
     clock = iter([0.0, 100.0, 111.0])
     monkeypatch.setattr(S._time, "perf_counter", lambda: next(clock))

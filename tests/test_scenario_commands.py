@@ -16,7 +16,8 @@ from gearfmu.commands import load_train_scenario
 from gearfmu.physics.params import Normalisation
 from gearfmu.report.schema import load_paper_scenario
 from gearfmu.scenario.catalog import shipped_scenarios
-from gearfmu.scenario.core import ScenarioError, load_scenario
+from gearfmu.scenario.types import ScenarioError
+from gearfmu.scenario.load import load_scenario
 from gearfmu.scenario.options import load_scenario as analysis_scenario
 
 SHIPPED = shipped_scenarios()

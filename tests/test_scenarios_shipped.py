@@ -17,7 +17,8 @@ from pathlib import Path
 
 import pytest
 
-from gearfmu.scenario.core import load_scenario, run_scenario
+from gearfmu.scenario.load import load_scenario
+from gearfmu.scenario.run import run_scenario
 from gearfmu.scenario.analyses import scenario_analyses
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -26,12 +26,41 @@ References
    largest Lyapunov exponents from small data sets", Physica D 65 (1993) 117-134.
 .. [3] Grassberger P., Procaccia I., "Measuring the strangeness of strange attractors",
    Physica D 9 (1983) 189-208."""
+from gearfmu.postprocess.classify import (
+    KINDS,
+    Classification,
+    classify,
+    correlation_dimension,
+)
+from gearfmu.postprocess.meshforce import (
+    MeshForceStats,
+    mesh_force_ratio,
+    mesh_force_stats,
+    static_mesh_force,
+)
+from gearfmu.postprocess.orbit import Orbit, gear_orbits, orbit
+from gearfmu.postprocess.plots import (
+    plot_bifurcation,
+    plot_orbits,
+    plot_section,
+    plot_spectrum,
+    plot_time_history,
+)
 from gearfmu.postprocess.records import columns, window
-from gearfmu.postprocess.orbit import Orbit, orbit, gear_orbits
-from gearfmu.postprocess.spectrum import Spectrum, spectrum, dominant_peak, Whirl, whirl
-from gearfmu.postprocess.meshforce import static_mesh_force, mesh_force_ratio, MeshForceStats, mesh_force_stats
-from gearfmu.postprocess.sections import Section, kernel_points, forcing_period, stroboscopic_section, stroboscopic_samples, mesh_angle_section, hyperplane_section, kernel_hyperplane, hermite_section, fmu_section, fmu_section_names, FMU_SECTION_STATES
-from gearfmu.postprocess.classify import KINDS, Classification, classify, correlation_dimension
-from gearfmu.postprocess.plots import plot_orbits, plot_time_history, plot_spectrum, plot_section, plot_bifurcation
+from gearfmu.postprocess.sections import (
+    FMU_SECTION_STATES,
+    Section,
+    fmu_section,
+    fmu_section_names,
+    forcing_period,
+    hermite_section,
+    hyperplane_section,
+    kernel_hyperplane,
+    kernel_points,
+    mesh_angle_section,
+    stroboscopic_samples,
+    stroboscopic_section,
+)
+from gearfmu.postprocess.spectrum import Spectrum, Whirl, dominant_peak, spectrum, whirl
 
 __all__ = ['columns', 'window', 'Orbit', 'orbit', 'gear_orbits', 'Spectrum', 'spectrum', 'dominant_peak', 'Whirl', 'whirl', 'static_mesh_force', 'mesh_force_ratio', 'MeshForceStats', 'mesh_force_stats', 'Section', 'kernel_points', 'forcing_period', 'stroboscopic_section', 'stroboscopic_samples', 'mesh_angle_section', 'hyperplane_section', 'kernel_hyperplane', 'hermite_section', 'fmu_section', 'fmu_section_names', 'FMU_SECTION_STATES', 'KINDS', 'Classification', 'classify', 'correlation_dimension', 'plot_orbits', 'plot_time_history', 'plot_spectrum', 'plot_section', 'plot_bifurcation']

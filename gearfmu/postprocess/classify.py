@@ -1,10 +1,12 @@
 """Classification of a motion from its Poincare points: period-n, quasi-periodic, chaotic (correlation dimension, largest Lyapunov exponent)."""
 from __future__ import annotations
+
 import math
 from dataclasses import dataclass
-import numpy as np
-from gearfmu.errors import ParameterError
 
+import numpy as np
+
+from gearfmu.errors import ParameterError
 
 # ------------------------------------------------------------------------------------------
 # classification of section points

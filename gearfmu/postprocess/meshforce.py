@@ -1,8 +1,11 @@
 """The mesh force over its static value M10/R1 (paper Fig. 9)."""
 from __future__ import annotations
+
 import math
 from dataclasses import dataclass
+
 import numpy as np
+
 from gearfmu.errors import ParameterError
 from gearfmu.postprocess.records import window
 

@@ -1,7 +1,10 @@
 """Journal orbits of the gear centres, normalised by the clearance (paper Figs. 11, 12)."""
 from __future__ import annotations
+
 from dataclasses import dataclass
+
 import numpy as np
+
 from gearfmu.errors import ParameterError
 from gearfmu.postprocess.records import columns, window
 

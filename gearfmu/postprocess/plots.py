@@ -1,8 +1,11 @@
 """Plotting helpers: figures without pyplot (Agg canvas), returned and saved as PNG when given a path."""
 from __future__ import annotations
+
 import os
 from typing import Mapping, Sequence
+
 import numpy as np
+
 from gearfmu.postprocess.orbit import Orbit
 from gearfmu.postprocess.spectrum import Spectrum
 

@@ -1,9 +1,11 @@
 """Recorded responses: columns of a record (a Solution or a co-simulation Recording) and time windows."""
 from __future__ import annotations
-from typing import Mapping
-import numpy as np
-from gearfmu.errors import ParameterError
 
+from typing import Mapping
+
+import numpy as np
+
+from gearfmu.errors import ParameterError
 
 _TIME_KEYS = ("time", "t")
 

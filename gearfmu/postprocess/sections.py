@@ -1,9 +1,12 @@
 """Poincare sections: stroboscopic, on the mesh angle, on a hyperplane, and from the GearPair6 FMU's section outputs."""
 from __future__ import annotations
+
 import math
 from dataclasses import dataclass
 from typing import Mapping, Sequence
+
 import numpy as np
+
 from gearfmu.errors import ParameterError
 from gearfmu.postprocess.spectrum import _uniform_step
 

@@ -1,8 +1,11 @@
 """Spectra of recorded responses and the whirl ratio and amplitude (paper Fig. 7)."""
 from __future__ import annotations
+
 import math
 from dataclasses import dataclass
+
 import numpy as np
+
 from gearfmu.errors import ParameterError
 from gearfmu.postprocess.records import window
 

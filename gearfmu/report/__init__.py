@@ -70,9 +70,20 @@ Study kinds (:data:`KINDS`)
 
 Numbers are normalised as the paper's: speeds Omega1 = omega1 / omega0, lengths / Cr,
 the mesh force over its static value M10/R1."""
-from gearfmu.report.schema import load_paper_scenario, load_paper_scenarios, PaperScenario, Curve, default_scenario_dir
-from gearfmu.report.points import ResponsePoint, SixFivePoint, TrainPoint
 from gearfmu.report.common import StudyResult
-from gearfmu.report.reproduction import reproduce, reproduce_command, Reproduction, KINDS
+from gearfmu.report.points import ResponsePoint, SixFivePoint, TrainPoint
+from gearfmu.report.reproduction import (
+    KINDS,
+    Reproduction,
+    reproduce,
+    reproduce_command,
+)
+from gearfmu.report.schema import (
+    Curve,
+    PaperScenario,
+    default_scenario_dir,
+    load_paper_scenario,
+    load_paper_scenarios,
+)
 
 __all__ = ['reproduce', 'reproduce_command', 'load_paper_scenario', 'load_paper_scenarios', 'PaperScenario', 'Curve', 'StudyResult', 'Reproduction', 'KINDS', 'ResponsePoint', 'SixFivePoint', 'TrainPoint', 'default_scenario_dir']

@@ -1,13 +1,35 @@
 """Study kind 'branches': frequency-response diagrams (paper Figs. 4, 8)."""
 from __future__ import annotations
+
 import numpy as np
-from gearfmu.scenario.core import ScenarioError
-from gearfmu.report.schema import _Opt, _REQUIRED
-from gearfmu.report.points import ResponsePoint
-from gearfmu.report.jobs import HALVED, convergence, job_branches, job_force_history
+
+from gearfmu.report.common import (
+    _COLORS,
+    _YLAB,
+    Headline,
+    _bif_legend,
+    _bifs_text,
+    _failed_points,
+    _figure,
+    _g,
+    _hopf,
+    _plot_branch_data,
+    _pv,
+    _save,
+    _sweep_rows,
+)
 from gearfmu.report.execute import Job, JobFailure, Plan, SweepTask
-from gearfmu.report.common import Headline, _COLORS, _YLAB, _bif_legend, _bifs_text, _failed_points, _figure, _g, _hopf, _plot_branch_data, _pv, _save, _sweep_rows
-from gearfmu.report.kinds import _Kind, _MEASURES, _WHIRL_SWEEP, _whirl_plan, _whirl_summary
+from gearfmu.report.jobs import HALVED, convergence, job_branches, job_force_history
+from gearfmu.report.kinds import (
+    _MEASURES,
+    _WHIRL_SWEEP,
+    _Kind,
+    _whirl_plan,
+    _whirl_summary,
+)
+from gearfmu.report.points import ResponsePoint
+from gearfmu.report.schema import _REQUIRED, _Opt
+from gearfmu.scenario.types import ScenarioError
 
 
 class Branches(_Kind):

@@ -1,12 +1,15 @@
 """Study kind 'campbell': eigenvalues of the linearised model against speed (paper Fig. 5)."""
 from __future__ import annotations
+
 import math
+
 import numpy as np
-from gearfmu.report.schema import _Opt, _REQUIRED
-from gearfmu.report.jobs import job_campbell, job_torque_scan
-from gearfmu.report.execute import Job, JobFailure, Plan
+
 from gearfmu.report.common import Headline, _figure, _g, _pv, _save, _sweep_rows
-from gearfmu.report.kinds import _Kind, _WHIRL_SWEEP, _whirl_plan, _whirl_summary
+from gearfmu.report.execute import Job, JobFailure, Plan
+from gearfmu.report.jobs import job_campbell, job_torque_scan
+from gearfmu.report.kinds import _WHIRL_SWEEP, _Kind, _whirl_plan, _whirl_summary
+from gearfmu.report.schema import _REQUIRED, _Opt
 
 
 class Campbell(_Kind):

@@ -1,8 +1,10 @@
 """Study results, number formatting and the plotting helpers shared by the study kinds."""
 from __future__ import annotations
+
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
+
 from gearfmu.report.schema import PaperScenario
 
 

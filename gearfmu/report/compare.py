@@ -2,6 +2,7 @@
 (never typed in): the paper's values come from the scenarios' ``[paper]`` tables, ours from
 ``StudyResult.numbers``; the ratio is ours / paper (the middle of an interval)."""
 from __future__ import annotations
+
 from dataclasses import dataclass
 
 

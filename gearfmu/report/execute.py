@@ -1,5 +1,6 @@
 """Execution of the studies' jobs and sweeps on one dask cluster."""
 from __future__ import annotations
+
 import hashlib
 import logging
 import pickle

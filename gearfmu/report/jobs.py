@@ -1,6 +1,8 @@
 """Jobs of the studies: module-level functions of pickleable arguments, run on the dask workers."""
 from __future__ import annotations
+
 import warnings
+
 import numpy as np
 
 
@@ -93,7 +95,12 @@ def job_branches(params, Omega1_range, starts, max_period_multiple, linearised=F
 def job_campbell(params, Omega1_range, n_points, decoupled):
     """Campbell diagram (Figs. 5, 7): natural frequencies and damping ratios against speed,
     the onset of instability and the numbers around it."""
-    from gearfmu.analysis import campbell, half_speed_crossing, onset_speed, static_equilibrium
+    from gearfmu.analysis import (
+        campbell,
+        half_speed_crossing,
+        onset_speed,
+        static_equilibrium,
+    )
 
     lo, hi = Omega1_range
     Om = np.linspace(lo, hi, n_points)

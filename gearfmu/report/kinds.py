@@ -1,12 +1,15 @@
 """The base of the study kinds and the options they share (curves, whirl sweeps)."""
 from __future__ import annotations
+
 import math
 from pathlib import Path
+
 import numpy as np
-from gearfmu.report.schema import PaperScenario, _Opt, _REQUIRED
-from gearfmu.report.points import ResponsePoint
-from gearfmu.report.execute import Plan, SweepTask
+
 from gearfmu.report.common import StudyResult, _sweep_rows
+from gearfmu.report.execute import Plan, SweepTask
+from gearfmu.report.points import ResponsePoint
+from gearfmu.report.schema import _REQUIRED, PaperScenario, _Opt
 
 
 # ==========================================================================================

@@ -1,14 +1,26 @@
 """Study kinds 'orbits' (long-time integration: Figs. 6, 7, 9, 11, 12) and 'six_vs_five' (Fig. 3)."""
 from __future__ import annotations
+
 import numpy as np
-from gearfmu.scenario.core import ScenarioError
-from gearfmu.report.schema import _Opt, _REQUIRED
-from gearfmu.report.points import ResponsePoint, SixFivePoint
-from gearfmu.report.jobs import job_branches
-from gearfmu.report.execute import Job, JobFailure, Plan, SweepTask
-from gearfmu.report.common import Headline, _COLORS, _bifs_text, _failed_points, _figure, _g, _pv, _save, _sweep_rows
-from gearfmu.report.kinds import _Kind
+
 from gearfmu.report.branches import _label_runs
+from gearfmu.report.common import (
+    _COLORS,
+    Headline,
+    _bifs_text,
+    _failed_points,
+    _figure,
+    _g,
+    _pv,
+    _save,
+    _sweep_rows,
+)
+from gearfmu.report.execute import Job, JobFailure, Plan, SweepTask
+from gearfmu.report.jobs import job_branches
+from gearfmu.report.kinds import _Kind
+from gearfmu.report.points import ResponsePoint, SixFivePoint
+from gearfmu.report.schema import _REQUIRED, _Opt
+from gearfmu.scenario.types import ScenarioError
 
 
 def job_lyapunov(params, Omega1, transient, periods):

@@ -1,8 +1,11 @@
 """Sweep point functions of the studies (pickleable, run on the dask workers)."""
 from __future__ import annotations
+
 import math
 from dataclasses import dataclass
+
 import numpy as np
+
 from gearfmu.physics.params import GearPairParams
 
 
@@ -158,8 +161,8 @@ class TrainPoint:
     samples: int = 32
 
     def __call__(self, Omega1, state_in):
-        from gearfmu.postprocess import whirl
         from gearfmu.physics.train.model import CompleteTrain, ReducedTrain, TrainParams
+        from gearfmu.postprocess import whirl
 
         tp = TrainParams(gyroscopic=self.gyroscopic)
         red = ReducedTrain(tp, n_modes=self.n_modes)

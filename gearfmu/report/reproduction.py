@@ -1,22 +1,23 @@
 """The reproduction: every paper scenario run, and the Markdown report."""
 from __future__ import annotations
+
 import os
 import tempfile
 import time
 import traceback
 from dataclasses import dataclass
 from pathlib import Path
-from gearfmu.scenario.core import ScenarioError
-from gearfmu.report.schema import load_paper_scenarios
-from gearfmu.report.execute import _execute, _say
-from gearfmu.report.common import Headline, StudyResult, _g
+
 from gearfmu.report.branches import Branches
 from gearfmu.report.campbell import Campbell
-from gearfmu.report.orbits import Orbits, SixVsFive
-from gearfmu.report.train import TrainModes, TrainResponse
-from gearfmu.report.speed_scale import SpeedScale
+from gearfmu.report.common import Headline, StudyResult, _g
 from gearfmu.report.compare import paper_table
-
+from gearfmu.report.execute import _execute, _say
+from gearfmu.report.orbits import Orbits, SixVsFive
+from gearfmu.report.schema import load_paper_scenarios
+from gearfmu.report.speed_scale import SpeedScale
+from gearfmu.report.train import TrainModes, TrainResponse
+from gearfmu.scenario.types import ScenarioError
 
 KINDS = {"branches": Branches(), "campbell": Campbell(), "orbits": Orbits(),
          "six_vs_five": SixVsFive(), "train_modes": TrainModes(), "train_response": TrainResponse(),

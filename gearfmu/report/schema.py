@@ -1,5 +1,6 @@
 """The paper-scenario format of the reproduction (scenarios/paper/): option specifications, validation, parameter sets."""
 from __future__ import annotations
+
 import copy
 import dataclasses
 import fnmatch
@@ -8,10 +9,11 @@ import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
-import numpy as np
-from gearfmu.physics.params import GearPairParams
-from gearfmu.scenario.core import ScenarioError
 
+import numpy as np
+
+from gearfmu.physics.params import GearPairParams
+from gearfmu.scenario.types import ScenarioError
 
 #: the nominal normalised resisting torque (paper section 5)
 M20_NOMINAL = 0.0185
@@ -272,7 +274,7 @@ def load_paper_scenario(path, *, quick: bool = False) -> PaperScenario:
         (file, dotted key, reason) for a missing file, invalid TOML, an unknown key, a wrong
         type or value, an invalid parameter.
     """
-    from gearfmu.report.reproduction import KINDS   # the study kinds import this schema
+    from gearfmu.report.reproduction import KINDS  # the study kinds import this schema
     path = Path(path)
     try:
         with open(path, "rb") as fh:

@@ -2,10 +2,11 @@
 docs/calibration.md, :mod:`gearfmu.analysis.calibration`), each fitted to the onset 0.195 and
 its other numbers predicted, against the paper's."""
 from __future__ import annotations
-from gearfmu.report.schema import _Opt, _REQUIRED
-from gearfmu.report.execute import Job, JobFailure, Plan
+
 from gearfmu.report.common import Headline, _figure, _g, _save
+from gearfmu.report.execute import Job, JobFailure, Plan
 from gearfmu.report.kinds import _Kind
+from gearfmu.report.schema import _REQUIRED, _Opt
 
 
 def job_reading(name, full):

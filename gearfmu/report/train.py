@@ -1,12 +1,22 @@
 """Study kinds 'train_modes' (Table 1) and 'train_response' (Fig. 10): the flexible train."""
 from __future__ import annotations
+
 import numpy as np
-from gearfmu.report.schema import _Opt, _REQUIRED
-from gearfmu.report.points import TrainPoint
-from gearfmu.report.jobs import job_train_modes
+
+from gearfmu.report.common import (
+    Headline,
+    _failed_points,
+    _figure,
+    _g,
+    _pv,
+    _save,
+    _sweep_rows,
+)
 from gearfmu.report.execute import Job, JobFailure, Plan, SweepTask
-from gearfmu.report.common import Headline, _failed_points, _figure, _g, _pv, _save, _sweep_rows
+from gearfmu.report.jobs import job_train_modes
 from gearfmu.report.kinds import _Kind
+from gearfmu.report.points import TrainPoint
+from gearfmu.report.schema import _REQUIRED, _Opt
 
 
 def job_train_onset(gyroscopic, Omega1_values):

@@ -175,7 +175,7 @@ def scenario_analyses(scenario) -> list:
     def bind(name, fn):
         def run(result, out_dir):
             from gearfmu.errors import ParameterError
-            from gearfmu.scenario.core import ScenarioValueError
+            from gearfmu.scenario.types import ScenarioValueError
             try:
                 return fn(result, out_dir, ctx)
             except ParameterError as e:

@@ -57,6 +57,6 @@ def resolve_scenario(arg) -> Path:
         return shipped[name]
     if f"paper/{name}" in shipped:
         return shipped[f"paper/{name}"]
-    from gearfmu.scenario.core import ScenarioError
+    from gearfmu.scenario.types import ScenarioError
     raise ScenarioError(p, "(file)", "no such file, and no shipped scenario of that name; "
                         f"shipped: {', '.join(shipped)} (gearfmu scenarios lists them)")

@@ -36,7 +36,7 @@ def _defaults(model: str) -> dict:
 
 
 def _torque_law(scenario, entry, values):
-    from gearfmu.scenario.core import ScenarioValueError
+    from gearfmu.scenario.types import ScenarioValueError
     if entry.model == "Motor":
         law = int(values["law"])
         if law == 1:
@@ -56,7 +56,8 @@ def _torque_law(scenario, entry, values):
 def run_direct(scenario, *, progress: bool = True):
     """Integrate a scenario's drivetrain with the kernels; returns a :class:`Result` with the
     same FMU-qualified names and time grid as the co-simulation would record."""
-    from gearfmu.scenario.core import Result, ScenarioValueError
+    from gearfmu.scenario.run import Result
+    from gearfmu.scenario.types import ScenarioValueError
     gears = [e for e in scenario.fmus.values() if e.model in ("GearPair6", "GearPair5")]
     if len(gears) != 1:
         raise ScenarioValueError(scenario.file, "fmus", "direct mode needs exactly one "

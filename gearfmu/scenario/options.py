@@ -71,7 +71,7 @@ def system_model(path, data) -> tuple[str, str, dict]:
     (``[fmus.<name>]``): its ``main`` component, else the one gear-pair or train component.
     The model is the entry's ``model``, or the FMU file's stem; the values are the
     definition's start values updated by the scenario's ``parameters``."""
-    from gearfmu.scenario.core import MissingKeyError, ScenarioValueError
+    from gearfmu.scenario.types import MissingKeyError, ScenarioValueError
     fmus = data.get("fmus") or {}
     known = GEAR_MODELS + TRAIN_MODELS
 
@@ -108,7 +108,7 @@ def _from_system_scenario(path, data, command):
     """Parameters and options from a system scenario (the gear-pair component's parameters,
     see :func:`system_model`; options in ``[analyses.<command>]``)."""
     from gearfmu.fmus._gearpair import params_from_values
-    from gearfmu.scenario.core import ScenarioValueError
+    from gearfmu.scenario.types import ScenarioValueError
     comp, model, values = system_model(path, data)
     if model not in GEAR_MODELS:
         raise ScenarioValueError(path, f"fmus.{comp}", f"gearfmu {command or 'this command'} "
@@ -138,7 +138,7 @@ def load_scenario(path, command: str | None = None) -> Scenario:
     """Read a scenario TOML: a system scenario (``[fmus]``, options in
     ``[analyses.<command>]``) or the small ``[gearpair]``/``[analysis]`` form above."""
     from gearfmu.scenario.catalog import resolve_scenario
-    from gearfmu.scenario.core import ScenarioSyntaxError
+    from gearfmu.scenario.types import ScenarioSyntaxError
     path = resolve_scenario(path)
     try:
         data = tomllib.loads(path.read_text(encoding="utf-8"))

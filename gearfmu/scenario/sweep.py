@@ -51,7 +51,7 @@ class CosimPoint:
         from gearfmu.scenario.direct import _defaults
         from gearfmu.fmus._gearpair import params_from_values
         from gearfmu.postprocess import fmu_section, fmu_section_names, hermite_section, stroboscopic_samples
-        from gearfmu.scenario.core import load_scenario
+        from gearfmu.scenario.load import load_scenario
 
         sc = load_scenario(self.scenario, fmu_dir=self.fmu_dir)
         comp, var = self.parameter.split(".", 1)
@@ -114,10 +114,10 @@ def run_scenario_sweep(scenario, out_dir, *, scheduler=None, progress=True, fmu_
     points)."""
     from gearfmu.scenario.direct import _defaults
     from gearfmu.fmus._gearpair import params_from_values
-    from gearfmu.scenario.core import ScenarioValueError
+    from gearfmu.scenario.types import ScenarioValueError
     from gearfmu.sweep import GearPair5Point, run_sweep
 
-    from gearfmu.scenario.core import scenario_description
+    from gearfmu.scenario.run import scenario_description
     cfg = scenario.sweep
     comp, var = cfg.parameter.split(".", 1)
     common = dict(fingerprint=scenario_description(scenario, for_sweep=True), resume=resume,

@@ -62,9 +62,9 @@ free port (``cluster_options={"dashboard_address": ":8787"}`` fixes it). Its wor
 spawned processes, so a script that starts one needs the usual
 ``if __name__ == "__main__":`` guard, and the point function must be importable by the
 workers or pickleable by value (cloudpickle)."""
-from gearfmu.sweep.spec import Sweep, SweepSpec, SweepError, DIRECTIONS, sweep_values
-from gearfmu.sweep.store import PointRecord, PointStore
-from gearfmu.sweep.run import run_sweep, run_sweeps, SweepResult
 from gearfmu.sweep.points import GearPair5Point
+from gearfmu.sweep.run import SweepResult, run_sweep, run_sweeps
+from gearfmu.sweep.spec import DIRECTIONS, Sweep, SweepError, SweepSpec, sweep_values
+from gearfmu.sweep.store import PointRecord, PointStore
 
 __all__ = ['run_sweep', 'run_sweeps', 'Sweep', 'SweepResult', 'PointRecord', 'SweepSpec', 'GearPair5Point', 'PointStore', 'SweepError', 'DIRECTIONS', 'sweep_values']

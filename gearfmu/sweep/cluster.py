@@ -1,6 +1,8 @@
 """Executors: a dask.distributed cluster (local or at a scheduler address), or in-process."""
 from __future__ import annotations
+
 import logging
+
 from gearfmu.errors import ParameterError
 
 

@@ -1,8 +1,11 @@
 """Sweep points of the direct five-DOF model (GearPair5Point)."""
 from __future__ import annotations
+
 from dataclasses import dataclass
 from typing import Any
+
 import numpy as np
+
 from gearfmu.errors import ParameterError
 
 
@@ -82,7 +85,11 @@ class GearPair5Point:
 
     def __call__(self, value, state_in):
         from gearfmu.physics.gearpair import GearPair5
-        from gearfmu.postprocess import forcing_period, kernel_points, stroboscopic_section
+        from gearfmu.postprocess import (
+            forcing_period,
+            kernel_points,
+            stroboscopic_section,
+        )
 
         P, omega1 = self.setup(float(value))
         model = GearPair5(P, omega1=omega1, rtol=self.rtol, atol=self.atol)

@@ -1,20 +1,29 @@
 """Planning and running sweeps: chains of points on the executor, results, tables and plots."""
 from __future__ import annotations
+
 import csv
+import dataclasses
 import io
 import json
 import logging
 import sys
 import uuid
-import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable, Mapping, Sequence
+
 import numpy as np
-from gearfmu.sweep.spec import DIRECTIONS, Sweep, SweepError
-from gearfmu.sweep.store import PointRecord, PointStore, _json_scalar, describe, fingerprint
-from gearfmu.sweep.tasks import _execute_chain
+
 from gearfmu.sweep.cluster import _executor
+from gearfmu.sweep.spec import DIRECTIONS, Sweep, SweepError
+from gearfmu.sweep.store import (
+    PointRecord,
+    PointStore,
+    _json_scalar,
+    describe,
+    fingerprint,
+)
+from gearfmu.sweep.tasks import _execute_chain
 
 
 # ------------------------------------------------------------------------------------------

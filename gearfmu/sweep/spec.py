@@ -1,12 +1,14 @@
 """What a sweep is: the swept values, the directions (continuation up and down, or independent points), SweepSpec and Sweep."""
 from __future__ import annotations
+
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Mapping
-import numpy as np
-from gearfmu.errors import GearfmuError, ParameterError
 
+import numpy as np
+
+from gearfmu.errors import GearfmuError, ParameterError
 
 #: the branch names
 DIRECTIONS = ("up", "down")

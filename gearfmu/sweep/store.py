@@ -17,6 +17,7 @@ description. A rerun whose fingerprint differs refuses to mix (:class:`Fingerpri
 naming what changed) unless it starts fresh.
 """
 from __future__ import annotations
+
 import dataclasses
 import hashlib
 import json
@@ -27,7 +28,9 @@ import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
+
 import numpy as np
+
 from gearfmu import state_format
 from gearfmu.sweep.spec import _POINTS_DIR, SweepError
 

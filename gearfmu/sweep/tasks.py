@@ -1,9 +1,12 @@
 """The task run on a worker: one point, or a chain of consecutive points; never raises."""
 from __future__ import annotations
+
 import time
 import traceback
 from typing import Mapping
+
 import numpy as np
+
 from gearfmu.postprocess import classify
 
 
