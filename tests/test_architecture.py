@@ -68,7 +68,7 @@ def test_library_code_does_not_print():
     """print() only in the command layer (cli, commands), the progress reporter of a run
     and the process-exit helper; everything else logs."""
     allowed = {"gearfmu/cli.py", "gearfmu/commands.py", "gearfmu/fmi/process.py",
-               "gearfmu/scenario/core.py", "gearfmu/peers.py"}
+               "gearfmu/scenario/run.py", "gearfmu/peers.py"}
     bad = []
     for _, f in _sources():
         rel = str(f.relative_to(ROOT))

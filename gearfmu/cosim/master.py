@@ -21,226 +21,41 @@ the system is left at the start of the step. Only grid points are recorded.
 
 Exchange cost: one ``fmi2Get<T>`` and one ``fmi2Set<T>`` call per FMU, per FMI type, per
 (sub-)step, into and out of preallocated numpy signal vectors.
+
+
+The configuration objects are in :mod:`gearfmu.cosim.config` (and importable from here).
 """
 from __future__ import annotations
 
 import hashlib
-import math
 import os
 import shutil
 import tempfile
-import weakref
 import time as _time
 import warnings
+import weakref
 from collections.abc import Mapping
-from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-
 from gearfmu.cosim.component import Component, exchange_type
-from gearfmu.cosim.errors import AlgebraicLoopWarning, ConfigurationError, CosimError, FMUError, StateError, StepRejectedError
+from gearfmu.cosim.errors import (
+    AlgebraicLoopWarning,
+    ConfigurationError,
+    CosimError,
+    FMUError,
+    StateError,
+    StepRejectedError,
+)
 from gearfmu.cosim.graph import Ordering, coupling_order
 from gearfmu.cosim.grid import TimeGrid
 from gearfmu.cosim.model import EXCHANGE_TYPES, did_you_mean, read_info
 from gearfmu.cosim.recorder import Recorder, Recording
+from gearfmu.cosim.config import (_DTYPES, ALGORITHMS, ComponentSpec, Connection,  # noqa: F401
+                                  MasterOptions, RunStats, SystemState, _split)
 
 __all__ = ["MasterOptions", "ComponentSpec", "Connection", "System", "SystemState", "RunStats",
            "simulate", "ALGORITHMS"]
-
-ALGORITHMS = ("gauss-seidel", "jacobi")
-_DTYPES = {"Real": np.float64, "Integer": np.int32, "Boolean": np.int32}
-
-
-# ---------------------------------------------------------------------- configuration objects
-@dataclass(frozen=True, kw_only=True)
-class MasterOptions:
-    """Options of the master (keyword-only).
-
-    Parameters
-    ----------
-    step : float
-        Communication step ``h`` [s], > 0.
-    algorithm : {"gauss-seidel", "jacobi"}
-        Coupling scheme.
-    start : float
-        Start time ``t0`` [s].
-    stop : float or None
-        Stop time [s] passed to ``fmi2SetupExperiment`` (and the default end of
-        :meth:`System.run`); None: not defined.
-    max_rejections : int
-        How many times a macro step may be rolled back and retried with halved sub-steps
-        after an ``fmi2Discard``; 0 disables rollback (and the state saving it needs).
-    checkpoint_interval : int
-        Macro steps between the FMU states the master saves for rollback (>= 1; 1 saves
-        before every macro step). On a discard the master restores the last saved state,
-        replays the macro steps taken since then (same steps, same inputs: a deterministic
-        FMU repeats them bit for bit) and retries the rejected step from there. Saving the
-        states of three pythonfmu FMUs costs about as much as a macro step, so the default
-        32 makes rollback support nearly free while a rejection costs at most 31 replayed
-        steps. An FMU that discards a replayed step it had accepted is not deterministic:
-        the run stops with an error that says so (use 1 for such FMUs).
-    tolerance : float or None
-        Relative tolerance passed to ``fmi2SetupExperiment``.
-    logging_on : bool
-        ``loggingOn`` of ``fmi2Instantiate``. On by default: pythonfmu 0.7.0 FMUs pass no
-        message at all to the logger otherwise, not even the reason for a Discard or Error,
-        and the errors of the master quote the FMU's messages.
-    order : tuple of str or None
-        Explicit Gauss-Seidel order (all component names); None: from the dependencies.
-    """
-
-    step: float
-    algorithm: str = "gauss-seidel"
-    start: float = 0.0
-    stop: float | None = None
-    max_rejections: int = 4
-    checkpoint_interval: int = 32
-    tolerance: float | None = None
-    logging_on: bool = True
-    order: tuple | None = None
-
-    def __post_init__(self):
-        def bad(name, reason):
-            raise ConfigurationError(f"MasterOptions.{name}", reason)
-
-        for name in ("step", "start"):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-                bad(name, f"must be a finite number, got {v!r}")
-        if self.step <= 0:
-            bad("step", f"must be > 0, got {self.step!r}")
-        if self.stop is not None and not (isinstance(self.stop, (int, float))
-                                          and math.isfinite(self.stop) and self.stop >= self.start):
-            bad("stop", f"must be a finite number >= start = {self.start!r}, got {self.stop!r}")
-        if self.algorithm not in ALGORITHMS:
-            bad("algorithm", f"must be one of {list(ALGORITHMS)}, got {self.algorithm!r}"
-                + did_you_mean(str(self.algorithm), ALGORITHMS))
-        if isinstance(self.max_rejections, bool) or not isinstance(self.max_rejections, int) \
-                or self.max_rejections < 0:
-            bad("max_rejections", f"must be an integer >= 0, got {self.max_rejections!r}")
-        if isinstance(self.checkpoint_interval, bool) or not isinstance(
-                self.checkpoint_interval, int) or self.checkpoint_interval < 1:
-            bad("checkpoint_interval", f"must be an integer >= 1, got "
-                f"{self.checkpoint_interval!r}")
-        if self.tolerance is not None and not (isinstance(self.tolerance, (int, float))
-                                               and self.tolerance > 0):
-            bad("tolerance", f"must be > 0 or None, got {self.tolerance!r}")
-        if self.order is not None:
-            object.__setattr__(self, "order", tuple(self.order))
-
-
-@dataclass(frozen=True)
-class ComponentSpec:
-    """One FMU of the system: instance `name`, FMU file `path`, `parameters` by variable name."""
-
-    name: str
-    path: Path
-    parameters: Mapping = field(default_factory=dict)
-
-
-def _split(qualified: str, where: str) -> tuple[str, str]:
-    comp, dot, var = qualified.strip().partition(".")
-    if not dot or not comp or not var:
-        raise ConfigurationError(where, f"{qualified!r} is not an FMU-qualified variable "
-                                 "name like 'gear.u1'")
-    return comp, var
-
-
-@dataclass(frozen=True)
-class Connection:
-    """A connection from an output to an input, FMU-qualified: ``Connection("motor.M",
-    "gear.M1")``. The component name is the part before the first ``.``."""
-
-    source: str
-    target: str
-
-    @classmethod
-    def parse(cls, text: str) -> "Connection":
-        """``Connection.parse("motor.M -> gear.M1")``."""
-        src, arrow, dst = str(text).partition("->")
-        if not arrow or not src.strip() or not dst.strip():
-            raise ConfigurationError(f"connection {text!r}",
-                                     "expected 'component.output -> component.input'")
-        c = cls(src.strip(), dst.strip())
-        c.split()
-        return c
-
-    def split(self) -> tuple[tuple[str, str], tuple[str, str]]:
-        """``((source component, variable), (target component, variable))``."""
-        return (_split(self.source, f"connection {self}"),
-                _split(self.target, f"connection {self}"))
-
-    def __str__(self):
-        return f"{self.source} -> {self.target}"
-
-
-@dataclass
-class RunStats:
-    """Run facts.
-
-    Attributes
-    ----------
-    steps : int
-        Completed macro steps (grid steps and off-grid end steps).
-    substeps : int
-        Exchange steps actually taken (``steps`` plus the extra sub-steps of retries).
-    rejections : int
-        Rollbacks after an ``fmi2Discard``.
-    replayed : int
-        Macro steps repeated after a rollback to an earlier checkpoint
-        (:attr:`MasterOptions.checkpoint_interval`).
-    checkpoints : int
-        FMU states saved for rollback.
-    wall_time : float
-        Wall time [s] spent stepping (excluding initialisation).
-    """
-
-    steps: int = 0
-    substeps: int = 0
-    rejections: int = 0
-    replayed: int = 0
-    checkpoints: int = 0
-    wall_time: float = 0.0
-
-
-class SystemState:
-    """A saved state of a whole :class:`System` (FMU states + master buffers + time).
-
-    Obtained from :meth:`System.get_state`, restored with :meth:`System.set_state`, released
-    with :meth:`System.free_state` (or when the system closes). A state holds FMU-owned
-    memory; it is valid only for the system that made it.
-
-    Attributes
-    ----------
-    time : float
-        Simulation time [s].
-    step_index : int
-        Index ``k`` of the last grid point ``t0 + k h <= time``.
-    on_grid : bool
-        Whether ``time`` is that grid point.
-    """
-
-    __slots__ = ("time", "step_index", "on_grid", "_owner", "_handles", "_layout", "_vectors",
-                 "_freed")
-
-    def __init__(self, owner, time, step_index, on_grid, handles, layout, vectors):
-        self.time = time
-        self.step_index = step_index
-        self.on_grid = on_grid
-        self._owner = owner
-        self._handles = handles
-        self._layout = layout
-        self._vectors = vectors
-        self._freed = False
-
-    @property
-    def freed(self) -> bool:
-        return self._freed
-
-    def __repr__(self):
-        return (f"SystemState(time={self.time!r}, step_index={self.step_index}"
-                f"{', freed' if self._freed else ''})")
 
 
 # ---------------------------------------------------------------------- the system
