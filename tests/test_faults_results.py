@@ -195,9 +195,6 @@ def test_scheduler_address_is_checked_before_the_work():
 def test_failed_sweep_points_exit_nonzero(tmp_path, fmu, monkeypatch):
     """A sweep whose points fail: status 1 and the count on stderr (CLI in-process)."""
     from gearfmu import cli
-    import gearfmu.scenario.core as core
-    # the CLI registers the direct runner for the process: undo it after this test
-    monkeypatch.setattr(core, "_DIRECT_RUNNER", core._DIRECT_RUNNER)
     from gearfmu.sweep.run import SweepResult
 
     class R(SweepResult):
