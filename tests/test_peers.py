@@ -5,10 +5,11 @@ Every engine run is a child process (:func:`gearfmu.peers.run_subprocess`, which
 import gearfmu): libcosim aborts its process on an FMU error, and a run must not take the
 test process with it. Tests of an engine skip, with the reason, when it does not import.
 
-The FMU set comes from the ``fmus`` fixture, parametrized by backend: ``pythonfmu`` (today's
-FMUs). The pythonfmu FMUs cannot be loaded one after another in one process (issue #15:
-the second and later ones fail to import their modules, libcosim then segfaults): that
-case is skipped for them, with that reason.
+The FMU set comes from the ``fmus`` fixture, parametrized by backend: ``native`` (the default
+FMUs, compiled from the numba kernels) and ``pythonfmu``. The pythonfmu FMUs cannot be loaded
+one after another in one process (the second and later ones fail to import their modules,
+libcosim then segfaults): that case is skipped for them, with that reason; the native ones
+run it.
 
 Tolerances, and why
 -------------------
@@ -67,15 +68,17 @@ class FmuSet:
         return self.paths["Motor"].parent
 
 
-BACKENDS = ["pythonfmu"]   # "native" joins when the native FMUs become a backend (issue #15)
+BACKENDS = ["native", "pythonfmu"]
 
 
 @pytest.fixture(scope="module", params=BACKENDS)
 def fmus(request, fmu_path):
     if request.param == "pythonfmu":
-        return FmuSet("pythonfmu", {n: fmu_path(n) for n in FIVE},
+        return FmuSet("pythonfmu", {n: fmu_path(n, "pythonfmu") for n in FIVE},
                       sequential_problem="pythonfmu FMUs loaded one after another in one "
                       "process break from the second on (issue #15)")
+    if request.param == "native":
+        return FmuSet("native", {n: fmu_path(n, "native") for n in FIVE})
     raise AssertionError(request.param)
 
 
