@@ -231,7 +231,10 @@ def test_each_fmu_alone(engine, fmus, name):
     0.00030000000000000003), and the FMU's adaptive integrator (rtol 1e-9) then takes other
     sub-steps; the stiff oil film turns the tiny displacement differences into larger force
     differences: FlexibleTrain's Fb2y = -573.48 N differs by 9.7e-6 N in Ecos (1.7e-8) and
-    1.4e-6 N in libcosim, while its u1 agrees to 1e-15. Motor and Load agree exactly."""
+    1.4e-6 N in libcosim on one machine, 6.8e-5 N (1.2e-7) on another, while its u1 agrees to
+    1e-15. Two runs on other sub-step sequences can differ by the integrator's global error:
+    about (internal steps) x rtol, ~1e3 x 1e-9 for the stiff train over these 10 steps, so the
+    forces are held to 1e-6 of the largest force. Motor and Load agree exactly."""
     path = fmus.paths[name]
     units = dict(_outputs(path, with_units=True))
     outs = list(units)
@@ -246,7 +249,7 @@ def test_each_fmu_alone(engine, fmus, name):
     for v in outs:
         scale[units[v]] = max(scale.get(units[v], 0.0), abs(want[v]))
     for v in outs:
-        tol = (1e-7 if units[v] == "N" else 1e-9) * scale[units[v]] + 1e-300
+        tol = (1e-6 if units[v] == "N" else 1e-9) * scale[units[v]] + 1e-300
         assert abs(res["values"][f"x.{v}"] - want[v]) <= tol, (v, res["values"][f"x.{v}"], want[v])
     assert any(res["values"][f"x.{v}"] != 0.0 for v in outs)  # not the silent all-zero run
 
