@@ -4,6 +4,9 @@ synthesis (Craig-Chang: 3 rigid-body + n_modes elastic + 5 boundary coordinates 
 by the gear-pair super-element (backlash mesh, two finite-length journal bearings).
 
 Inputs M1 (motor torque at the motor end) and M2 (load torque at the load end) [N m].
+Besides its ports, the FMU reports what does not depend on the communication step, as
+GearPair6 does: the mesh-force extremes over each step and the Poincare section on the
+pinion's mesh angle (fmus/_train.py), so one step per mesh period resolves both.
 """
 import math
 
@@ -19,5 +22,7 @@ class FlexibleTrain(TrainSlave):
 
     description = ("Flexible geared rotor-bearing train reduced by component mode synthesis "
                    "(Theodossiades & Natsiavas 2001, section 4)")
-    default_experiment = DefaultExperiment(start_time=0.0, stop_time=20 * _TM, step_size=_TM / 16)
+    # one communication step per mesh period at Omega1 = 0.15, as GearPair6: the mesh dynamics
+    # are resolved inside doStep, the section and mesh-force extremes are step-independent
+    default_experiment = DefaultExperiment(start_time=0.0, stop_time=20 * _TM, step_size=_TM)
     variables = torque_inputs() + train_outputs() + train_parameter_table()

@@ -1,7 +1,7 @@
 """FlexibleTrain FMU (paper section 4): validation, equality with the package's direct
 ReducedTrain simulation, FMU state replay, bad input. Exactness tests (same kernels).
 Every test runs on both backends; the native build fixes the structural parameters at their
-start values (gearfmu.fmus._native_gearpair.TRAIN_TUNABLE lists those that stay tunable)."""
+start values (gearfmu.fmus._native_train.TRAIN_TUNABLE lists those that stay tunable)."""
 import math
 
 import numpy as np

@@ -38,7 +38,7 @@ ADAPTERS = {
     "Load": "gearfmu.fmus._native_simple:load_adapter",
     "GearPair6": "gearfmu.fmus._native_gearpair:gearpair6_adapter",
     "GearPair5": "gearfmu.fmus._native_gearpair:gearpair5_adapter",
-    "FlexibleTrain": "gearfmu.fmus._native_gearpair:train_adapter",
+    "FlexibleTrain": "gearfmu.fmus._native_train:train_adapter",
 }
 
 
