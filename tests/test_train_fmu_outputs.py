@@ -22,10 +22,16 @@ Exactness against independent routes (same kernels):
 * the two backends agree on the new outputs to the bound tests/test_fmu_train.py gives for
   the train (1e-9 of each output's magnitude), and the section count exactly.
 
+Direct mode (``mode = "direct"``: one ReducedTrain integration of the same drivetrain) gives
+the FMU's columns; with constant torques (the zero-order hold exact) equal to the
+integrator tolerance.
+
 Validation of the co-simulation (Motor law 2 + FlexibleTrain + Load M20 + a omega^2, both
 torques depending on the speeds the train computes): the zero-order hold makes the coupling
-error first order in the step h, e(h) ~ C h, so the difference of the runs at T_M and T_M/16,
-C (1 - 1/16) T_M, is 30 times that of the runs at T_M/16 and T_M/32, C (1/16 - 1/32) T_M.
+error first order in the step h, e(h) ~ C h, against direct mode (the laws evaluated inside
+the integration): e(T_M) / e(T_M/16) = 16, e(T_M/16) / e(T_M/32) = 2; and the difference of
+the runs at T_M and T_M/16, C (1 - 1/16) T_M, is 30 times that of the runs at T_M/16 and
+T_M/32, C (1/16 - 1/32) T_M.
 """
 from __future__ import annotations
 
@@ -137,13 +143,16 @@ COUPLED_LOAD = "{ M20 = 4.0, a = 1.0e-4 }"
 COSIM_PERIODS = 20
 
 
-def _cosim(fmu_path, tmp, name, frac, motor=COUPLED_MOTOR, load=COUPLED_LOAD):
+def _cosim(fmu_path, tmp, name, frac, motor=COUPLED_MOTOR, load=COUPLED_LOAD, mode="cosim",
+           record=True):
     from gearfmu.scenario.load import load_scenario
     from gearfmu.scenario.run import run_scenario
 
     f = {n: fmu_path(n, "native").as_posix() for n in ("FlexibleTrain", "Motor", "Load")}
+    rec = ('record = ["train.omega1", "train.u1", "train.v1", "train.n_section", '
+           '"train.t_section", "train.u1_section"]') if record else ""
     text = f'''name = "{name}"
-mode = "cosim"
+mode = "{mode}"
 main = "train"
 connections = ["motor.M -> train.M1", "train.omega_motor -> motor.omega",
                "load.M -> train.M2", "train.omega_load -> load.omega"]
@@ -159,8 +168,7 @@ parameters = {load}
 [run]
 stop = {COSIM_PERIODS * TM!r}
 step = {TM / frac!r}
-record = ["train.omega1", "train.u1", "train.v1", "train.n_section", "train.t_section",
-          "train.u1_section"]
+{rec}
 '''
     path = tmp / f"{name}.toml"
     path.write_text(text)
@@ -172,20 +180,36 @@ def test_cosim_at_one_step_per_mesh_period_against_T_M_over_16(fmu_path, backend
     Load (M20 = 4 N m, a = 1e-4 N m s^2): the torques do not balance at the start speed and
     the train accelerates (omega1 spans 0.30 rad/s over 20 mesh periods). At the points
     every T_M, difference of the runs at T_M and at T_M/16 (d1) and of the runs at T_M/16
-    and T_M/32 (d2). Measured (2026-12-17, native FMUs, rtol = atol = 1e-9)::
+    and T_M/32 (d2), and error e of each against direct mode (at T_M/32: the same points).
+    Measured (2026-12-17, native FMUs, rtol = atol = 1e-9)::
 
                       d1 (T_M - T_M/16)   d2 (T_M/16 - T_M/32)   d1 / d2
         omega1        2.06e-6 rad/s       6.7e-8 rad/s           31
         u1 / Cr       5.8e-7              1.6e-8                 36
 
-    First order (e ~ C h, the zero-order hold's input error over a step): d1 / d2 = 30;
-    asserted between 20 and 50 (the halvings T_M -> T_M/64 measured errors 2.15e-6, 1.03e-6,
-    5.0e-7, 2.35e-7, 1.0e-7, 3.4e-8 rad/s against T_M/64: ratio 2.1 per halving). The section
-    (located inside the FMU's steps) is the same at both steps to the coupling error."""
+                      e(T_M)       e(T_M/4)    e(T_M/16)   e(T_M/32)
+        omega1        2.18e-6      5.3e-7      1.35e-7     6.8e-8  rad/s
+        u1 / Cr       6.1e-7       1.3e-7      3.2e-8      1.6e-8
+
+    First order (e ~ C h, the zero-order hold's input error over a step): d1 / d2 = 30,
+    asserted between 20 and 50; e(T_M) / e(T_M/16) = 16, asserted between 10 and 25, and
+    e(T_M/16) / e(T_M/32) = 2, between 1.6 and 2.8 (tests/test_cosim_physics.py's bound for a
+    halving). The integrator's own error (1e-9) is below: the last halving is still first
+    order. The section (located inside the FMU's steps) is the same at both steps to the
+    coupling error."""
     if backend != "native":
         pytest.skip("the co-simulation is backend-independent (compared once, native)")
     runs = {n: _cosim(fmu_path, tmp_path, f"coupled-{n}", n) for n in (1, 16, 32)}
-    assert np.ptp(runs[32]["train.omega1"]) > 0.2          # the motion is not trivial
+    ref = _cosim(fmu_path, tmp_path, "coupled-direct", 32, mode="direct")
+    assert np.ptp(ref["train.omega1"]) > 0.2               # the motion is not trivial
+    for name, scale, bound in (("omega1", 1.0, 5e-6), ("u1", CR, 2e-6)):
+        e = {}
+        for n, r in runs.items():
+            i = np.arange(len(r.time)) * (32 // n)
+            np.testing.assert_allclose(r.time, ref.time[i], rtol=0, atol=1e-9 * TM)
+            e[n] = np.max(np.abs(r[f"train.{name}"] - ref[f"train.{name}"][i])) / scale
+        assert 10 < e[1] / e[16] < 25 and 1.6 < e[16] / e[32] < 2.8, (name, e)
+        assert e[1] < bound, (name, e)
 
     def diff(a, b, name):
         ra, rb = runs[a], runs[b]
@@ -255,3 +279,36 @@ def test_flexible_train_speed_sweep(fmu_path, backend, tmp_path):
         eps.append(r.result["max_eccentricity1"])
     assert np.all(np.diff(eps) > 0) and eps[0] < 0.2 and eps[-1] > 0.5, eps
     assert np.ptp(recs[-1].points[:, 1]) > 0.5
+
+
+def test_direct_mode_gives_the_fmu_columns(fmu_path, backend, tmp_path):
+    """Constant torques (scenarios/flexible-train.toml's system, the zero-order hold exact)
+    at T_M over 20 mesh periods, every column the FMU records: direct mode has the same
+    names, the same section count, and equals the co-simulation to the integrator tolerance
+    (rtol = atol = 1e-9; as tests/test_fmu_train.py: 1e-7 Cr for the displacements; measured
+    2e-12 of the largest v1, 1e-14 of the speeds, 1.5e-9 of the largest F_mesh_max). The
+    journal forces, which the stiff train amplifies (1e-4 of the largest Fb2x), are held to
+    their bound in tests/test_peers.py."""
+    if backend != "native":
+        pytest.skip("direct mode runs no FMU")
+    motor = f"{{ law = 1, M0 = {P.M1.M0!r} }}"
+    load = f"{{ M20 = {P.M2.M0!r}, a = 0.0 }}"
+    a = _cosim(fmu_path, tmp_path, "const-cosim", 1, motor, load, record=False)
+    b = _cosim(fmu_path, tmp_path, "const-direct", 1, motor, load, mode="direct", record=False)
+    assert set(a.names) == set(b.names) and len(a.names) == 32   # 30 outputs, M1, M2
+    np.testing.assert_allclose(a.time, b.time, rtol=0, atol=1e-12 * TM)
+    np.testing.assert_array_equal(a["train.n_section"], b["train.n_section"])
+    assert a["train.n_section"][-1] >= COSIM_PERIODS - 1
+    for q in ("u1", "v1", "u2", "v2", "w"):
+        for name in (f"train.{q}", f"train.{q}_section", f"train.{q}_section_prev"):
+            if name in a.names:
+                np.testing.assert_allclose(a[name], b[name], rtol=0, atol=1e-7 * CR,
+                                           err_msg=name)
+    for name in ("train.omega1", "train.omega_motor", "train.omega1_section"):
+        np.testing.assert_allclose(a[name], b[name], rtol=0, atol=1e-8 * OMEGA1, err_msg=name)
+    for name in ("train.t_section", "train.t_section_prev"):
+        np.testing.assert_allclose(a[name], b[name], rtol=0, atol=1e-8 * TM, err_msg=name)
+    for name in ("train.F_mesh", "train.F_mesh_max", "train.F_mesh_min"):
+        np.testing.assert_allclose(a[name], b[name], rtol=0, atol=1e-6 * F_STATIC, err_msg=name)
+    np.testing.assert_allclose(a["train.contact_loss"], b["train.contact_loss"], rtol=0,
+                               atol=1e-12)

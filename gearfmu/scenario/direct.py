@@ -7,6 +7,10 @@ laws as :class:`~gearfmu.physics.params.TorqueLaw` s: integrated by the package'
 FMU boundary and no zero-order hold of the torques. Comparing the two runs measures the
 coupling error of the co-simulation.
 
+A scenario of one ``FlexibleTrain`` component is integrated the same way by
+:class:`~gearfmu.physics.train.ReducedTrain` (:func:`_run_direct_train`), with the same
+columns as its FMU (ports, mesh-force extremes, section crossings).
+
 Supported: Motor laws 1 (constant) and 2 (linear DC characteristic), Load ``M20 + a w^2``.
 The Kloss law is not a TorqueLaw: such a scenario is rejected with a ScenarioError.
 """
@@ -59,9 +63,12 @@ def run_direct(scenario, *, progress: bool = True):
     from gearfmu.scenario.run import Result
     from gearfmu.scenario.types import ScenarioValueError
     gears = [e for e in scenario.fmus.values() if e.model in ("GearPair6", "GearPair5")]
+    trains = [e for e in scenario.fmus.values() if e.model == "FlexibleTrain"]
+    if len(trains) == 1 and not gears:
+        return _run_direct_train(scenario, trains[0], progress=progress)
     if len(gears) != 1:
         raise ScenarioValueError(scenario.file, "fmus", "direct mode needs exactly one "
-                                 "GearPair6 or GearPair5 component")
+                                 "GearPair6, GearPair5 or FlexibleTrain component")
     gear = gears[0]
     gvals = {**_defaults(gear.model), **gear.parameters}
     laws = {}
@@ -179,6 +186,120 @@ def run_direct(scenario, *, progress: bool = True):
             raise ScenarioValueError(scenario.file, "run.record",
                                      f"direct mode records the gear's outputs only, not {name!r}")
         values[name] = cols[:, PORTS.index(var)]
+    summary = {"scenario": scenario.name, "file": str(scenario.file), "mode": "direct",
+               "description": scenario.description, "start": r.start, "stop": float(grid[-1]),
+               "transient": r.transient, "wall_time_s": wall, "integrator": sol.stats,
+               "recorded": list(values), "samples": len(t_rec)}
+    if progress:
+        _log.info("gearfmu run %s (direct): %d samples, %.2f s", scenario.name, len(t_rec), wall)
+    return Result(scenario, t_rec, values, summary)
+
+
+def _laws(scenario, comp, defaults):
+    """The TorqueLaws connected to `comp`'s M1 and M2 inputs (else constants of its values)."""
+    laws = {}
+    for c in scenario.connections:
+        src, dst = str(c.source), str(c.target)
+        if dst.startswith(comp.name + ".") and dst.split(".", 1)[1] in ("M1", "M2"):
+            src_comp = scenario.fmus[src.split(".", 1)[0]]
+            vals = {**_defaults(src_comp.model), **src_comp.parameters}
+            laws[dst.split(".", 1)[1]] = _torque_law(scenario, src_comp, vals)
+    return (laws.get("M1", TorqueLaw(M0=defaults["M1"])),
+            laws.get("M2", TorqueLaw(M0=defaults["M2"])))
+
+
+def _run_direct_train(scenario, train, *, progress: bool = True):
+    """:func:`run_direct` for a FlexibleTrain drivetrain: one ReducedTrain integration with
+    the motor law on the motor node's speed and the load law on the load node's (the
+    co-simulation's connections ``train.omega_motor -> motor.omega`` and ``train.omega_load
+    -> load.omega``), the FMU's columns: its ports, the mesh-force extremes over each record
+    step (its start and ``round(mesh_samples h / T_M)`` points, T_M at the start speed) and
+    the section ``n1 phi1 = 0 (mod 2 pi)`` from the integrator's event location.
+
+    The start state is the FMU's: the static state at ``omega1_start`` under the nominal
+    torque of its parameter set (the FlexibleTrain FMU's static state does not depend on its
+    torque inputs), so that both runs start from the same state."""
+    from gearfmu.fmus._gearpair import SECTION_STATES
+    from gearfmu.fmus._train import PORTS as TRAIN_PORTS, train_params_from_values
+    from gearfmu.physics.train.model import ReducedTrain
+    from gearfmu.scenario.run import Result
+
+    vals = {**_defaults(train.model), **train.parameters}
+    P0 = train_params_from_values(vals)
+    M1, M2 = _laws(scenario, train, vals)
+    P = P0.replace(gear=P0.gear.replace(M1=M1, M2=M2))
+    kw = dict(n_modes=int(vals["n_modes"]), rtol=vals["rtol"], atol=vals["atol"])
+    model = ReducedTrain(P, **kw)
+    om1 = float(vals["omega1_start"])
+    x0 = ReducedTrain(P0, **kw).static_state(om1)
+    r = scenario.run
+    n = int(round((r.stop - r.start) / r.step))
+    grid = r.start + np.arange(n + 1) * r.step
+    keep = grid >= r.start + r.transient - 1e-12 * r.step
+    t_eval = grid[keep & (np.arange(n + 1) % r.record_every == 0)]
+    h = r.step
+    T_M0 = model.mesh_period(om1)
+    m = max(1, int(round(int(vals["mesh_samples"]) * h / T_M0)))
+    starts = t_eval - h
+    samples = starts[:, None] + h * np.arange(m + 1)[None, :] / m
+    samples[:, -1] = t_eval
+    samples = samples[starts >= r.start - 1e-12 * h]
+    t_all = np.unique(np.concatenate([t_eval, samples.ravel()]))
+    cap = int(_SECTION_ROOM * (grid[-1] - r.start) / T_M0) + 100
+    t0 = time.perf_counter()
+    sol = model.simulate(x0, (r.start, grid[-1]), t_eval=t_all,
+                         event=model.mesh_section_event(capacity=cap))
+    if sol.stats["n_events"] > len(sol.t_events):
+        # more crossings than room for them (the speed rose during the run): again, with room
+        event = model.mesh_section_event(capacity=int(1.2 * sol.stats["n_events"]) + 100)
+        sol = model.simulate(x0, (r.start, grid[-1]), t_eval=t_all, event=event)
+    wall = time.perf_counter() - t0
+    jd = model.n_q + model.j                      # phi1' in the SI state: omega1
+    o_all = model.outputs(sol.t, sol.x)
+    o_all["omega1"] = sol.x[:, jd]
+    at = np.searchsorted(sol.t, t_eval)
+    cols = {k: o_all[k][at] for k in TRAIN_PORTS}
+    extra = {}
+    F_max, F_min = cols["F_mesh"].copy(), cols["F_mesh"].copy()
+    loss = (cols["F_mesh"] <= 0.0).astype(float)
+    first = len(t_eval) - samples.shape[0]        # record points without a full step
+    Fs = o_all["F_mesh"][np.searchsorted(sol.t, samples)]
+    F_max[first:], F_min[first:] = Fs.max(axis=1), Fs.min(axis=1)
+    loss[first:] = np.mean(Fs <= 0.0, axis=1)
+    extra.update(F_mesh_max=F_max, F_mesh_min=F_min, contact_loss=loss)
+    te, xe = sol.t_events, sol.x_events
+    oe = model.outputs(te, xe) if len(te) else {}
+    s0 = model.outputs(r.start, x0[None, :])
+    start = {st: (float(x0[jd]) if st == "omega1" else float(s0[st][0]))
+             for _, st in SECTION_STATES}
+    cnt = np.searchsorted(te, t_eval, side="right")
+    extra["n_section"] = cnt.astype(float)
+    for suffix, back in (("", 1), ("_prev", 2)):
+        j = cnt - back
+        has = j >= 0
+        jj = np.maximum(j, 0)
+        extra[f"t_section{suffix}"] = np.where(has, te[jj] if len(te) else r.start, r.start)
+        for o, st in SECTION_STATES:
+            v = (xe[:, jd] if st == "omega1" else oe[st]) if len(te) else None
+            extra[o + suffix] = np.where(has, v[jj] if v is not None else start[st], start[st])
+    t_rec = sol.t[at]
+    # the torque inputs as the FMU sees them: the laws at the recorded shaft-end speeds
+    # (the Motor and Load laws of direct mode have no angle term)
+    extra["M1"] = np.array([M1(t, 0.0, w) for t, w in zip(t_rec, cols["omega_motor"])])
+    extra["M2"] = np.array([M2(t, 0.0, w) for t, w in zip(t_rec, cols["omega_load"])])
+    record = r.record or (tuple(f"{train.name}.{p}" for p in TRAIN_PORTS)
+                          + tuple(f"{train.name}.{p}" for p in extra))
+    values = {}
+    from gearfmu.scenario.types import ScenarioValueError
+    for name in record:
+        comp, var = name.split(".", 1)
+        if comp == train.name and var in extra:
+            values[name] = extra[var]
+        elif comp == train.name and var in cols:
+            values[name] = cols[var]
+        else:
+            raise ScenarioValueError(scenario.file, "run.record",
+                                     f"direct mode records the train's outputs only, not {name!r}")
     summary = {"scenario": scenario.name, "file": str(scenario.file), "mode": "direct",
                "description": scenario.description, "start": r.start, "stop": float(grid[-1]),
                "transient": r.transient, "wall_time_s": wall, "integrator": sol.stats,
