@@ -16,7 +16,8 @@ stable directory, a first run discarded), best of ``--repeat`` rounds over all c
 * ``coupled``: Motor law 2 (M_stall = 2 M10, omega_noload = 1671 rad/s) and Load
   M20 = 4 N m + 1e-4 omega^2, both torques depending on the train's speeds (the zero-order
   hold's first-order coupling error, tests/test_train_fmu_outputs.py), with the error of
-  omega1 and u1 at the points every T_M against a run at T_M/64.
+  omega1 and u1 at the points every T_M against ``mode = "direct"`` (one ReducedTrain
+  integration with the laws inside, no zero-order hold), which is timed too.
 
 The table gives the wall time per mesh period and its ratio to the run at T_M/16, for the
 section and extreme outputs the number of section crossings (the same at both steps) and
@@ -47,10 +48,10 @@ SYSTEMS = {
 RECORD = ("train.omega1", "train.u1", "train.n_section", "train.F_mesh_max")
 
 
-def _text(name, fmus, system, frac, periods):
+def _text(name, fmus, system, frac, periods, mode="cosim"):
     motor, load = SYSTEMS[system]
     return f'''name = "{name}"
-mode = "cosim"
+mode = "{mode}"
 main = "train"
 connections = ["motor.M -> train.M1", "train.omega_motor -> motor.omega",
                "load.M -> train.M2", "train.omega_load -> load.omega"]
@@ -100,31 +101,32 @@ def main(argv=None) -> int:
             fmus[name] = p.resolve().as_posix()
         count = [0]
 
-        def run(system, frac):
+        def run(system, frac, mode="cosim"):
             count[0] += 1
             name = f"{system}-{frac}-{count[0]}"
             path = tmp / f"{name}.toml"
-            path.write_text(_text(name, fmus, system, frac, a.periods))
+            path.write_text(_text(name, fmus, system, frac, a.periods, mode))
             sc = load_scenario(path)
             t0 = time.perf_counter()
             r = run_scenario(sc, tmp / name, progress=False, unzip_dir=tmp / "unzipped")
             return time.perf_counter() - t0, r
 
         run("nominal", 1)                                     # warm-up: extraction, loading
-        cases = [(s, f) for s in SYSTEMS for f in (1, 16)]
+        run("nominal", 1, "direct")                           # numba kernels loaded
+        cases = [(s, f) for s in SYSTEMS for f in (1, 16, "direct")]
         best = {c: math.inf for c in cases}
         results = {}
         for _ in range(a.repeat):
             for c in cases:
-                wall, r = run(*c)
+                s, f = c
+                wall, r = run(s, 1, "direct") if f == "direct" else run(s, f)
                 if wall < best[c]:
                     best[c], results[c] = wall, r
-        _, ref = run("coupled", 64)
+        ref = results["coupled", "direct"]
 
         def err(r, frac, var, scale):
-            i = np.arange(0, len(r.time), frac)
-            j = np.arange(0, len(ref.time), 64)
-            return float(np.max(np.abs(r[var][i] - ref[var][j]))) / scale
+            i = np.arange(0, len(r.time), 1 if frac == "direct" else frac)
+            return float(np.max(np.abs(r[var][i] - ref[var]))) / scale
 
         print(f"Flexible-train co-simulation, {a.backend} FMUs, {a.periods} mesh periods, "
               f"best of {a.repeat} (same process)")
@@ -135,14 +137,15 @@ def main(argv=None) -> int:
         for s, f in cases:
             r = results[s, f]
             e = (f"{err(r, f, 'train.omega1', 1.0):.2e}", f"{err(r, f, 'train.u1', CR):.2e}") \
-                if s == "coupled" else ("-", "-")
-            print(f"| {s} | {'T_M' if f == 1 else f'T_M/{f}'} | {best[s, f]:.3f} s | "
+                if s == "coupled" and f != "direct" else ("-", "-")
+            step = {1: "T_M", "direct": "direct"}.get(f, f"T_M/{f}")
+            print(f"| {s} | {step} | {best[s, f]:.3f} s | "
                   f"{1e3 * best[s, f] / a.periods:.3f} ms | {best[s, f] / best[s, 16]:.2f}x | "
                   f"{int(r['train.n_section'][-1])} | {float(np.max(r['train.F_mesh_max'])):.2f} N "
                   f"| {e[0]} | {e[1]} |")
         print()
-        print("err: against the same system at T_M/64, at the points every T_M (first order in "
-              "the step: the zero-order hold of the speed-dependent torques)")
+        print("err: against direct mode, at the points every T_M (first order in the step: the "
+              "zero-order hold of the speed-dependent torques)")
     return 0
 
 
