@@ -8,7 +8,6 @@ at Omega1 = 0.15).
 """
 import json
 import math
-import shutil
 import subprocess
 import sys
 from pathlib import Path

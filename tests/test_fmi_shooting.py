@@ -38,7 +38,7 @@ import numpy as np
 import pytest
 
 from gearfmu.analysis import ParameterFamily, shoot
-from gearfmu.analysis.fmi_shooting import GEARPAIR5_STATES, FmiShootingOptions, FmuInterfaceError, FmuSystemSimulator, InputPulses, KernelSimulator, Simulator, StateInjection, gearpair5_injection, sample_orbit, shoot_simulator
+from gearfmu.analysis.fmi_shooting import FmiShootingOptions, FmuInterfaceError, FmuSystemSimulator, InputPulses, KernelSimulator, Simulator, StateInjection, gearpair5_injection, sample_orbit, shoot_simulator
 from gearfmu.analysis.shooting import FlowMap, ShootingError, ShootingOptions, newton, sort_multipliers
 from gearfmu.cosim import MasterOptions, System
 from gearfmu.physics.gearpair import GearPair5
