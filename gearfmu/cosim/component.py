@@ -136,7 +136,9 @@ class Component:
         self.name = name
         self.info = info
         self.log: deque[LogMessage] = deque(maxlen=log_size)
-        self.n_log = 0      # messages received so far (the deque keeps only the last ones)
+        # messages received so far (the deque keeps only the last ones), in C memory so that
+        # the compiled loop (gearfmu.cosim.fastloop) marks where a doStep's messages start
+        self._n_log = ctypes.c_int64(0)
         self._mark = 0      # n_log before the last doStep / checked call
         self.fmu = None
         self.instantiated = False
@@ -158,8 +160,17 @@ class Component:
             self.parameters[pname] = info.coerce(var, value, where)
         self._reads_full = []  # (getter, name, vr array, n, value array)
         self._reads_min = []   # the same for the coupling outputs only
-        self._writes = []  # [setter, name, vr array, n, value array, picker, vector, values sent last]
+        # [setter, name, vr array, n, value array, picker, vector, values sent last, slots]
+        self._writes = []
         self._sent = False
+
+    @property
+    def n_log(self) -> int:
+        return self._n_log.value
+
+    @n_log.setter
+    def n_log(self, value: int) -> None:
+        self._n_log.value = value
 
     # ------------------------------------------------------------------ helpers
     def recent_log(self, n: int = 5) -> list[str]:
@@ -362,7 +373,7 @@ class Component:
             src = [int(i) for i in src]
             pick = operator.itemgetter(*src) if n > 1 else (lambda v, i=src[0]: (v[i],))
             self._writes.append([_c_function(f, setter), setter, (ctypes.c_uint * n)(*vrs), n,
-                                 buf, pick, vectors[t_name], None])
+                                 buf, pick, vectors[t_name], None, np.array(src, np.int64)])
         self._sent = False  # whether the last values sent are known (see write)
 
     def read(self, t, full: bool = True) -> None:
@@ -389,7 +400,7 @@ class Component:
         sent = self._sent
         try:
             for w in self._writes:
-                fn, name, vr, n, buf, pick, vec, last = w
+                fn, name, vr, n, buf, pick, vec, last, _ = w
                 values = pick(vec)
                 if sent and values == last:
                     continue

@@ -11,6 +11,7 @@ from gearfmu.cosim.errors import ConfigurationError
 from gearfmu.cosim.model import did_you_mean
 
 ALGORITHMS = ("gauss-seidel", "jacobi")
+COMPILED_LOOP = ("auto", "on", "off")
 _DTYPES = {"Real": np.float64, "Integer": np.int32, "Boolean": np.int32}
 
 
@@ -50,6 +51,11 @@ class MasterOptions:
         and the errors of the master quote the FMU's messages.
     order : tuple of str or None
         Explicit Gauss-Seidel order (all component names); None: from the dependencies.
+    compiled_loop : {"auto", "on", "off"}
+        Run the grid steps in the compiled loop (:mod:`gearfmu.cosim.fastloop`: the same
+        calls with the same values, in C): "auto" when every FMU's fmi2 functions are C
+        (not pythonfmu FMUs) and a C compiler builds it, else the Python loop with one log
+        line saying why; "on": a :class:`ConfigurationError` instead; "off": Python only.
     """
 
     step: float
@@ -61,6 +67,7 @@ class MasterOptions:
     tolerance: float | None = None
     logging_on: bool = True
     order: tuple | None = None
+    compiled_loop: str = "auto"
 
     def __post_init__(self):
         def bad(name, reason):
@@ -88,6 +95,9 @@ class MasterOptions:
         if self.tolerance is not None and not (isinstance(self.tolerance, (int, float))
                                                and self.tolerance > 0):
             bad("tolerance", f"must be > 0 or None, got {self.tolerance!r}")
+        if self.compiled_loop not in COMPILED_LOOP:
+            bad("compiled_loop", f"must be one of {list(COMPILED_LOOP)}, got "
+                f"{self.compiled_loop!r}")
         if self.order is not None:
             object.__setattr__(self, "order", tuple(self.order))
 

@@ -28,6 +28,7 @@ The configuration objects are in :mod:`gearfmu.cosim.config` (and importable fro
 from __future__ import annotations
 
 import hashlib
+import logging
 import os
 import shutil
 import tempfile
@@ -47,12 +48,15 @@ from gearfmu.cosim.errors import (
     StateError,
     StepRejectedError,
 )
+from gearfmu.cosim.fastloop import FastLoop, run_grid
 from gearfmu.cosim.graph import Ordering, coupling_order
 from gearfmu.cosim.grid import TimeGrid
 from gearfmu.cosim.model import EXCHANGE_TYPES, did_you_mean, read_info
 from gearfmu.cosim.recorder import Recorder, Recording
 from gearfmu.cosim.config import (_DTYPES, ALGORITHMS, ComponentSpec, Connection,  # noqa: F401
                                   MasterOptions, RunStats, SystemState, _split)
+
+_log = logging.getLogger("gearfmu.cosim.master")
 
 __all__ = ["MasterOptions", "ComponentSpec", "Connection", "System", "SystemState", "RunStats",
            "simulate", "ALGORITHMS"]
@@ -153,6 +157,8 @@ class System:
         self._failed: Exception | None = None
         # rollback checkpoint: [snapshot, time, macro steps since as (t_a, t_b, substeps)]
         self._ckpt = None
+        self._fast: FastLoop | None = None  # the compiled loop of the current layout
+        self._fast_note: str | None = None
         self.can_rollback = all(c.info.can_get_set_state for c in self.components.values())
 
     # ------------------------------------------------------------------ construction helpers
@@ -225,6 +231,33 @@ class System:
     def order_note(self) -> str | None:
         """Why the order is a fallback (algebraic loop), or None."""
         return self.ordering.note
+
+    @property
+    def compiled_loop(self) -> bool:
+        """Whether the grid steps run in the compiled loop (:mod:`gearfmu.cosim.fastloop`)."""
+        return self._initialized and self._compiled() is not None
+
+    @property
+    def compiled_loop_note(self) -> str | None:
+        """Why the compiled loop is not used ("auto", "on"), or None."""
+        return self._fast_note
+
+    def _compiled(self) -> FastLoop | None:
+        """The compiled loop for the current signal layout, or None (the Python loop)."""
+        mode = self.options.compiled_loop
+        if mode == "off":
+            return None
+        f = self._fast
+        if f is None or f.layout is not self._layout:
+            f = self._fast = FastLoop(self)
+            if not f.ok:
+                if mode == "on":
+                    raise ConfigurationError("MasterOptions.compiled_loop",
+                                             f"is 'on', but {f.reason}")
+                if f.reason != self._fast_note:
+                    _log.info("the Python loop runs the system: %s", f.reason)
+            self._fast_note = f.reason
+        return f if f.ok else None
 
     @property
     def step_index(self) -> int:
@@ -303,6 +336,7 @@ class System:
         self._k = 0
         self._on_grid = True
         self._sample()
+        self._compiled()  # "on" fails here if it cannot be; "auto" says why not, once
 
     def _propagate(self, t, read_first: bool) -> None:
         comps = self.components
@@ -591,20 +625,23 @@ class System:
             self.stats.replayed += 1
         self._checkpoint(t_start)
 
-    def _advance(self, t_end: float, full: bool = True) -> None:
-        """Macro step from ``self.time`` to `t_end` with rollback and retry on Discard."""
+    def _advance(self, t_end: float, full: bool = True, first=None) -> None:
+        """Macro step from ``self.time`` to `t_end` with rollback and retry on Discard.
+        `first`: the outcome ``(component, a, b)`` of a first attempt that discarded (the
+        compiled loop's, after its checkpoint decision), or None."""
         t_start = self.time
         max_rej = self.options.max_rejections
         rollback = self.can_rollback and max_rej > 0
         nsp = not self.can_rollback
-        if rollback and (self._ckpt is None
-                         or len(self._ckpt[2]) >= self.options.checkpoint_interval):
+        if first is None and rollback and (
+                self._ckpt is None or len(self._ckpt[2]) >= self.options.checkpoint_interval):
             self._checkpoint(t_start)
         n = 1
         attempts = 0
         while True:
             attempts += 1
-            bad = self._substeps(t_start, t_end, n, nsp, full)
+            bad = first if attempts == 1 and first is not None else \
+                self._substeps(t_start, t_end, n, nsp, full)
             if bad is None:
                 break
             bad, a, b = bad
@@ -636,6 +673,11 @@ class System:
                              "use set_state() to return to a saved state")
         w0 = _time.perf_counter()
         try:
+            fast = self._compiled()
+            if fast is not None:
+                k_end = g.index(t)[0]
+                if k_end > self._k:
+                    run_grid(self, fast, k_end)
             while True:
                 t_next = g.time(self._k + 1)
                 if t_next > t + g.snap:

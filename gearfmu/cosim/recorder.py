@@ -89,6 +89,23 @@ class Recorder:
         self._t[self._n] = t
         self._n += 1
 
+    def _append(self, times: np.ndarray, rows: dict) -> None:
+        """Samples at grid points `times` that this recorder wants (the compiled loop,
+        :mod:`gearfmu.cosim.fastloop`): ``rows[id(vector)]`` holds the signal vector at
+        each of them, one row per time."""
+        n = times.shape[0]
+        if self._n + n > self._t.shape[0]:
+            cap = max(2 * self._t.shape[0], self._n + n)
+            self._t = np.resize(self._t, cap)
+            v = np.empty((cap, len(self.names)))
+            v[:self._n] = self._v[:self._n]
+            self._v = v
+        block = self._v[self._n:self._n + n]
+        for vec, idx, cols in self._parts:
+            block[:, cols] = rows[id(vec)][:, idx]
+        self._t[self._n:self._n + n] = times
+        self._n += n
+
     @property
     def time(self) -> np.ndarray:
         """Sample times [s] (a copy)."""
