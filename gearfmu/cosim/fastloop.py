@@ -48,7 +48,6 @@ __all__ = ["MODES", "FastLoop", "library", "run_grid"]
 
 _log = logging.getLogger("gearfmu.cosim.fastloop")
 
-MODES = ("auto", "on", "off")
 #: most macro steps per C run (bounds the record buffers: rows of the signal vectors)
 MAX_RUN = 4096
 _SOURCE = Path(__file__).with_name("fastloop.c")

@@ -33,6 +33,7 @@ All quantities are SI (s, m, N, N m, rad, rad/s). Example::
     max_rejections = 4                     # halvings of a step after fmi2Discard
     checkpoint_interval = 32               # macro steps between rollback checkpoints
     record_every = 1                       # record every n-th communication point
+    compiled_loop = "auto"                 # or "on" / "off": the master's loop in C
 
     [analyses.poincare]                    # placeholders for the analysis code
     [analyses.spectrum]

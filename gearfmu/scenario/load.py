@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from gearfmu.cosim.errors import ConfigurationError
+from gearfmu.cosim.config import COMPILED_LOOP
 from gearfmu.cosim.master import ALGORITHMS, Connection
 from gearfmu.cosim.model import EXCHANGE_TYPES, FMUInfo, did_you_mean, read_info
 from gearfmu.scenario.types import (
@@ -413,6 +414,7 @@ def _run(ck, t, fmus, infos, main, connections) -> RunConfig:
     max_rej = ck.integer(t, "max_rejections", "run", default=4, minimum=0)
     ckpt = ck.integer(t, "checkpoint_interval", "run", default=32, minimum=1)
     every = ck.integer(t, "record_every", "run", default=1, minimum=1)
+    compiled = ck.string(t, "compiled_loop", "run", default="auto", choices=COMPILED_LOOP)
     if "record" in t:
         rec = t["record"]
         if not isinstance(rec, list) or not rec:
@@ -441,7 +443,7 @@ def _run(ck, t, fmus, infos, main, connections) -> RunConfig:
             if info is not None else ()
     return RunConfig(start=start, stop=stop, step=step, algorithm=algorithm, record=record,
                      transient=transient, max_rejections=max_rej, record_every=every,
-                     checkpoint_interval=ckpt)
+                     checkpoint_interval=ckpt, compiled_loop=compiled)
 
 
 def _sweep(ck, t, fmus, infos, connections=()) -> SweepConfig:

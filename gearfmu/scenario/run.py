@@ -168,6 +168,7 @@ def _cosim_result(scenario, system, rec, w0, init_s, stopped: str) -> "Result":
         "algorithm": r.algorithm, "start": r.start, "stop": r.stop, "step": r.step,
         "transient": r.transient, "record_every": r.record_every,
         "checkpoint_interval": r.checkpoint_interval,
+        "compiled_loop": system.compiled_loop, "compiled_loop_note": system.compiled_loop_note,
         "order": list(system.order), "order_note": system.order_note,
         "steps": stats.steps, "substeps": stats.substeps, "rejections": stats.rejections,
         "checkpoints": stats.checkpoints, "replayed": stats.replayed,
@@ -244,7 +245,9 @@ def scenario_description(scenario: "Scenario", *, for_sweep: bool = False) -> di
             "fmus": {n: {"model": e.model, "parameters": dict(e.parameters)}
                      for n, e in scenario.fmus.items()},
             "fmu_guids": guids, "connections": [str(c) for c in scenario.connections],
-            "run": dataclasses.asdict(scenario.run),
+            # the compiled loop gives the Python loop's results bit for bit
+            "run": {k: v for k, v in dataclasses.asdict(scenario.run).items()
+                    if k != "compiled_loop"},
             "sweep": dataclasses.asdict(scenario.sweep) if scenario.sweep else None}
 
 

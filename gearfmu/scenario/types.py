@@ -19,7 +19,7 @@ _TOP_KEYS = ("name", "description", "mode", "main", "fmus", "connections", "run"
 _FMU_KEYS = ("path", "model", "parameters")
 _RUN_KEYS = ("start", "stop", "step", "algorithm", "record", "transient", "max_rejections",
              "checkpoint_interval",
-             "record_every")
+             "record_every", "compiled_loop")
 _SWEEP_KEYS = ("parameter", "values", "start", "stop", "num", "direction", "continuation",
                "transient", "points")
 _CONNECTION_KEYS = ("from", "to")
@@ -123,6 +123,7 @@ class RunConfig:
     max_rejections: int = 4
     record_every: int = 1
     checkpoint_interval: int = 32
+    compiled_loop: str = "auto"     #: MasterOptions.compiled_loop (does not change results)
 
 
 @dataclass(frozen=True)
@@ -189,7 +190,8 @@ class Scenario:
         """:class:`~gearfmu.cosim.MasterOptions` from ``[run]`` (keyword overrides allowed)."""
         r = self.run
         kw = dict(step=r.step, algorithm=r.algorithm, start=r.start, stop=r.stop,
-                  max_rejections=r.max_rejections, checkpoint_interval=r.checkpoint_interval)
+                  max_rejections=r.max_rejections, checkpoint_interval=r.checkpoint_interval,
+                  compiled_loop=r.compiled_loop)
         kw.update(overrides)
         return MasterOptions(**kw)
 
