@@ -13,8 +13,15 @@ Baselines are measured in the same process, warm (numba kernels loaded, FMUs ext
    package's ``Integrator.advance_to`` at every communication point, no FMU, no outputs).
 2. Motor + GearPair6 + Load co-simulated by gearfmu's master (``run_scenario``, the
    nominal scenario's connections, Gauss-Seidel) with the native FMUs at T_M/16 and T_M,
-   ``--cosim-periods`` mesh periods: stepping time against ``mode = "direct"`` of the same
-   scenario (bench_cosim.py's measure). Targets: <= 2x at T_M/16, <= 1.3x at T_M.
+   ``--cosim-periods`` mesh periods, with the Python loop (``compiled_loop = "off"``) and
+   the compiled loop (``"on"``, gearfmu.cosim.fastloop): stepping time against two
+   baselines, ``mode = "direct"`` of the same scenario (one integration, outputs on the
+   grid: bench_cosim.py's measure) and the direct integration stopped at every
+   communication point (part 1's ``Integrator.advance_to``; constant torques, so the
+   monolithic model is the gear pair). Targets: <= 2x at T_M/16, <= 1.3x at T_M. Then
+   the floor no master can go below: the right-hand sides per mesh period of the gear's
+   DOP853 stopped at every communication point (the FMU's integration: carried step size,
+   the section event) against those of ``mode = "direct"`` (the integrators' counts).
 3. First doStep of a new process: a fresh interpreter with only fmpy imported loads
    GearPair6, instantiates, initialises and does one doStep; the time of that doStep and
    of load-to-first-result (target: first doStep under 50 ms, native).
@@ -97,6 +104,29 @@ def _direct_run(h, n):
     return time.perf_counter() - t0
 
 
+def _direct_fev(h, n, section=False) -> int:
+    """Right-hand sides of the direct integration stopped at every communication point (as
+    :func:`_direct_run`), with the gear FMU's Poincare-section event when `section` (what
+    the FMU's doStep integrates: DOP853 from the state and step size of the last step)."""
+    import numpy as np
+
+    from gearfmu.physics.gearpair import GearPair6
+    from gearfmu.physics.params import GearPairParams
+
+    P = GearPairParams()
+    m = GearPair6(P)
+    om = round(OMEGA1 * P.omega0, 6)
+    m.set_torques(P.M1.M0, P.M2.M0)
+    integ = m.integrator(m.static_state(om, 0.0, m.tooth_force_of(P.M1.M0, P.M2.M0)), 0.0)
+    ev = m.mesh_section_event(capacity=int(math.ceil(1.5 * h / (2 * math.pi / (P.n1 * om))))
+                              + 2) if section else None
+    none = np.zeros(0)
+    for k in range(n):
+        st = integ.advance_sampled(m.norm.time((k + 1) * h), none, ev, cubic=True)[0]
+        assert st == 0, st
+    return integ.n_fev
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--periods", type=int, default=64, help="mesh periods per fmpy run")
@@ -162,9 +192,12 @@ def main(argv=None) -> int:
         unzip = tmp / "unzipped"
         Np = a.cosim_periods
 
-        def scen(name, **kw):
+        def scen(name, compiled_loop=None, **kw):
             p = tmp / f"{name}.toml"
-            p.write_text(bc._scenario_text(fmus=nat_fmus, TM=TM, periods=Np, **kw))
+            text = bc._scenario_text(fmus=nat_fmus, TM=TM, periods=Np, **kw)
+            if compiled_loop is not None:
+                text = text.replace("[run]\n", f'[run]\ncompiled_loop = "{compiled_loop}"\n')
+            p.write_text(text)
             return load_scenario(p)
 
         cos = []
@@ -173,25 +206,48 @@ def main(argv=None) -> int:
         run_scenario(load_scenario(warm), tmp / "warm", progress=False, unzip_dir=unzip)
         for frac, target in ((16, 2.0), (1, 1.3)):
             sd = scen(f"direct-{frac}", mode="direct", frac=frac)
-            sc = scen(f"cosim-{frac}", mode="cosim", frac=frac)
-            bd = bcs = math.inf
+            loops = {lp: scen(f"cosim-{frac}-{lp}", mode="cosim", frac=frac, compiled_loop=lp)
+                     for lp in ("off", "on")}
+            best = {k: math.inf for k in ("direct", "off", "on", "stopped")}
             for _ in range(a.repeat):
                 r = run_scenario(sd, tmp / "d", progress=False, unzip_dir=unzip, overwrite=True)
-                bd = min(bd, r.summary["wall_time_s"])
-                r = run_scenario(sc, tmp / "c", progress=False, unzip_dir=unzip, overwrite=True)
-                bcs = min(bcs, r.summary["step_time_s"])
-            cos.append((frac, target, bd, bcs, r.summary["steps"]))
+                best["direct"] = min(best["direct"], r.summary["wall_time_s"])
+                fev_direct = r.summary["integrator"]["n_fev"]
+                for lp, sc in loops.items():
+                    r = run_scenario(sc, tmp / "c", progress=False, unzip_dir=unzip,
+                                     overwrite=True)
+                    assert r.summary["compiled_loop"] is (lp == "on"), r.summary
+                    best[lp] = min(best[lp], r.summary["step_time_s"])
+                best["stopped"] = min(best["stopped"], _direct_run(TM / frac, Np * frac))
+            fev_stopped = _direct_fev(TM / frac, Np * frac, section=True)
+            cos.append((frac, target, best, r.summary["steps"], fev_direct, fev_stopped))
         print()
         print(f"2. Motor + GearPair6 + Load, gearfmu master (Gauss-Seidel), native FMUs, "
-              f"{Np} mesh periods, best of {a.repeat}")
-        hdr = (f"{'step':>8s} {'macro steps':>11s} {'direct':>9s} {'co-sim':>9s} {'ratio':>7s} "
-               f"{'target':>7s}")
+              f"{Np} mesh periods, best of {a.repeat}: stepping time of the Python loop "
+              "(compiled_loop = off) and of the compiled loop (on), against mode = direct "
+              "(one integration, outputs on the grid) and against the direct integration "
+              "stopped at every communication point (Integrator.advance_to, as in part 1)")
+        hdr = (f"{'step':>8s} {'macro':>6s} {'direct':>8s} {'stopped':>8s} {'py loop':>8s} "
+               f"{'compiled':>8s} {'py/dir':>7s} {'c/dir':>7s} {'c/stop':>7s} {'py/c':>6s} "
+               f"{'target':>6s} {'vs direct':>9s} {'vs stopped':>10s}")
         print(hdr)
         print("-" * len(hdr))
-        for frac, target, d, c, steps in cos:
+        for frac, target, b, steps, _, _ in cos:
             lab = "T_M" if frac == 1 else f"T_M/{frac}"
-            print(f"{lab:>8s} {steps:11d} {d:8.3f}s {c:8.3f}s {c / d:6.2f}x {target:6.1f}x "
-                  f"{'MET' if c / d <= target else 'NOT MET'}")
+            cd, cs = b["on"] / b["direct"], b["on"] / b["stopped"]
+            print(f"{lab:>8s} {steps:6d} {b['direct']:7.3f}s {b['stopped']:7.3f}s "
+                  f"{b['off']:7.3f}s {b['on']:7.3f}s {b['off'] / b['direct']:6.2f}x "
+                  f"{cd:6.2f}x {cs:6.2f}x {b['off'] / b['on']:5.2f}x {target:5.1f}x "
+                  f"{'MET' if cd <= target else 'NOT MET':>9s} "
+                  f"{'MET' if cs <= target else 'NOT MET':>10s}")
+        print()
+        print("   floor: right-hand sides of the gear's DOP853 per mesh period (the FMU's "
+              "integration: stopped at every communication point, carrying h, with its "
+              "section event) against mode = direct's")
+        for frac, _, _, _, fd, fs in cos:
+            lab = "T_M" if frac == 1 else f"T_M/{frac}"
+            print(f"{lab:>8s}  stopped {fs / Np:7.1f}  direct {fd / Np:7.1f}  ratio "
+                  f"{fs / fd:5.2f}x")
 
         # ---- 3. first doStep of a new process
         script = tmp / "first.py"
