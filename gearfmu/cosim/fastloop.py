@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import ctypes
 import hashlib
+import itertools
 import logging
 import os
 import platform
@@ -223,6 +224,13 @@ class FastLoop:
             self._rows[id(v)] = rows
             s.vec, s.rows, s.bytes = v.ctypes.data, rows.ctypes.data, v.nbytes
         self._result = _Result()
+        #: the times t[0..m] and the flags due[0..m-1] of a run, filled by the caller
+        self.t = np.empty(MAX_RUN + 1)
+        self.due = np.zeros(MAX_RUN, dtype=np.uint8)
+        self._args = (ctypes.addressof(self._structs), len(comps), self._order.ctypes.data,
+                      self._jacobi)
+        self._args2 = (self.t.ctypes.data, self.due.ctypes.data, ctypes.addressof(self._snaps),
+                       len(self._vectors), ctypes.byref(self._result))
         self.ok = True
 
     def _fill(self, s: _Comp, c) -> None:
@@ -248,21 +256,18 @@ class FastLoop:
         s.writes, s.n_writes = ctypes.addressof(ws), len(c._writes)
         s.n_log = ctypes.addressof(c._n_log)
 
-    def run(self, t: np.ndarray, due: np.ndarray, nsp: bool) -> _Result:
-        """Macro steps ``[t[j], t[j+1]]``, ``j < len(t) - 1 <= MAX_RUN``; ``due[j]``: a
-        recorder samples ``t[j+1]``. The components' Python state (values sent last, log
-        mark, call counts and times) is carried into and out of the C loop."""
+    def run(self, m: int, nsp: bool) -> _Result:
+        """Macro steps ``[t[j], t[j+1]]``, ``j < m <= MAX_RUN``, of the buffers :attr:`t`
+        and :attr:`due` (``due[j]``: a recorder samples ``t[j+1]``). The components' Python
+        state (values sent last, log mark, call counts and times) is carried into and out
+        of the C loop."""
         for s, c in zip(self._structs, self._comps):
             s.sent = 1 if c._sent else 0
             s.do_step_calls = 0
             s.do_step_s = s.exchange_s = 0.0
-        t = np.ascontiguousarray(t, dtype=np.float64)
-        due = np.ascontiguousarray(due, dtype=np.uint8)
+        a2 = self._args2
+        self._run(*self._args, 1 if nsp else 0, a2[0], m, *a2[1:])
         res = self._result
-        self._run(ctypes.addressof(self._structs), len(self._comps), self._order.ctypes.data,
-                  self._jacobi, 1 if nsp else 0, t.ctypes.data, t.shape[0] - 1,
-                  due.ctypes.data, ctypes.addressof(self._snaps), len(self._vectors),
-                  ctypes.byref(res))
         for s, c in zip(self._structs, self._comps):
             c._sent = bool(s.sent)
             if c._sent:
@@ -291,6 +296,8 @@ def run_grid(system, fast: FastLoop, k_end: int) -> None:
     snap = g.snap
     rollback = system.can_rollback and o.max_rejections > 0
     nsp = not system.can_rollback
+    recs = system._recorders
+    t_buf, due = fast.t, fast.due
     while system._k < k_end:
         k0 = system._k
         if rollback and (system._ckpt is None
@@ -299,36 +306,39 @@ def run_grid(system, fast: FastLoop, k_end: int) -> None:
         m = min(k_end - k0, MAX_RUN)
         if rollback:
             m = min(m, o.checkpoint_interval - len(system._ckpt[2]))
-        ks = np.arange(k0 + 1, k0 + m + 1)
-        t = np.empty(m + 1)
-        t[0] = system.time
-        t[1:] = g.t0 + ks * g.h          # TimeGrid.time: t0 + k h, the same IEEE operations
-        due = np.zeros(m, dtype=bool)
-        wants = []
-        for r in system._recorders:
-            w = (ks % r.every == 0) & ~(t[1:] < r.start_time - snap)
-            wants.append(w)
-            due |= w
-        res = fast.run(t, due, nsp)
+        # the times and the recorders' choices exactly as the Python loop makes them (a
+        # few hundred ns a step: cheaper than numpy for the short runs between checkpoints)
+        times = [system.time]
+        wants = [[] for _ in recs]
+        for j in range(m):
+            k = k0 + j + 1
+            tk = g.time(k)
+            times.append(tk)
+            d = 0
+            for w, r in zip(wants, recs):
+                if r._wants(tk, k, True, snap):
+                    w.append(j)
+                    d = 1
+            due[j] = d
+        t_buf[:m + 1] = times
+        res = fast.run(m, nsp)
         s = int(res.steps)
         if s:
             if rollback:
-                log = system._ckpt[2]
-                tl = t.tolist()
-                log.extend((tl[j], tl[j + 1], 1) for j in range(s))
+                system._ckpt[2].extend(zip(times[:s], times[1:s + 1], itertools.repeat(1)))
             system.stats.steps += s
             system.stats.substeps += s
-            for r, w in zip(system._recorders, wants):
-                sel = np.flatnonzero(w[:s])
-                if sel.size:
-                    r._append(t[1:][sel], {id(v): fast.rows(v)[sel] for v in fast._vectors})
+            for r, w in zip(recs, wants):
+                if w and w[0] < s:
+                    sel = np.array([j for j in w if j < s], dtype=np.intp)
+                    r._append(t_buf[1:][sel], fast.rows, sel)
             system._k = k0 + s
-            system.time = float(t[s])
+            system.time = times[s]
             system._on_grid = True
         if res.comp < 0:
             continue
         c = fast._comps[res.comp]
-        a, b = float(t[s]), float(t[s + 1])
+        a, b = times[s], times[s + 1]
         call, status = int(res.call), int(res.status)
         if call == DOSTEP and status == 2:   # fmi2Discard: the master's rollback and retry
             system._advance(b, bool(due[s]), first=(c, a, b))

@@ -89,9 +89,9 @@ class Recorder:
         self._t[self._n] = t
         self._n += 1
 
-    def _append(self, times: np.ndarray, rows: dict) -> None:
+    def _append(self, times: np.ndarray, rows, sel: np.ndarray) -> None:
         """Samples at grid points `times` that this recorder wants (the compiled loop,
-        :mod:`gearfmu.cosim.fastloop`): ``rows[id(vector)]`` holds the signal vector at
+        :mod:`gearfmu.cosim.fastloop`): ``rows(vector)[sel]`` holds the signal vector at
         each of them, one row per time."""
         n = times.shape[0]
         if self._n + n > self._t.shape[0]:
@@ -102,7 +102,7 @@ class Recorder:
             self._v = v
         block = self._v[self._n:self._n + n]
         for vec, idx, cols in self._parts:
-            block[:, cols] = rows[id(vec)][:, idx]
+            block[:, cols] = rows(vec)[sel[:, None], idx]
         self._t[self._n:self._n + n] = times
         self._n += n
 
