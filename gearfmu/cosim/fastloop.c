@@ -141,15 +141,34 @@ static int do_step(gf_comp *c, double a, double h, int nsp, double *clock)
     return st;
 }
 
+typedef struct {            /* the arguments of a run (one pointer: a cheap call) */
+    gf_comp *comps;
+    int64_t n_comps;
+    const int64_t *order;
+    int64_t jacobi;
+    int64_t nsp;
+    const double *t;
+    int64_t m;
+    const uint8_t *due;
+    const gf_snap *snaps;
+    int64_t n_snaps;
+    gf_result *res;
+} gf_args;
+
 #define FAIL(ci, kind, st) do { res->comp = (ci); res->call = (kind); res->status = (st); \
                                 res->batch = batch; return; } while (0)
 
 /* m macro steps [t[j], t[j+1]], j = 0 .. m-1. order: the components' indices in stepping
  * order (Gauss-Seidel) or as listed (Jacobi). due[j]: whether a recorder samples t[j+1]. */
-void gf_run(gf_comp *comps, int64_t n_comps, const int64_t *order, int64_t jacobi,
-            int64_t nsp, const double *t, int64_t m, const uint8_t *due,
-            const gf_snap *snaps, int64_t n_snaps, gf_result *res)
+void gf_run(const gf_args *args)
 {
+    gf_comp *comps = args->comps;
+    const int64_t n_comps = args->n_comps, jacobi = args->jacobi, nsp = args->nsp;
+    const int64_t m = args->m, n_snaps = args->n_snaps, *order = args->order;
+    const double *t = args->t;
+    const uint8_t *due = args->due;
+    const gf_snap *snaps = args->snaps;
+    gf_result *res = args->res;
     int64_t batch = 0;
     res->steps = 0;
     res->comp = -1;

@@ -83,6 +83,13 @@ class _Result(ctypes.Structure):
                 ("batch", c_int64)]
 
 
+class _Args(ctypes.Structure):
+    _fields_ = [("comps", c_void_p), ("n_comps", c_int64), ("order", c_void_p),
+                ("jacobi", c_int64), ("nsp", c_int64), ("t", c_void_p), ("m", c_int64),
+                ("due", c_void_p), ("snaps", c_void_p), ("n_snaps", c_int64),
+                ("res", c_void_p)]
+
+
 # ---------------------------------------------------------------------- the library
 def _cache_dir() -> Path | None:
     """The native backend's object cache (gearfmu.fmi.native.compile.cache_dir: the same
@@ -152,8 +159,7 @@ def _load():
             shutil.rmtree(tmpdir, ignore_errors=True)
     fn = lib.gf_run
     fn.restype = None
-    fn.argtypes = [c_void_p, c_int64, c_void_p, c_int64, c_int64, c_void_p, c_int64,
-                   c_void_p, c_void_p, c_int64, ctypes.POINTER(_Result)]
+    fn.argtypes = [c_void_p]
     return lib, None
 
 
@@ -227,10 +233,11 @@ class FastLoop:
         #: the times t[0..m] and the flags due[0..m-1] of a run, filled by the caller
         self.t = np.empty(MAX_RUN + 1)
         self.due = np.zeros(MAX_RUN, dtype=np.uint8)
-        self._args = (ctypes.addressof(self._structs), len(comps), self._order.ctypes.data,
-                      self._jacobi)
-        self._args2 = (self.t.ctypes.data, self.due.ctypes.data, ctypes.addressof(self._snaps),
-                       len(self._vectors), ctypes.byref(self._result))
+        self._args = _Args(ctypes.addressof(self._structs), len(comps),
+                           self._order.ctypes.data, self._jacobi, 0, self.t.ctypes.data, 0,
+                           self.due.ctypes.data, ctypes.addressof(self._snaps),
+                           len(self._vectors), ctypes.addressof(self._result))
+        self._args_at = ctypes.addressof(self._args)
         self.ok = True
 
     def _fill(self, s: _Comp, c) -> None:
@@ -265,8 +272,10 @@ class FastLoop:
             s.sent = 1 if c._sent else 0
             s.do_step_calls = 0
             s.do_step_s = s.exchange_s = 0.0
-        a2 = self._args2
-        self._run(*self._args, 1 if nsp else 0, a2[0], m, *a2[1:])
+        args = self._args
+        args.m = m
+        args.nsp = 1 if nsp else 0
+        self._run(self._args_at)
         res = self._result
         for s, c in zip(self._structs, self._comps):
             c._sent = bool(s.sent)
