@@ -1,8 +1,11 @@
-"""Adaptive DOP853 integration of gearfmu's models with exactly restorable state.
+"""Adaptive integration of gearfmu's models with exactly restorable state.
 
-:class:`Integrator` is the Python handle over the numba loop in :mod:`.dop853`: it owns the
-integrator state ``(t, y, h)``, which :meth:`Integrator.get_state` / :meth:`set_state` save and
-restore exactly (a restored run replays bit for bit).
+:class:`Integrator` is the Python handle over the numba loops in :mod:`.dop853` (explicit,
+order 8) and :mod:`.radau5` (Radau IIA, order 5, for stiff models): it owns the integrator
+state ``(t, y, h)``, which :meth:`Integrator.get_state` / :meth:`set_state` save and restore
+exactly (a restored run replays bit for bit). The method is chosen here, by ``method``:
+``"auto"`` (the default) takes Radau IIA for the flexible trains (model id ``TRAIN``: the film
+damping on the light journal nodes makes them stiff) and DOP853 for every other model.
 """
 from __future__ import annotations
 
@@ -10,11 +13,26 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from gearfmu.errors import IntegrationError
-from gearfmu.integrate import dop853, dop853_var
+from gearfmu.errors import IntegrationError, ParameterError
+from gearfmu.integrate import dop853, dop853_var, radau5
 from gearfmu.integrate.dop853 import STATUS_TEXT
+from gearfmu.physics.rhs import TRAIN
 
-__all__ = ["Integrator", "IntegratorState", "Event", "StepResult", "STATUS_TEXT"]
+__all__ = ["Integrator", "IntegratorState", "Event", "StepResult", "STATUS_TEXT", "METHODS",
+           "resolve_method"]
+
+#: integration methods of :class:`Integrator`
+METHODS = ("dop853", "radau5", "auto")
+
+
+def resolve_method(method: str, model: int) -> str:
+    """The method ``"auto"`` stands for with model id ``model``: ``"radau5"`` for the
+    flexible trains (stiff), ``"dop853"`` otherwise; other names are returned checked."""
+    if method not in METHODS:
+        raise ParameterError("method", method, " | ".join(repr(m) for m in METHODS))
+    if method == "auto":
+        return "radau5" if int(model) == TRAIN else "dop853"
+    return method
 
 
 @dataclass(frozen=True)
@@ -72,7 +90,7 @@ _NO_EV_Y = np.zeros((0, 1))
 
 
 class Integrator:
-    """DOP853 integration of model ``model`` (id in :mod:`gearfmu.physics.rhs`) with parameter
+    """Integration of model ``model`` (id in :mod:`gearfmu.physics.rhs`) with parameter
     array ``p``, in the model's own (normalised) units.
 
     Parameters
@@ -83,10 +101,31 @@ class Integrator:
         Largest step size.
     max_steps : int
         Most steps (accepted + rejected) per :meth:`advance` call.
+    method : {"auto", "dop853", "radau5"}
+        ``"dop853"``: :mod:`.dop853`; ``"radau5"``: Radau IIA of order 5 (:mod:`.radau5`);
+        ``"auto"``: :func:`resolve_method` (Radau IIA for the flexible trains). The chosen
+        one is :attr:`method`. :meth:`advance_variational` always runs DOP853.
+    jacobian : {"analytic", "fd"}
+        Radau IIA only: the model's analytic Jacobian (:mod:`gearfmu.physics.jacobian`) or
+        forward differences (the fallback for models without one).
+    newton_tol : float
+        Radau IIA only: stopping tolerance of the Newton iteration relative to the
+        (transformed) error scale, RADAU5's FNEWT; 0 (default) for RADAU5's own choice.
     """
 
     def __init__(self, model: int, p, y0, t0: float = 0.0, *, rtol=1e-9, atol=1e-9,
-                 hmax: float = np.inf, max_steps: int = 10_000_000, h0: float = 0.0):
+                 hmax: float = np.inf, max_steps: int = 10_000_000, h0: float = 0.0,
+                 method: str = "auto", jacobian: str = "analytic", newton_tol: float = 0.0):
+        self.method = resolve_method(method, model)
+        if jacobian not in ("analytic", "fd"):
+            raise ParameterError("jacobian", jacobian, "'analytic' | 'fd'")
+        self.jacobian = jacobian
+        if not (newton_tol >= 0.0):
+            raise ParameterError("newton_tol", newton_tol, ">= 0 (0: RADAU5's default)")
+        self.newton_tol = float(newton_tol)
+        #: Radau IIA counts over all calls: Jacobians, LU factorisations, Newton iterations,
+        #: steps redone to end at a switching surface (:data:`radau5.ST_JAC` ...)
+        self.radau_stats = np.zeros(4, dtype=np.int64)
         self.model = int(model)
         self.p = np.ascontiguousarray(p, dtype=float)
         y0 = np.array(y0, dtype=float)
@@ -119,12 +158,20 @@ class Integrator:
         self.h = float(s.h)
 
     def _run(self, fn, t_end, t_out, y_out, ev_a, ev_c, ev_per, ev_dir, t_ev, y_ev):
-        """One kernel call from the current state (``fn``: a dop853 integrate entry point);
-        the state moves to where it stopped. Returns ``(status, t, n_out, n_events)``."""
+        """One kernel call from the current state (``fn``: a dop853 integrate entry point, or
+        Radau IIA when that is the method); the state moves to where it stopped. Returns
+        ``(status, t, n_out, n_events)``."""
         y = self.y.copy()
-        st, t, h, nacc, nrej, nfev, nout, nev = fn(
-            self.model, self.p, self.t, y, float(t_end), self.h, self.atol, self.rtol,
-            self.hmax, self.max_steps, t_out, y_out, ev_a, ev_c, ev_per, ev_dir, t_ev, y_ev)
+        if self.method == "radau5":
+            st, t, h, nacc, nrej, nfev, nout, nev = radau5.integrate_stats(
+                self.model, self.p, self.t, y, float(t_end), self.h, self.atol, self.rtol,
+                self.hmax, self.max_steps, t_out, y_out, ev_a, ev_c, ev_per, ev_dir, t_ev,
+                y_ev, self.jacobian == "fd", self.newton_tol, self.radau_stats)
+        else:
+            st, t, h, nacc, nrej, nfev, nout, nev = fn(
+                self.model, self.p, self.t, y, float(t_end), self.h, self.atol, self.rtol,
+                self.hmax, self.max_steps, t_out, y_out, ev_a, ev_c, ev_per, ev_dir, t_ev,
+                y_ev)
         self.t, self.y, self.h = t, y, h
         self.n_accepted += nacc
         self.n_rejected += nrej
@@ -177,7 +224,8 @@ class Integrator:
         FMU's doStep): `t_out` must be a float64 array inside ``[t, t_end]``, increasing
         (not checked). Returns ``(status, y_out, t_events, y_events, n_events_total)``; the
         arrays are views into buffers that the next call overwrites. ``cubic``: outputs from
-        each step's cubic Hermite interpolant (:func:`dop853.integrate_cubic_out`)."""
+        each step's cubic Hermite interpolant (:func:`dop853.integrate_cubic_out`; Radau IIA
+        always samples its collocation polynomial, which costs nothing extra)."""
         n = self.n
         cap = 0 if event is None else int(event.capacity)
         key = (t_out.shape[0], cap, n)

@@ -60,7 +60,7 @@ from scipy import linalg
 from gearfmu.physics.train import cms
 from gearfmu.physics.bearing import JournalBearing
 from gearfmu.errors import BearingContactError, IntegrationError, ParameterError
-from gearfmu.integrate import Event, Integrator
+from gearfmu.integrate import Event, Integrator, resolve_method
 from gearfmu.integrate import dop853
 from gearfmu.physics.mesh import DAMPING_CONTACT, DAMPING_LINEAR
 from gearfmu.physics.gearpair import kernels as K
@@ -173,13 +173,19 @@ class TrainModel:
         absolute only).
     linear_bearings : pair of LinearBearing, optional
         Replace the film model by the eight-coefficient bearing of eq. (20) (tests).
+    method : {"auto", "radau5", "dop853"}
+        Integration method of :meth:`integrator` and :meth:`simulate`
+        (:class:`~gearfmu.integrate.Integrator`); ``"auto"`` is Radau IIA (order 5): the
+        film damping on the light journal nodes makes the train stiff (an eigenvalue near
+        -500 omega0), where the explicit DOP853 is held to ~240 steps per mesh period.
     """
 
     model_id = TRAIN
     n_modes: int | None = None
 
     def __init__(self, params: TrainParams | None = None, *, rtol: float = 1e-9,
-                 atol: float = 1e-9, linear_bearings=None):
+                 atol: float = 1e-9, linear_bearings=None, method: str = "auto"):
+        self.method = resolve_method(method, TRAIN)
         self.params = params if params is not None else TrainParams()
         P = self.params.gear
         self.norm = Normalisation(P)
@@ -351,7 +357,9 @@ class TrainModel:
         return rtol, atol
 
     def integrator(self, x0, t0: float = 0.0, **kw) -> Integrator:
-        """An :class:`~gearfmu.integrate.Integrator` in kernel units started at SI state ``x0``."""
+        """An :class:`~gearfmu.integrate.Integrator` in kernel units started at SI state ``x0``
+        (``method`` from the model unless given in ``kw``)."""
+        kw.setdefault("method", self.method)
         rtol, atol = self._tolerances()
         return Integrator(self.model_id, self.p, self.to_kernel(np.asarray(x0, float)),
                           self.norm.time(t0), rtol=rtol, atol=atol, **kw)

@@ -1,0 +1,245 @@
+r"""Dense LU with partial pivoting, real and complex, for the Radau IIA Newton systems.
+
+No LAPACK: these kernels are compiled into the native FMU binaries, which link only libc and
+libm, and they must give the same bits on every platform (only ``+ - * /``, no libm call;
+the complex pivot is chosen by ``|re| + |im|`` as in Hairer's DECC, so no ``hypot``).
+Complex matrices are held as two real arrays (``Er``, ``Ei``).
+
+The Newton matrices of RADAU5 are ``gamma/h I - J`` (real) and ``(alpha + i beta)/h I - J``
+(complex). For the mechanical models ``y = (x, v)`` and ``J = [[0, I], [Jx, Jv]]`` (rows
+0..m-1 are exactly ``x' = v``, :func:`gearfmu.physics.jacobian.second_order`). Then
+``(f I - J) (dx, dv) = (r1, r2)`` reduces to one system of half the size (the second-order
+structure of RADAU5's ``M1 = N/2`` option, HW II sec. IV.8 "Structure of the Jacobian"):
+
+.. math:: (f I - J_v - J_x / f)\, dv = r_2 + J_x r_1 / f, \qquad dx = (r_1 + dv) / f,
+
+eight times cheaper to factor (the complete train: 170 instead of 340 unknowns).
+"""
+from __future__ import annotations
+
+from gearfmu._jit import jit
+
+
+@jit
+def lu_real(E, m, ip):
+    """In-place LU of E[:m, :m] (Doolittle, row pivoting); returns 0, or k + 1 when the
+    pivot of column k is zero (singular)."""
+    for k in range(m):
+        piv = k
+        amax = abs(E[k, k])
+        for i in range(k + 1, m):
+            a = abs(E[i, k])
+            if a > amax:
+                amax = a
+                piv = i
+        ip[k] = piv
+        if amax == 0.0:
+            return k + 1
+        if piv != k:
+            for c in range(m):
+                tmp = E[k, c]
+                E[k, c] = E[piv, c]
+                E[piv, c] = tmp
+        inv = 1.0 / E[k, k]
+        for i in range(k + 1, m):
+            lik = E[i, k] * inv
+            E[i, k] = lik
+            if lik != 0.0:
+                for c in range(k + 1, m):
+                    E[i, c] -= lik * E[k, c]
+    return 0
+
+
+@jit
+def lu_solve_real(E, m, ip, b):
+    """Solve (LU) x = b in place for the factors of :func:`lu_real`."""
+    for k in range(m):
+        q = ip[k]
+        if q != k:
+            tmp = b[k]
+            b[k] = b[q]
+            b[q] = tmp
+    for i in range(1, m):
+        acc = b[i]
+        for k in range(i):
+            acc -= E[i, k] * b[k]
+        b[i] = acc
+    for i in range(m - 1, -1, -1):
+        acc = b[i]
+        for k in range(i + 1, m):
+            acc -= E[i, k] * b[k]
+        b[i] = acc / E[i, i]
+
+
+@jit
+def lu_complex(Er, Ei, m, ip):
+    """In-place LU of the complex matrix Er + i Ei (pivot by |re| + |im|)."""
+    for k in range(m):
+        piv = k
+        amax = abs(Er[k, k]) + abs(Ei[k, k])
+        for i in range(k + 1, m):
+            a = abs(Er[i, k]) + abs(Ei[i, k])
+            if a > amax:
+                amax = a
+                piv = i
+        ip[k] = piv
+        if amax == 0.0:
+            return k + 1
+        if piv != k:
+            for c in range(m):
+                tr = Er[k, c]
+                Er[k, c] = Er[piv, c]
+                Er[piv, c] = tr
+                ti = Ei[k, c]
+                Ei[k, c] = Ei[piv, c]
+                Ei[piv, c] = ti
+        pr = Er[k, k]
+        pi = Ei[k, k]
+        d = pr * pr + pi * pi
+        ir = pr / d
+        ii = -pi / d
+        for i in range(k + 1, m):
+            ar = Er[i, k]
+            ai = Ei[i, k]
+            lr = ar * ir - ai * ii
+            li = ar * ii + ai * ir
+            Er[i, k] = lr
+            Ei[i, k] = li
+            if lr != 0.0 or li != 0.0:
+                for c in range(k + 1, m):
+                    ur = Er[k, c]
+                    ui = Ei[k, c]
+                    Er[i, c] -= lr * ur - li * ui
+                    Ei[i, c] -= lr * ui + li * ur
+    return 0
+
+
+@jit
+def lu_solve_complex(Er, Ei, m, ip, br, bi):
+    for k in range(m):
+        q = ip[k]
+        if q != k:
+            tr = br[k]
+            br[k] = br[q]
+            br[q] = tr
+            ti = bi[k]
+            bi[k] = bi[q]
+            bi[q] = ti
+    for i in range(1, m):
+        accr = br[i]
+        acci = bi[i]
+        for k in range(i):
+            lr = Er[i, k]
+            li = Ei[i, k]
+            accr -= lr * br[k] - li * bi[k]
+            acci -= lr * bi[k] + li * br[k]
+        br[i] = accr
+        bi[i] = acci
+    for i in range(m - 1, -1, -1):
+        accr = br[i]
+        acci = bi[i]
+        for k in range(i + 1, m):
+            ur = Er[i, k]
+            ui = Ei[i, k]
+            accr -= ur * br[k] - ui * bi[k]
+            acci -= ur * bi[k] + ui * br[k]
+        pr = Er[i, i]
+        pi = Ei[i, i]
+        d = pr * pr + pi * pi
+        br[i] = (accr * pr + acci * pi) / d
+        bi[i] = (acci * pr - accr * pi) / d
+
+
+@jit
+def decomp_real(J, n, so, fac, E, ip):
+    """Factor ``fac I - J`` (so False: n x n) or its second-order reduction
+    ``fac I - Jv - Jx / fac`` (so True: n/2 x n/2). Returns the :func:`lu_real` status."""
+    if so:
+        m = n // 2
+        inv = 1.0 / fac
+        for i in range(m):
+            for k in range(m):
+                E[i, k] = -J[m + i, m + k] - J[m + i, k] * inv
+            E[i, i] += fac
+    else:
+        m = n
+        for i in range(m):
+            for k in range(m):
+                E[i, k] = -J[i, k]
+            E[i, i] += fac
+    return lu_real(E, m, ip)
+
+
+@jit
+def decomp_complex(J, n, so, fr, fi, Er, Ei, ip):
+    """Factor ``(fr + i fi) I - J`` or its second-order reduction (as :func:`decomp_real`)."""
+    if so:
+        m = n // 2
+        d = fr * fr + fi * fi
+        ir = fr / d                      # 1 / (fr + i fi)
+        ii = -fi / d
+        for i in range(m):
+            for k in range(m):
+                jx = J[m + i, k]
+                Er[i, k] = -J[m + i, m + k] - jx * ir
+                Ei[i, k] = -jx * ii
+            Er[i, i] += fr
+            Ei[i, i] += fi
+    else:
+        m = n
+        for i in range(m):
+            for k in range(m):
+                Er[i, k] = -J[i, k]
+                Ei[i, k] = 0.0
+            Er[i, i] += fr
+            Ei[i, i] += fi
+    return lu_complex(Er, Ei, m, ip)
+
+
+@jit
+def solve_real(E, ip, J, n, so, fac, r, w):
+    """Solve ``(fac I - J) x = r`` in place with the factors of :func:`decomp_real`
+    (``w``: work vector of length >= n/2)."""
+    if not so:
+        lu_solve_real(E, n, ip, r)
+        return
+    m = n // 2
+    inv = 1.0 / fac
+    for i in range(m):
+        acc = 0.0
+        for k in range(m):
+            acc += J[m + i, k] * r[k]
+        w[i] = r[m + i] + acc * inv
+    lu_solve_real(E, m, ip, w)
+    for i in range(m):
+        r[i] = (r[i] + w[i]) * inv
+        r[m + i] = w[i]
+
+
+@jit
+def solve_complex(Er, Ei, ip, J, n, so, fr, fi, rr, ri, wr, wi):
+    """Solve ``((fr + i fi) I - J) x = rr + i ri`` in place (factors of :func:`decomp_complex`)."""
+    if not so:
+        lu_solve_complex(Er, Ei, n, ip, rr, ri)
+        return
+    m = n // 2
+    d = fr * fr + fi * fi
+    ir = fr / d
+    ii = -fi / d
+    for i in range(m):
+        ar = 0.0
+        ai = 0.0
+        for k in range(m):
+            jx = J[m + i, k]
+            ar += jx * rr[k]
+            ai += jx * ri[k]
+        wr[i] = rr[m + i] + ar * ir - ai * ii
+        wi[i] = ri[m + i] + ar * ii + ai * ir
+    lu_solve_complex(Er, Ei, m, ip, wr, wi)
+    for i in range(m):
+        sr = rr[i] + wr[i]
+        si = ri[i] + wi[i]
+        rr[i] = sr * ir - si * ii
+        ri[i] = sr * ii + si * ir
+        rr[m + i] = wr[i]
+        ri[m + i] = wi[i]

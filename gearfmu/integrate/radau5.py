@@ -1,0 +1,730 @@
+r"""Radau IIA of order 5 (RADAU5) for stiff models, the whole loop in numba.
+
+The method and its implementation follow Hairer & Wanner, *Solving Ordinary Differential
+Equations II* (2nd ed.), section IV.8, and their code RADAU5:
+
+* **Simplified Newton** on the collocation equations, with the transformation ``T`` of
+  :mod:`._radau5_coefficients` (eq. IV.8.18) that splits the ``3n`` system into one real
+  system with ``gamma/h I - J`` and one complex system with ``(alpha + i beta)/h I - J``,
+  factored by the partial-pivoting LU of :mod:`._radau5_linalg` (no LAPACK; for the
+  mechanical models the second-order reduction to ``n/2`` unknowns). Starting values are
+  the previous step's collocation polynomial extrapolated (eq. IV.8.23); the iteration
+  stops when ``theta/(1 - theta) ||dZ|| <= kappa Tol`` (eq. IV.8.10-8.11, RADAU5's FNEWT),
+  and a slow contraction shortens the step before the iteration limit (RADAU5's DYTH rule).
+* **Error estimate** ``err = (I - h gamma0 J)^-1 (gamma0 h f(t, y) + sum e_i z_i)``
+  (eq. IV.8.19-8.20): the filter by ``(I - h gamma0 J)^-1`` keeps the estimate bounded for
+  stiff components; after a rejected (or the first) step it is re-evaluated with
+  ``f(t, y + err)`` (eq. IV.8.21).
+* **Step control** with RADAU5's safety factor from the Newton count and **Gustafsson's
+  predictive controller** (eq. IV.8.25): ``h_new = h / max(quot, quot_gus)``.
+* **Jacobian and LU reuse** (RADAU5's rules): after an accepted step the Jacobian is kept
+  when the Newton contraction ``theta <= 0.001``; if also ``1 <= h_new/h <= 1.2`` the step
+  size and the factorisation are kept. A rejected step recomputes the Jacobian unless it was
+  computed at this step's start, in which case only the factorisation is redone.
+* **Dense output**: the collocation polynomial of degree 3 through ``y_n`` and the stages
+  (RADAU5's CONTR5).
+* **Tolerances** are transformed as in RADAU5 (``rtol' = 0.1 rtol^(2/3)``, ``atol' = rtol'
+  atol/rtol``) because the embedded estimate is of order 3: a given ``rtol`` then means a
+  global accuracy of about ``rtol``, as for DOP853 (tests).
+
+Same contract as :func:`gearfmu.integrate.dop853.integrate` (same arguments, same return
+tuple, same status codes): the state is exactly ``(t, y, h)`` (every call starts with
+``f(t, y)``, a fresh Jacobian and zero Newton starting values, so a restored state replays
+bit for bit); outputs on a time grid from the dense output; crossings of
+``a . y = c + k period`` located on the dense output; the backlash branch frozen over each
+step. A step that leaves its branch is not cut on the interpolant in its middle (the
+collocation polynomial is only O(h^4) there): it is redone with the length that ends just
+past the switching surface, and that step is cut on its own dense output within
+``X_NEAR`` of its end, where the polynomial interpolates ``y_{n+1}`` with slope
+``f(t_{n+1}, y_{n+1})`` (the node ``c3 = 1``), so the cut state is as accurate as the step.
+
+No libm function in the loop (portable bits): fractional powers are ``sqrt`` or
+:func:`_root` (Newton's method, arithmetic only).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from gearfmu._jit import jit
+from gearfmu.integrate import _radau5_coefficients as _co
+from gearfmu.integrate import _radau5_linalg as _la
+from gearfmu.integrate.dop853 import (GRAZE_TOL, MAX_STEPS, N_SCAN, NONFINITE, OK,
+                                      STEP_TOO_SMALL)
+from gearfmu.physics.jacobian import jac, second_order
+from gearfmu.physics.rhs import GEARPAIR5, GEARPAIR6, LINEAR, TRAIN, clear_mode, rhs, set_mode, switch_value
+
+C1, C2, C1M1, C2M1, C1MC2 = _co.C1, _co.C2, _co.C1M1, _co.C2M1, _co.C1MC2
+DD1, DD2, DD3 = _co.DD1, _co.DD2, _co.DD3
+U1, ALPH, BETA = _co.GAMMA, _co.ALPHA, _co.BETA
+T11, T12, T13, T21, T22, T23, T31, T32, T33 = (_co.T11, _co.T12, _co.T13, _co.T21, _co.T22,
+                                               _co.T23, _co.T31, _co.T32, _co.T33)
+TI11, TI12, TI13, TI21, TI22, TI23, TI31, TI32, TI33 = (
+    _co.TI11, _co.TI12, _co.TI13, _co.TI21, _co.TI22, _co.TI23, _co.TI31, _co.TI32, _co.TI33)
+
+UROUND = 2.220446049250313e-16
+NIT = 7             # Newton iterations per step at most (RADAU5 IWORK(3))
+SAFE = 0.9          # safety factor (WORK(2))
+THET = 0.001        # Jacobian reuse threshold on the Newton contraction (WORK(3))
+QUOT1 = 1.0         # keep h and the LU when QUOT1 <= h_new/h <= QUOT2 (WORK(5), WORK(6))
+QUOT2 = 1.2
+FACL = 5.0          # 1/8 <= h_new/h <= 5 (WORK(8) = 0.2, WORK(9) = 8)
+FACR = 0.125
+CFAC = SAFE * (1 + 2 * NIT)
+H_START = 1e-6      # RADAU5's first step when none is given (kernel time units)
+X_NEAR = 0.02       # a branch leaving the step within this fraction of its end is cut there
+#: statistics returned by :func:`integrate_stats` (indices)
+ST_JAC, ST_LU, ST_NEWTON, ST_SWITCH_REDO = 0, 1, 2, 3
+
+
+@jit
+def _root(x, k):
+    """x^(1/k) for x > 0 and integer k >= 1, by Newton's method on y^k = x after scaling x
+    into [1, 2^k) by exact powers of two (only + - * /: the same bits everywhere)."""
+    if x == 1.0 or k == 1 or not (x < np.inf) or not (x > 0.0):
+        return x
+    base = _ipow(2.0, k)
+    s = 1.0
+    while x >= base:
+        x /= base
+        s *= 2.0
+    while x < 1.0:
+        x *= base
+        s *= 0.5
+    y = 2.0                    # >= x^(1/k): Newton from above decreases monotonically
+    for _ in range(100):
+        yk1 = 1.0
+        for _ in range(k - 1):
+            yk1 *= y
+        ynew = y - (yk1 * y - x) / (k * yk1)
+        if not (ynew < y):
+            break
+        y = ynew
+    yk1 = _ipow(y, k - 1)
+    return s * (y - (yk1 * y - x) / (k * yk1))     # one more step, either way
+
+
+@jit
+def _ipow(x, k):
+    r = 1.0
+    for _ in range(k):
+        r *= x
+    return r
+
+
+@jit
+def has_analytic_jacobian(model):
+    """The models of :mod:`gearfmu.physics.jacobian` (others use finite differences)."""
+    return model == LINEAR or model == GEARPAIR6 or model == GEARPAIR5 or model == TRAIN
+
+
+@jit
+def jac_fd(model, t, y, p, f0, J, ytmp, ftmp, so):
+    """Forward-difference Jacobian (RADAU5's default: ``delta = sqrt(uround max(1e-5, |y_j|))``);
+    with the second-order structure the rows ``x' = v`` are set exactly."""
+    n = y.shape[0]
+    for i in range(n):
+        ytmp[i] = y[i]
+    r0 = n // 2 if so else 0
+    if so:
+        for i in range(r0):
+            for k in range(n):
+                J[i, k] = 0.0
+            J[i, r0 + i] = 1.0
+    for k in range(n):
+        d = math.sqrt(UROUND * max(1e-5, abs(y[k])))
+        ytmp[k] = y[k] + d
+        st = rhs(model, t, ytmp, p, ftmp)
+        ytmp[k] = y[k]
+        if st != 0:
+            return st
+        for i in range(r0, n):
+            J[i, k] = (ftmp[i] - f0[i]) / d
+    return 0
+
+
+@jit
+def _interp(CN, x, out, n):
+    """Collocation polynomial at fraction x of the step (RADAU5's CONTR5 with s = x - 1)."""
+    s = x - 1.0
+    for i in range(n):
+        out[i] = CN[0, i] + s * (CN[1, i] + (s - C2M1) * (CN[2, i] + (s - C1M1) * CN[3, i]))
+
+
+@jit
+def _interp_g(CN, x, a, n):
+    s = x - 1.0
+    g = 0.0
+    for i in range(n):
+        if a[i] != 0.0:
+            g += a[i] * (CN[0, i] + s * (CN[1, i] + (s - C2M1) * (CN[2, i] + (s - C1M1) * CN[3, i])))
+    return g
+
+
+@jit
+def _event_root(CN, a, level, g0, g1, xmax, n):
+    """Root x in (0, xmax] of a . u(x) - level (Illinois method), as dop853._event_root."""
+    xa, xb = 0.0, xmax
+    fa, fb = g0, g1
+    side = 0
+    x = 1.0
+    for _ in range(200):
+        x = (xa * fb - xb * fa) / (fb - fa) if fb != fa else 0.5 * (xa + xb)
+        if not (xa < x < xb):
+            x = 0.5 * (xa + xb)
+        fx = _interp_g(CN, x, a, n) - level
+        if fx == 0.0 or (xb - xa) < 4e-16:
+            break
+        if (fx > 0) == (fb > 0):
+            xb, fb = x, fx
+            if side == -1:
+                fa *= 0.5
+            side = -1
+        else:
+            xa, fa = x, fx
+            if side == 1:
+                fb *= 0.5
+            side = 1
+    return x
+
+
+@jit
+def _switch_root(model, p, t, h, CN, ytmp, n):
+    """First x in (0, 1] where the branch margin turns negative along the dense output
+    (scanned on N_SCAN sub-intervals, then the Illinois method); -1 if none is found."""
+    xa = 0.0
+    sa = 0.0
+    xb = -1.0
+    sb = 0.0
+    for k in range(1, N_SCAN + 1):
+        x = k / N_SCAN
+        _interp(CN, x, ytmp, n)
+        s = switch_value(model, t + x * h, ytmp, p)
+        if s < 0.0:
+            xb = x
+            sb = s
+            break
+        xa = x
+        sa = s
+    if xb < 0.0:
+        return -1.0
+    if xa == 0.0:
+        _interp(CN, 0.0, ytmp, n)
+        sa = switch_value(model, t, ytmp, p)
+    side = 0
+    x = xb
+    s = sb
+    for _ in range(200):
+        x = (xa * sb - xb * sa) / (sb - sa) if sb != sa else 0.5 * (xa + xb)
+        if not (xa < x < xb):
+            x = 0.5 * (xa + xb)
+        _interp(CN, x, ytmp, n)
+        s = switch_value(model, t + x * h, ytmp, p)
+        if (xb - xa) < 4e-16 or s == 0.0:
+            break
+        if s < 0.0:
+            xb, sb = x, s
+            if side == -1:
+                sa *= 0.5
+            side = -1
+        else:
+            xa, sa = x, s
+            if side == 1:
+                sb *= 0.5
+            side = 1
+    return xb if s < 0.0 else x
+
+
+@jit
+def _levels(g_old, g_new, ev_c, ev_period, ev_dir):
+    """Indices k (lo..hi) of the levels c + k period crossed between g_old and g_new in the
+    event's direction (as dop853); hi < lo: none."""
+    lo = 0.0
+    hi = -1.0
+    if ev_period > 0.0:
+        if g_new > g_old and ev_dir >= 0:
+            lo = math.floor((g_old - ev_c) / ev_period) + 1.0
+            hi = math.floor((g_new - ev_c) / ev_period)
+        elif g_new < g_old and ev_dir <= 0:
+            lo = math.ceil((g_new - ev_c) / ev_period)
+            hi = math.ceil((g_old - ev_c) / ev_period) - 1.0
+    elif (g_old < ev_c <= g_new and ev_dir >= 0) or (g_old > ev_c >= g_new and ev_dir <= 0):
+        lo = 0.0
+        hi = 0.0
+    return lo, hi
+
+
+@jit
+def integrate(model, p, t0, y, t_end, h, atol, rtol, hmax, max_steps,
+              t_out, y_out, ev_a, ev_c, ev_period, ev_dir, t_ev, y_ev):
+    """Radau IIA integration with the arguments and results of
+    :func:`gearfmu.integrate.dop853.integrate` (analytic Jacobian where the model has one)."""
+    stats = np.zeros(4, dtype=np.int64)
+    r = _integrate(model, p, t0, y, t_end, h, atol, rtol, hmax, max_steps, t_out, y_out,
+                   ev_a, ev_c, ev_period, ev_dir, t_ev, y_ev, not has_analytic_jacobian(model),
+                   0.0, stats)
+    clear_mode(model, p)
+    return r
+
+
+@jit
+def integrate_stats(model, p, t0, y, t_end, h, atol, rtol, hmax, max_steps,
+                    t_out, y_out, ev_a, ev_c, ev_period, ev_dir, t_ev, y_ev, fd_jac,
+                    newton_tol, stats):
+    """:func:`integrate` with the choices ``fd_jac`` (finite-difference Jacobian) and
+    ``newton_tol`` (RADAU5's FNEWT; 0: its default) and counts in ``stats`` (int64, 4:
+    Jacobians, factorisations, Newton iterations, steps redone to end at a switching
+    surface)."""
+    r = _integrate(model, p, t0, y, t_end, h, atol, rtol, hmax, max_steps, t_out, y_out,
+                   ev_a, ev_c, ev_period, ev_dir, t_ev, y_ev,
+                   fd_jac or not has_analytic_jacobian(model), newton_tol, stats)
+    clear_mode(model, p)
+    return r
+
+
+@jit
+def _stage_rhs(model, p, t, h, y, Z, FZ, ytmp, n):
+    """f at the three stage states y + Z_s into FZ; the rhs status."""
+    for s in range(3):
+        for i in range(n):
+            ytmp[i] = y[i] + Z[s, i]
+        cs = C1 if s == 0 else (C2 if s == 1 else 1.0)
+        st = rhs(model, t + cs * h, ytmp, p, FZ[s])
+        if st != 0:
+            return st
+    return 0
+
+
+@jit
+def _integrate(model, p, t0, y, t_end, h, atol_in, rtol_in, hmax, max_steps,
+               t_out, y_out, ev_a, ev_c, ev_period, ev_dir, t_ev, y_ev, fd_jac, newton_tol,
+               stats):
+    """The RADAU5 loop (module docstring); arguments and return as dop853._integrate."""
+    n = y.shape[0]
+    so = second_order(model) and n % 2 == 0
+    m = n // 2 if so else n
+    # RADAU5's tolerance transformation
+    atol = np.empty(n)
+    rtol = np.empty(n)
+    tolst = np.inf
+    amin = np.inf
+    for i in range(n):
+        if rtol_in[i] > 0.0:
+            r = 0.1 * _ipow(_root(rtol_in[i], 3), 2)
+            atol[i] = r * atol_in[i] / rtol_in[i]
+            rtol[i] = r
+            tolst = min(tolst, r)
+        else:
+            atol[i] = 0.1 * _ipow(_root(atol_in[i], 3), 2) if atol_in[i] > 0.0 else 0.0
+            rtol[i] = 0.0
+        if atol[i] > 0.0:
+            amin = min(amin, atol[i])
+    if tolst == np.inf:
+        tolst = amin
+    fnewt = newton_tol if newton_tol > 0.0 else max(10.0 * UROUND / tolst, min(0.03, math.sqrt(tolst)))
+    J = np.empty((n, n))
+    E1 = np.empty((m, m))
+    E2r = np.empty((m, m))
+    E2i = np.empty((m, m))
+    ip1 = np.empty(m, dtype=np.int64)
+    ip2 = np.empty(m, dtype=np.int64)
+    Z = np.zeros((3, n))
+    W = np.zeros((3, n))           # transformed stage increments (Hairer's F1, F2, F3)
+    FZ = np.empty((3, n))
+    CONT = np.zeros((4, n))        # collocation polynomial of the last accepted step
+    CN = np.zeros((4, n))          # ... of the step being tried
+    f0 = np.empty(n)
+    ftmp = np.empty(n)
+    ytmp = np.empty(n)
+    ynew = np.empty(n)
+    scal = np.empty(n)
+    cr = np.empty(n)
+    ci = np.empty(n)
+    wr = np.empty(m)
+    wi = np.empty(m)
+    n_out = t_out.shape[0]
+    cap_ev = t_ev.shape[0]
+    use_ev = cap_ev > 0
+    k_out = 0
+    n_ev = 0
+    nacc = 0
+    nrej = 0
+    nfev = 0
+    t = t0
+    while k_out < n_out and t_out[k_out] <= t0:
+        for i in range(n):
+            y_out[k_out, i] = y[i]
+        k_out += 1
+    has_sw = set_mode(model, t, y, p)
+    st = rhs(model, t, y, p, f0)
+    nfev += 1
+    if st != 0:
+        return st, t, h, nacc, nrej, nfev, k_out, n_ev
+    if not (t_end > t0):
+        return OK, t, h, nacc, nrej, nfev, k_out, n_ev
+    if not (h > 0.0):
+        h = H_START
+    h = min(h, hmax)
+    for i in range(n):
+        scal[i] = atol[i] + rtol[i] * abs(y[i])
+    g_old = 0.0
+    if use_ev:
+        for i in range(n):
+            g_old += ev_a[i] * y[i]
+    need_jac = True
+    h_lu = -1.0            # step size of the current factorisation (-1: none)
+    caljac = False
+    first = True           # no step accepted yet in this call
+    startn = True          # zero Newton starting values (first step, after a branch switch)
+    reject = False
+    faccon = 1.0
+    theta = THET
+    hold = h
+    hacc = h
+    erracc = 1e-2
+    naccpt = 0
+    hnew = h
+    quot = 1.0
+    err = 1.0
+    g_new = 0.0
+    lo = 0.0
+    hi = -1.0
+    while t < t_end:
+        min_step = 10.0 * abs(np.nextafter(t, np.inf) - t)
+        h_prop = h
+        clipped = False
+        if t + h >= t_end:
+            h = t_end - t
+            clipped = True
+        if h < min_step:
+            if clipped:
+                t = t_end
+                h = h_prop
+                while k_out < n_out and t_out[k_out] <= t:
+                    for i in range(n):
+                        y_out[k_out, i] = y[i]
+                    k_out += 1
+                break
+            return STEP_TOO_SMALL, t, h_prop, nacc, nrej, nfev, k_out, n_ev
+        # ---- attempts of one step, until accepted
+        while True:
+            if nacc + nrej >= max_steps:
+                return MAX_STEPS, t, h, nacc, nrej, nfev, k_out, n_ev
+            if h < min_step:
+                return STEP_TOO_SMALL, t, h, nacc, nrej, nfev, k_out, n_ev
+            if need_jac:
+                if fd_jac:
+                    st = jac_fd(model, t, y, p, f0, J, ytmp, ftmp, so)
+                    nfev += n
+                else:
+                    st = jac(model, t, y, p, J)
+                if st != 0:
+                    return st, t, h, nacc, nrej, nfev, k_out, n_ev
+                stats[ST_JAC] += 1
+                need_jac = False
+                caljac = True
+                h_lu = -1.0
+            fac1 = U1 / h
+            alphn = ALPH / h
+            betan = BETA / h
+            if h != h_lu:
+                ier = _la.decomp_real(J, n, so, fac1, E1, ip1)
+                if ier == 0:
+                    ier = _la.decomp_complex(J, n, so, alphn, betan, E2r, E2i, ip2)
+                stats[ST_LU] += 1
+                if ier != 0:          # singular Newton matrix: halve the step
+                    h *= 0.5
+                    clipped = False
+                    nrej += 1
+                    reject = True
+                    continue
+                h_lu = h
+            # starting values: the last collocation polynomial extrapolated (eq. IV.8.23)
+            if startn:
+                for s in range(3):
+                    for i in range(n):
+                        Z[s, i] = 0.0
+                        W[s, i] = 0.0
+            else:
+                c3q = h / hold
+                c1q = C1 * c3q
+                c2q = C2 * c3q
+                for i in range(n):
+                    ak1 = CONT[1, i]
+                    ak2 = CONT[2, i]
+                    ak3 = CONT[3, i]
+                    z1 = c1q * (ak1 + (c1q - C2M1) * (ak2 + (c1q - C1M1) * ak3))
+                    z2 = c2q * (ak1 + (c2q - C2M1) * (ak2 + (c2q - C1M1) * ak3))
+                    z3 = c3q * (ak1 + (c3q - C2M1) * (ak2 + (c3q - C1M1) * ak3))
+                    Z[0, i] = z1
+                    Z[1, i] = z2
+                    Z[2, i] = z3
+                    W[0, i] = TI11 * z1 + TI12 * z2 + TI13 * z3
+                    W[1, i] = TI21 * z1 + TI22 * z2 + TI23 * z3
+                    W[2, i] = TI31 * z1 + TI32 * z2 + TI33 * z3
+            # ---- simplified Newton iteration
+            faccon = _root(_ipow(max(faccon, UROUND), 4), 5)        # faccon^0.8
+            theta = THET
+            newt = 0
+            dynold = 0.0
+            thqold = 0.0
+            outcome = 0           # 1 converged, 2 slow (h *= hhfac), 3 failed (h *= 0.5)
+            hhfac = 0.5
+            while outcome == 0:
+                if newt >= NIT:
+                    outcome = 3
+                    break
+                st = _stage_rhs(model, p, t, h, y, Z, FZ, ytmp, n)
+                nfev += 3
+                if st != 0:
+                    if h < 1e3 * min_step:
+                        return st, t, h, nacc, nrej, nfev, k_out, n_ev
+                    outcome = 4           # a stage left the domain (journal contact)
+                    break
+                for i in range(n):
+                    a1 = FZ[0, i]
+                    a2 = FZ[1, i]
+                    a3 = FZ[2, i]
+                    ytmp[i] = TI11 * a1 + TI12 * a2 + TI13 * a3 - W[0, i] * fac1
+                    cr[i] = TI21 * a1 + TI22 * a2 + TI23 * a3 - W[1, i] * alphn + W[2, i] * betan
+                    ci[i] = TI31 * a1 + TI32 * a2 + TI33 * a3 - W[2, i] * alphn - W[1, i] * betan
+                _la.solve_real(E1, ip1, J, n, so, fac1, ytmp, wr)
+                _la.solve_complex(E2r, E2i, ip2, J, n, so, alphn, betan, cr, ci, wr, wi)
+                newt += 1
+                stats[ST_NEWTON] += 1
+                dyno = 0.0
+                for i in range(n):
+                    d1 = ytmp[i] / scal[i]
+                    d2 = cr[i] / scal[i]
+                    d3 = ci[i] / scal[i]
+                    dyno += d1 * d1 + d2 * d2 + d3 * d3
+                dyno = math.sqrt(dyno / (3 * n))
+                if not math.isfinite(dyno):
+                    outcome = 3
+                    break
+                if newt > 1 and newt < NIT:
+                    thq = dyno / dynold
+                    theta = thq if newt == 2 else math.sqrt(thq * thqold)
+                    thqold = thq
+                    if theta < 0.99:
+                        faccon = theta / (1.0 - theta)
+                        dyth = faccon * dyno * _ipow(theta, NIT - 1 - newt) / fnewt
+                        if dyth >= 1.0:
+                            qnewt = max(1e-4, min(20.0, dyth))
+                            hhfac = 0.8 / _root(qnewt, 4 + NIT - 1 - newt)
+                            outcome = 2
+                            break
+                    else:
+                        outcome = 3
+                        break
+                dynold = max(dyno, UROUND)
+                for i in range(n):
+                    f1i = W[0, i] + ytmp[i]
+                    f2i = W[1, i] + cr[i]
+                    f3i = W[2, i] + ci[i]
+                    W[0, i] = f1i
+                    W[1, i] = f2i
+                    W[2, i] = f3i
+                    Z[0, i] = T11 * f1i + T12 * f2i + T13 * f3i
+                    Z[1, i] = T21 * f1i + T22 * f2i + T23 * f3i
+                    Z[2, i] = T31 * f1i + T32 * f2i + T33 * f3i
+                if faccon * dyno <= fnewt:
+                    outcome = 1
+            if outcome != 1:
+                # unexpected rejection: shorten the step, new LU (and Jacobian unless fresh)
+                if outcome == 2:
+                    h *= hhfac
+                elif outcome == 4:
+                    h *= 0.25
+                else:
+                    h *= 0.5
+                clipped = False
+                reject = True
+                nrej += 1
+                if not caljac:
+                    need_jac = True
+                continue
+            # ---- error estimate (ESTRAD)
+            hee1 = DD1 / h
+            hee2 = DD2 / h
+            hee3 = DD3 / h
+            for i in range(n):
+                f2 = hee1 * Z[0, i] + hee2 * Z[1, i] + hee3 * Z[2, i]
+                ftmp[i] = f2
+                cr[i] = f2 + f0[i]
+            _la.solve_real(E1, ip1, J, n, so, fac1, cr, wr)
+            err = 0.0
+            for i in range(n):
+                e = cr[i] / scal[i]
+                err += e * e
+            err = max(math.sqrt(err / n), 1e-10)
+            if err >= 1.0 and (first or reject):
+                for i in range(n):
+                    ytmp[i] = y[i] + cr[i]
+                st = rhs(model, t, ytmp, p, ci)
+                nfev += 1
+                if st == 0:
+                    for i in range(n):
+                        cr[i] = ci[i] + ftmp[i]
+                    _la.solve_real(E1, ip1, J, n, so, fac1, cr, wr)
+                    err = 0.0
+                    for i in range(n):
+                        e = cr[i] / scal[i]
+                        err += e * e
+                    err = max(math.sqrt(err / n), 1e-10)
+            if not math.isfinite(err):
+                err = 1e10
+            # ---- new step size (RADAU5, Gustafsson's predictive controller)
+            fac = min(SAFE, CFAC / (newt + 2 * NIT))
+            quot = max(FACR, min(FACL, math.sqrt(math.sqrt(err)) / fac))
+            hnew = h / quot
+            if err >= 1.0:
+                reject = True
+                if first:
+                    h *= 0.1
+                else:
+                    h = hnew
+                clipped = False
+                nrej += 1
+                if not caljac:
+                    need_jac = True
+                continue
+            # the error test passed: the step's end state and collocation polynomial
+            for i in range(n):
+                z1 = Z[0, i]
+                z2 = Z[1, i]
+                z3 = Z[2, i]
+                ynew[i] = y[i] + z3
+                CN[0, i] = ynew[i]
+                CN[1, i] = (z2 - z3) / C2M1
+                ak = (z1 - z2) / C1MC2
+                acont3 = (ak - z1 / C1) / C2
+                CN[2, i] = (ak - CN[1, i]) / C1M1
+                CN[3, i] = CN[2, i] - acont3
+            nonfinite = False
+            for i in range(n):
+                if not math.isfinite(ynew[i]):
+                    nonfinite = True
+            if nonfinite:
+                return NONFINITE, t, h, nacc, nrej, nfev, k_out, n_ev
+            t_new = t_end if clipped else t + h
+            truncated = False
+            xmax = 1.0
+            if has_sw:
+                # the branch margin at the stage states (the last one is the step's end)
+                margin = np.inf
+                for s in range(2):
+                    for i in range(n):
+                        ytmp[i] = y[i] + Z[s, i]
+                    margin = min(margin, switch_value(model, t + (C1 if s == 0 else C2) * h, ytmp, p))
+                end_margin = switch_value(model, t_new, ynew, p)
+                margin = min(margin, end_margin)
+                if end_margin < 0.0 or margin < -GRAZE_TOL:
+                    xs = _switch_root(model, p, t, h, CN, ytmp, n)
+                    if xs > 1e-9 and xs < 1.0:
+                        if xs < 1.0 - X_NEAR and xs * h > 1e3 * min_step:
+                            # redo the step so that it ends just past the surface
+                            h *= xs * (1.0 + 0.5 * X_NEAR)
+                            clipped = False
+                            nrej += 1
+                            stats[ST_SWITCH_REDO] += 1
+                            continue
+                        truncated = True
+                        xmax = xs
+                        t_new = t + xs * h
+                        _interp(CN, xs, ynew, n)
+                        clipped = False
+                    elif xs < 0.0 and margin < -GRAZE_TOL and h > 1e3 * min_step:
+                        h *= 0.5
+                        clipped = False
+                        nrej += 1
+                        continue
+            # an event crossing in the step's middle: redo the step to end just past it,
+            # so that the crossing is located within X_NEAR of the end (as the switching)
+            g_new = 0.0
+            lo = 0.0
+            hi = -1.0
+            if use_ev:
+                for i in range(n):
+                    g_new += ev_a[i] * ynew[i]
+                lo, hi = _levels(g_old, g_new, ev_c, ev_period, ev_dir)
+                if hi >= lo:
+                    level = ev_c + (lo if g_new > g_old else hi) * ev_period
+                    xe = _event_root(CN, ev_a, level, g_old - level, g_new - level, xmax, n)
+                    if xe < 1.0 - X_NEAR and xe * h > 1e3 * min_step:
+                        h *= xe * (1.0 + 0.5 * X_NEAR)
+                        clipped = False
+                        nrej += 1
+                        stats[ST_SWITCH_REDO] += 1
+                        continue
+            break
+        # ---- accepted: Gustafsson's step-size prediction
+        naccpt += 1
+        if naccpt > 1:
+            facgus = (hacc / h) * math.sqrt(math.sqrt(err * err / erracc)) / SAFE
+            facgus = max(FACR, min(FACL, facgus))
+            quot = max(quot, facgus)
+            hnew = h / quot
+        hacc = h
+        erracc = max(1e-2, err)
+        # outputs and events from the collocation polynomial
+        if k_out < n_out and t_out[k_out] < t_new:
+            while k_out < n_out and t_out[k_out] < t_new:
+                _interp(CN, (t_out[k_out] - t) / h, ytmp, n)
+                for i in range(n):
+                    y_out[k_out, i] = ytmp[i]
+                k_out += 1
+        if use_ev:
+            if hi >= lo:
+                nlev = int(hi - lo) + 1
+                for q in range(nlev):
+                    kk = lo + q if g_new > g_old else hi - q
+                    level = ev_c + kk * ev_period
+                    x = _event_root(CN, ev_a, level, g_old - level, g_new - level, xmax, n)
+                    if n_ev < cap_ev:
+                        t_ev[n_ev] = t + x * h
+                        _interp(CN, x, ytmp, n)
+                        for i in range(n):
+                            y_ev[n_ev, i] = ytmp[i]
+                    n_ev += 1
+        for i in range(n):
+            y[i] = ynew[i]
+            for r4 in range(4):
+                CONT[r4, i] = CN[r4, i]
+        hold = h
+        t = t_new
+        g_old = g_new
+        nacc += 1
+        first = False
+        caljac = False
+        startn = False
+        if truncated or (has_sw and switch_value(model, t, y, p) < 0.0):
+            # restart on the new branch at the surface: new Jacobian, zero starting values
+            set_mode(model, t, y, p)
+            need_jac = True
+            startn = True
+        st = rhs(model, t, y, p, f0)
+        nfev += 1
+        if st != 0:
+            return st, t, h, nacc, nrej, nfev, k_out, n_ev
+        for i in range(n):
+            scal[i] = atol[i] + rtol[i] * abs(y[i])
+        while k_out < n_out and t_out[k_out] <= t:
+            for i in range(n):
+                y_out[k_out, i] = y[i]
+            k_out += 1
+        hnew = min(hnew, hmax)
+        if reject:
+            hnew = min(hnew, h)
+        reject = False
+        if clipped:
+            h = max(hnew, h_prop)
+            break
+        qt = hnew / h
+        if theta <= THET and qt >= QUOT1 and qt <= QUOT2 and not need_jac:
+            continue                      # keep h, the Jacobian and the LU
+        h = hnew
+        if theta > THET:
+            need_jac = True
+    return OK, t, h, nacc, nrej, nfev, k_out, n_ev
