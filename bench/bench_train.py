@@ -1,9 +1,10 @@
 """Benchmark: the flexible train with Radau IIA against DOP853, and reduced (CMS) against complete.
 
     python bench/bench_train.py [--Omega1 0.15] [--transient 300] [--periods 20]
-                                [--periods-complete 3] [--n-modes 5]
+                                [--periods-complete 3] [--n-modes 5] [--repeat 3]
 
-Everything runs in one process (compilation excluded: a warm-up run of each method first).
+Everything runs in one process (compilation excluded: a warm-up run of each method first);
+each timed run is repeated ``--repeat`` times and the fastest kept (the machine is shared).
 The reduced model integrates ``--transient`` mesh periods from its static state to reach
 the long-time regime (at the nominal torque the train is whirl-unstable and settles on a
 large-amplitude whirl, journal eccentricities ~0.9); that state is mapped to the complete
@@ -31,23 +32,29 @@ from scipy import linalg
 from gearfmu.physics.gearpair import GearPair6
 from gearfmu.physics.train.model import CompleteTrain, ReducedTrain, TrainParams
 
-TOLS = (1e-5, 1e-6, 1e-7, 1e-8, 1e-9, 1e-10)
+TOLS = (1e-5, 3e-6, 1e-6, 3e-7, 1e-7, 3e-8, 1e-8, 1e-9, 1e-10)
 TARGETS = (1e-3, 1e-4, 1e-5, 1e-6)
 
 
+REPEAT = 3
+
+
 def _window(model_cls, tp, x0, n_periods, T, tol, method, **kw):
-    """One advance over n_periods mesh periods with outputs at each period's end;
-    returns (wall, integrator, kernel outputs (n_periods, n))."""
+    """One advance over n_periods mesh periods with outputs at each period's end, the
+    fastest of REPEAT runs (they are identical: the state restores exactly); returns
+    (wall, integrator, kernel outputs (n_periods, n))."""
     m = model_cls(tp, rtol=tol, atol=tol, **kw)
-    integ = m.integrator(x0, 0.0, method=method)
     w0 = m.norm.omega0
     t_out = np.arange(1, n_periods + 1) * T * w0
-    t0 = time.perf_counter()
-    r = integ.advance(t_out[-1], t_out)
-    wall = time.perf_counter() - t0
-    if not r.ok:
-        raise RuntimeError(f"{model_cls.__name__} {method} tol {tol:g}: {r.message}")
-    return wall, integ, r.y_out
+    best = np.inf
+    for _ in range(REPEAT):
+        integ = m.integrator(x0, 0.0, method=method)
+        t0 = time.perf_counter()
+        r = integ.advance(t_out[-1], t_out)
+        best = min(best, time.perf_counter() - t0)
+        if not r.ok:
+            raise RuntimeError(f"{model_cls.__name__} {method} tol {tol:g}: {r.message}")
+    return best, integ, r.y_out
 
 
 def _run(model, x0, n_periods, T):
@@ -129,7 +136,10 @@ def main(argv=None):
     ap.add_argument("--periods", type=int, default=20, help="timed mesh periods (reduced)")
     ap.add_argument("--periods-complete", type=int, default=3, help="timed mesh periods (complete)")
     ap.add_argument("--n-modes", type=int, default=5, help="kept elastic modes per component")
+    ap.add_argument("--repeat", type=int, default=3, help="runs per timing (the fastest is kept)")
     a = ap.parse_args(argv)
+    global REPEAT
+    REPEAT = max(1, a.repeat)
 
     tp = TrainParams()
     red = ReducedTrain(tp, n_modes=a.n_modes)

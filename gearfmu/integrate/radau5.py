@@ -19,7 +19,8 @@ Equations II* (2nd ed.), section IV.8, and their code RADAU5:
   predictive controller** (eq. IV.8.25): ``h_new = h / max(quot, quot_gus)``.
 * **Jacobian and LU reuse** (RADAU5's rules): after an accepted step the Jacobian is kept
   when the Newton contraction ``theta <= 0.001``; if also ``1 <= h_new/h <= 1.2`` the step
-  size and the factorisation are kept. A rejected step recomputes the Jacobian unless it was
+  size and the factorisation are kept (``0.99 .. 2`` for systems of ``LARGE`` unknowns or
+  more, RADAU5's advice for large full systems: there the LU dominates). A rejected step recomputes the Jacobian unless it was
   computed at this step's start, in which case only the factorisation is redone.
 * **Dense output**: the collocation polynomial of degree 3 through ``y_n`` and the stages
   (RADAU5's CONTR5).
@@ -69,6 +70,12 @@ SAFE = 0.9          # safety factor (WORK(2))
 THET = 0.001        # Jacobian reuse threshold on the Newton contraction (WORK(3))
 QUOT1 = 1.0         # keep h and the LU when QUOT1 <= h_new/h <= QUOT2 (WORK(5), WORK(6))
 QUOT2 = 1.2
+#: RADAU5's advice for large full systems (WORK(5) = 0.99, WORK(6) = 2), used from this many
+#: unknowns of the factored systems on: there the LU pair dominates a step (the complete
+#: train, 170: 4.5 ms per pair against ~0.2 ms for the rest of a step)
+LARGE = 64
+QUOT1_LARGE = 0.99
+QUOT2_LARGE = 2.0
 FACL = 5.0          # 1/8 <= h_new/h <= 5 (WORK(8) = 0.2, WORK(9) = 8)
 FACR = 0.125
 CFAC = SAFE * (1 + 2 * NIT)
@@ -322,6 +329,8 @@ def _integrate(model, p, t0, y, t_end, h, atol_in, rtol_in, hmax, max_steps,
             amin = min(amin, atol[i])
     if tolst == np.inf:
         tolst = amin
+    quot1 = QUOT1_LARGE if m >= LARGE else QUOT1
+    quot2 = QUOT2_LARGE if m >= LARGE else QUOT2
     fnewt = newton_tol if newton_tol > 0.0 else max(10.0 * UROUND / tolst, min(0.03, math.sqrt(tolst)))
     J = np.empty((n, n))
     E1 = np.empty((m, m))
@@ -622,7 +631,7 @@ def _integrate(model, p, t0, y, t_end, h, atol_in, rtol_in, hmax, max_steps,
                 margin = min(margin, end_margin)
                 if end_margin < 0.0 or margin < -GRAZE_TOL:
                     xs = _switch_root(model, p, t, h, CN, ytmp, n)
-                    if xs > 1e-9 and xs < 1.0:
+                    if xs > 0.0 and xs < 1.0:
                         if xs < 1.0 - X_NEAR and xs * h > 1e3 * min_step:
                             # redo the step so that it ends just past the surface
                             h *= xs * (1.0 + 0.5 * X_NEAR)
@@ -722,7 +731,7 @@ def _integrate(model, p, t0, y, t_end, h, atol_in, rtol_in, hmax, max_steps,
             h = max(hnew, h_prop)
             break
         qt = hnew / h
-        if theta <= THET and qt >= QUOT1 and qt <= QUOT2 and not need_jac:
+        if theta <= THET and qt >= quot1 and qt <= quot2 and not need_jac:
             continue                      # keep h, the Jacobian and the LU
         h = hnew
         if theta > THET:
