@@ -242,18 +242,25 @@ def test_gear_pair_contact_only_damping_converges():
     jumps by c_g W' at the surfaces). Radau's step-end error against DOP853 at 1e-13 is
     larger here than with linear damping, and known to be so: measured 1.0e-9 at rtol
     1e-11 (DOP853: 1e-11), growing steadily over the sections in the journal-2 x
-    displacement rather than jumping at the contacts, and 2.6e-11 at 1e-12. Asserted: below
-    3e-9 at 1e-11 and 1e-10 at 1e-12 (convergence with the tolerance), crossings in time
-    within 1e-11."""
+    displacement rather than jumping at the contacts, and 2.6e-11 at 1e-12. The Newton
+    iteration's stopping tolerance is what limits it: with newton_tol = 1e-8 (RADAU5's
+    default FNEWT is min(0.03, sqrt(0.1 rtol^(2/3))) = 6.8e-5 here) the error at 1e-11 is
+    8.8e-11 (the step sizes are the same within 6 %; hmax does not help as much). Asserted:
+    below 3e-9 at 1e-11 and 1e-10 at 1e-12 (convergence with the tolerance), below 2e-10
+    at 1e-11 with newton_tol = 1e-8, crossings in time within 1e-11."""
     from dataclasses import replace
     P = replace(P0.with_normalised_torque(0.025), mesh_damping="contact")
     x0 = GearPair6(P).static_state(0.1 * W0)
     ref_m = GearPair6(P, rtol=1e-13, atol=1e-13)
     tau1 = ref_m.norm.time(20 * 2 * math.pi / (P.n1 * 0.1 * W0))
     ref_it, ref = _run(ref_m, x0, tau1, "dop853")
-    for tol, bound in ((1e-11, 3e-9), (1e-12, 1e-10)):
-        it, r = _run(GearPair6(P, rtol=tol, atol=tol), x0, tau1, "radau5")
-        assert np.abs(it.y - ref_it.y).max() < bound, tol
+    for tol, bound, kw in ((1e-11, 3e-9, {}), (1e-12, 1e-10, {}),
+                           (1e-11, 2e-10, {"newton_tol": 1e-8})):
+        m = GearPair6(P, rtol=tol, atol=tol)
+        it = m.integrator(x0, method="radau5", **kw)
+        r = it.advance(tau1, None, m.mesh_section_event())
+        assert r.ok, r.message
+        assert np.abs(it.y - ref_it.y).max() < bound, (tol, kw)
         assert np.abs(r.t_events - ref.t_events).max() < 1e-11
 
 
