@@ -156,7 +156,10 @@ class TrainSlave(FmuSlave):
         self.y = m.to_kernel(x0)
         self.tau = m.norm.time(self.start_time)
         self.h = 0.0
-        self._integ = m.integrator(x0, self.start_time, max_steps=int(self.max_steps))
+        # DOP853, as the native twin's compiled doStep (fmus/_native_train.py): both backends
+        # run the same integrator, step for step (TrainModel's 'auto' would choose Radau)
+        self._integ = m.integrator(x0, self.start_time, max_steps=int(self.max_steps),
+                                   method="dop853")
         self._events = {}
         self._update_outputs()
         self.F_mesh_max = self.F_mesh_min = self.F_mesh
