@@ -26,6 +26,7 @@ import math
 
 import numpy as np
 
+from gearfmu.physics import fmath
 from gearfmu.physics.bearing import kernels as BK
 from gearfmu.physics.bearing.journal import COEF_STEP, EPS_MAX, EQUILIBRIUM_RTOL
 from gearfmu.integrate import dop853
@@ -189,7 +190,7 @@ def _gearpair_adapter(cls, six: bool) -> NativeSpec:
         @njit
         def mass(r):
             # GearPairParams.m: I1 I2 / (I1 R2^2 + I2 R1^2)
-            return r[I1] * r[I2] / (r[I1] * r[R2] ** 2.0 + r[I2] * r[R1] ** 2.0)
+            return r[I1] * r[I2] / (r[I1] * (r[R2] * r[R2]) + r[I2] * (r[R1] * r[R1]))
 
         @njit
         def pack_params(r, iv, p, omega1):
@@ -201,16 +202,16 @@ def _gearpair_adapter(cls, six: bool) -> NativeSpec:
             for k in range(PS):
                 p[k] = 0.0
             p[K.P_MODE] = K.MODE_FREE_W
-            p[K.P_EPS2] = r[EPSC] ** 2.0
+            p[K.P_EPS2] = r[EPSC] * r[EPSC]
             p[K.P_MU1] = r[M1_] / m
             p[K.P_MU2] = r[M2_] / m
             p[K.P_R1C] = r[R1] / Cr
             p[K.P_R2C] = r[R2] / Cr
-            p[K.P_RR1] = m * r[R1] ** 2.0 / r[I1]
-            p[K.P_RR2] = m * r[R2] ** 2.0 / r[I2]
+            p[K.P_RR1] = m * (r[R1] * r[R1]) / r[I1]
+            p[K.P_RR2] = m * (r[R2] * r[R2]) / r[I2]
             p[K.P_N1] = iv[N1]
             R = r[DIAM] / 2
-            p[K.P_SIGMA] = 2 * r[VISC] * w0 * r[LEN] * R ** 3.0 / (k0 * Cr ** 3.0)
+            p[K.P_SIGMA] = 2 * r[VISC] * w0 * r[LEN] * (R * R * R) / (k0 * (Cr * Cr * Cr))
             p[K.P_DL] = r[DIAM] / r[LEN]
             p[K.P_BMODEL] = iv[BMODEL] - 1
             c_g = 2.0 * r[ZETA] * math.sqrt(m * k0)
@@ -248,7 +249,7 @@ def _gearpair_adapter(cls, six: bool) -> NativeSpec:
             """JournalBearing.static_equilibrium((0, load_y), spin) [m]: (status, x, y)."""
             Cr = r[CR]
             R = 0.5 * r[DIAM]
-            fs = 2.0 * r[VISC] * r[LEN] * R ** 3.0 / Cr ** 2.0
+            fs = 2.0 * r[VISC] * r[LEN] * (R * R * R) / (Cr * Cr)
             if load_y == 0.0:
                 return OK, 0.0, 0.0
             if spin == 0.0:
@@ -354,10 +355,10 @@ def _gearpair_adapter(cls, six: bool) -> NativeSpec:
                 nh_s = harmonics_last(r, ES)
                 sc = 0
                 for k in range(nh_c):
-                    sc = sc + r[EC[k]] * math.cos((k + 1) * iv[N1] * phi1)
+                    sc = sc + r[EC[k]] * fmath.cos((k + 1) * iv[N1] * phi1)
                 ss = 0
                 for k in range(nh_s):
-                    ss = ss + r[ES[k]] * math.sin((k + 1) * iv[N1] * phi1)
+                    ss = ss + r[ES[k]] * fmath.sin((k + 1) * iv[N1] * phi1)
                 e = r[E0] + sc + ss
                 delta = ws - y1 + y2 + e
                 phi2 = (r[R1] * phi1 - delta) / r[R2]
@@ -472,7 +473,7 @@ def _gearpair_adapter(cls, six: bool) -> NativeSpec:
                     iu = 0 if status == 1 else 3
                     ui = y[iu] * w[W_CR]
                     vi = y[iu + 1] * w[W_CR]
-                    message(info, M_CONTACT, status, math.hypot(ui, vi) / r[CR], r[EPSC],
+                    message(info, M_CONTACT, status, fmath.hypot(ui, vi) / r[CR], r[EPSC],
                             t_stop / w0, ui, vi)
                     return DISCARD
                 for k in range(len(STOP_IDS)):
@@ -660,8 +661,8 @@ def train_adapter(cls) -> NativeSpec:
     BMODEL_START = int(start["bearing_model"])
     STOP_IDS = tuple(_STOP.items())
     Pg_m = Pg.m
-    R3 = (DIAM / 2) ** 3         # TrainModel._pack: 2 mu w0 L R^3 / (k0 Cr^3), same order
-    CR3 = CR ** 3
+    R3 = (DIAM / 2) * (DIAM / 2) * (DIAM / 2)   # TrainModel._pack: 2 mu w0 L R^3 / (k0 Cr^3),
+    CR3 = CR * CR * CR                           # same order; products, no pow (portable)
 
     def kernels():
         from numba import carray, njit
@@ -728,7 +729,7 @@ def train_adapter(cls) -> NativeSpec:
         @njit
         def equilibrium(r, iv, lx, ly, spin, info):
             R = 0.5 * DIAM
-            fs = 2.0 * r[VISC] * LEN * R ** 3.0 / CR ** 2.0
+            fs = 2.0 * r[VISC] * LEN * (R * R * R) / (CR * CR)
             if lx == 0.0 and ly == 0.0:
                 return OK, 0.0, 0.0
             st, X, Y, res = BK.static_equilibrium_nd(iv[BMODEL] - 1, DIAM / LEN, spin, lx / fs,

@@ -29,6 +29,7 @@ import math
 import numpy as np
 
 from gearfmu._jit import jit
+from gearfmu.physics.fmath import inv_root8, root8
 from gearfmu.physics.rhs import clear_mode, rhs, set_mode, switch_value
 from gearfmu.integrate import _dop853_coefficients as _co
 
@@ -44,7 +45,7 @@ D = np.ascontiguousarray(_co.D)
 SAFETY = 0.9
 MIN_FACTOR = 0.2
 MAX_FACTOR = 10.0
-ERROR_EXPONENT = -1.0 / 8.0             # error estimator of order 7
+ERROR_EXPONENT = -1.0 / 8.0             # error estimator of order 7: err^(-1/8) is fmath.inv_root8
 N_SCAN = 32         # dense-output samples scanned for the first switching-surface crossing
 GRAZE_TOL = 1e-10   # stage branch margins below -GRAZE_TOL signal an excursion in the step
 
@@ -267,7 +268,7 @@ def initial_step(model, p, t0, y0, f0, t_end, atol, rtol, ytmp, f1):
     if d1 <= 1e-15 and d2 <= 1e-15:
         h1 = max(1e-6, h0 * 1e-3)
     else:
-        h1 = (0.01 / max(d1, d2)) ** (1.0 / 8.0)
+        h1 = root8(0.01 / max(d1, d2))
     return min(100.0 * h0, h1)
 
 
@@ -411,11 +412,11 @@ def _integrate(model, p, t0, y, t_end, h, atol, rtol, hmax, max_steps,
                 if err == 0.0:
                     factor = MAX_FACTOR
                 else:
-                    factor = min(MAX_FACTOR, SAFETY * err ** ERROR_EXPONENT)
+                    factor = min(MAX_FACTOR, SAFETY * inv_root8(err))
                 if rejected:
                     factor = min(1.0, factor)
                 break
-            h *= max(MIN_FACTOR, SAFETY * err ** ERROR_EXPONENT)
+            h *= max(MIN_FACTOR, SAFETY * inv_root8(err))
             clipped = False
             rejected = True
             nrej += 1

@@ -40,7 +40,8 @@ import math
 import numpy as np
 
 from gearfmu._jit import jit
-from gearfmu.integrate.dop853 import (A, B, C, D, ERROR_EXPONENT, GRAZE_TOL, MAX_FACTOR,
+from gearfmu.physics.fmath import inv_root8
+from gearfmu.integrate.dop853 import (A, B, C, D, GRAZE_TOL, MAX_FACTOR,
                                       MAX_STEPS, MIN_FACTOR, N_EXT, N_STAGES, NONFINITE, OK,
                                       SAFETY, STEP_TOO_SMALL, _error_norm, _interp,
                                       _switch_root, initial_step)
@@ -283,11 +284,11 @@ def _integrate_variational(model, p, t0, y0, Phi, t_end, h, atol, rtol, hmax, ma
                 if err == 0.0:
                     factor = MAX_FACTOR
                 else:
-                    factor = min(MAX_FACTOR, SAFETY * err ** ERROR_EXPONENT)
+                    factor = min(MAX_FACTOR, SAFETY * inv_root8(err))
                 if rejected:
                     factor = min(1.0, factor)
                 break
-            h *= max(MIN_FACTOR, SAFETY * err ** ERROR_EXPONENT)
+            h *= max(MIN_FACTOR, SAFETY * inv_root8(err))
             clipped = False
             rejected = True
             nrej += 1

@@ -2,17 +2,17 @@
 
 Parameter layout: ``p = [n, omega, A (n*n, row-major), f (n)]``.
 """
-import math
 
 import numpy as np
 
 from gearfmu._jit import jit
+from gearfmu.physics import fmath
 
 
 @jit
 def rhs_linear(t, y, p, dydt):
     n = int(p[0])
-    c = math.cos(p[1] * t)
+    c = fmath.cos(p[1] * t)
     for i in range(n):
         acc = p[2 + n * n + i] * c
         for j in range(n):

@@ -20,6 +20,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from gearfmu._jit import jit
+from gearfmu.physics import fmath
 from gearfmu.errors import ParameterError
 
 #: damping modes of the mesh (paper Fig. 9): linear everywhere, or only while in contact
@@ -46,8 +47,7 @@ def fourier(theta, c0, cc, cs, nh):
     ddf = 0.0
     for k in range(nh):
         p = k + 1.0
-        c = math.cos(p * theta)
-        s = math.sin(p * theta)
+        s, c = fmath.sincos(p * theta)
         f += cc[k] * c + cs[k] * s
         df += p * (cs[k] * c - cc[k] * s)
         ddf -= p * p * (cc[k] * c + cs[k] * s)

@@ -5,7 +5,10 @@ Each kernel of the FMU's :class:`~gearfmu.fmi.native.spec.NativeSpec` becomes a
 by llvmlite, the kernels' modules are linked into one, and a target machine for the
 architecture's baseline CPU (x86-64: ``cpu="x86-64"``, no extra features; not the build
 machine's) emits a position-independent object. The entry points keep numba's symbol
-names (``cfunc._ZN...``); the generated C layer declares them with asm labels.
+names (``cfunc._ZN...``); the generated C layer declares them with asm labels. The IR must
+be strict IEEE arithmetic (:func:`strict_fp`: no fast-math flag, no fma / fmuladd; and the
+kernels call no libm transcendental, :mod:`gearfmu.physics.fmath`), so that it rounds
+alike on every target: the linux64 and win64 objects compute the same bits.
 
 One object per FMU platform (:data:`TRIPLES`): ``linux64`` is the module as numba wrote
 it (ELF); for ``win64`` the same IR is retargeted (:func:`retarget`: the triple
@@ -39,7 +42,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-__all__ = ["compile_kernels", "compile_in_child", "TARGET_CPU", "TRIPLES", "retarget"]
+__all__ = ["compile_kernels", "compile_in_child", "TARGET_CPU", "TRIPLES", "retarget", "strict_fp"]
 
 TARGET_CPU = {"x86_64": "x86-64", "aarch64": "generic"}
 """Baseline CPU of each architecture the objects are compiled for."""
@@ -59,6 +62,22 @@ def _signatures():
     return {"enter": four, "calc": four,
             "init": types.int32(f64p, i32p, f64p, types.float64, f64p),
             "step": types.int32(f64p, i32p, f64p, types.float64, types.float64, f64p)}
+
+
+#: fast-math flags and fused multiply-add intrinsics: either lets LLVM round differently on
+#: another target or CPU (docs/physics.md section 8); the kernels are compiled without them
+_NOT_STRICT = re.compile(r"\b(?:f(?:add|sub|mul|div|rem|neg|cmp)|call)\s+(?:(?:fast|contract|reassoc|"
+                         r"nnan|ninf|nsz|arcp|afn)\s+)+|@llvm\.fmuladd\.|@llvm\.fma\.")
+
+
+def strict_fp(ir: str) -> str:
+    """`ir` if it holds no fast-math flag and no fma / fmuladd intrinsic (then every target
+    rounds each operation as IEEE 754 says); ValueError naming the first offending line."""
+    m = _NOT_STRICT.search(ir)
+    if m:
+        line = ir[ir.rfind("\n", 0, m.start()) + 1:ir.find("\n", m.end())]
+        raise ValueError(f"kernel IR is not strict IEEE arithmetic: {line.strip()[:200]!r}")
+    return ir
 
 
 def _baseline(ir: str, cpu: str) -> str:
@@ -97,7 +116,7 @@ def compile_kernels(kernels: dict, objects: dict) -> dict:
     for name, fn in kernels.items():
         c = cfunc(sigs[name], cache=False)(fn)
         symbols[name] = c.native_name
-        irs.append(c._library.get_llvm_str())
+        irs.append(strict_fp(c._library.get_llvm_str()))
     for plat, obj_path in objects.items():
         triple = TRIPLES[plat]
         tcpu = cpu                       # the target's baseline, whatever builds it

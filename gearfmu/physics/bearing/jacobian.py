@@ -18,6 +18,7 @@ from __future__ import annotations
 import math
 
 from gearfmu._jit import jit
+from gearfmu.physics import fmath
 from gearfmu.physics.bearing.kernels import FINITE, SHORT
 
 _HALF_PI = 0.5 * math.pi
@@ -50,14 +51,14 @@ def _div(a, da, b, db):
 
 @jit
 def _hyp(a, da, b, db):
-    r = math.hypot(a, b)
+    r = fmath.hypot(a, b)
     return r, _ax(a / r, da, b / r, db)
 
 
 @jit
 def _atan2(y, dy, x, dx):
     r2 = x * x + y * y
-    return math.atan2(y, x), _ax(x / r2, dy, -y / r2, dx)
+    return fmath.atan2(y, x), _ax(x / r2, dy, -y / r2, dx)
 
 
 @jit
@@ -72,9 +73,9 @@ def _chain(dv, s):
 @jit
 def _squeeze(X, Y, vx, vy):
     """Common start of both laws: Vs, eps, (cb, sb), (ca, sa), each with its gradient."""
-    Vs = math.hypot(vx, vy)
+    Vs = fmath.hypot(vx, vy)
     dVs = (0.0, 0.0, vx / Vs, vy / Vs)
-    eps = math.hypot(X, Y)
+    eps = fmath.hypot(X, Y)
     deps = (X / eps, Y / eps, 0.0, 0.0)
     cv, dcv = _div(vx, (0.0, 0.0, 1.0, 0.0), Vs, dVs)
     sv, dsv = _div(vy, (0.0, 0.0, 0.0, 1.0), Vs, dVs)
@@ -100,13 +101,13 @@ def finite_force_grad(X, Y, vx, vy, DL):
     dB = _sc(-2.0 * eps * DL2, deps)
     sq = math.sqrt(1.0 - b * b)
     dsq = _sc(-b / sq, db)
-    asb = math.asin(b)
+    asb = fmath.asin(b)
     dasb = _sc(1.0 / sq, db)
     # Ainv = 3 (1 + 3.60 B) b / (4 (1 + 2.12 B) sq)
     num, dnum = _mul(3.0 * (1.0 + 3.60 * B), _sc(3.0 * 3.60, dB), b, db)
     den, dden = _mul(4.0 * (1.0 + 2.12 * B), _sc(4.0 * 2.12, dB), sq, dsq)
     Ainv, dAinv = _div(num, dnum, den, dden)
-    at = math.atan(Ainv)
+    at = fmath.atan(Ainv)
     dat = _sc(1.0 / (1.0 + Ainv * Ainv), dAinv)
     r, dr = _div(a, da, sq, dsq)
     u = asb - at
@@ -114,8 +115,7 @@ def finite_force_grad(X, Y, vx, vy, DL):
     dg, ddg = _mul(1.0 - r, _sc(-1.0, dr), u, du)
     dg -= asb
     ddg = _ax(1.0, ddg, -1.0, dasb)
-    cd = math.cos(dg)
-    sd = math.sin(dg)
+    sd, cd = fmath.sincos(dg)
     dcd = _sc(-sd, ddg)
     dsd = _sc(cd, ddg)
     cg = ca * cd - sa * sd
@@ -165,18 +165,14 @@ def short_force_grad(X, Y, vx, vy, DL):
     k2, dk2 = _div(1.0 + eps, deps, 1.0 - eps, _sc(-1.0, deps))
     k = math.sqrt(k2)
     dk = _sc(0.5 / k, dk2)
-    c1 = math.cos(p1)
-    s1 = math.sin(p1)
-    c2 = math.cos(p2)
-    s2 = math.sin(p2)
+    s1, c1 = fmath.sincos(p1)
+    s2, c2 = fmath.sincos(p2)
     dc1 = _sc(-s1, dp)
     ds1 = _sc(c1, dp)
     dc2 = _sc(-s2, dp)
     ds2 = _sc(c2, dp)
-    sh1 = math.sin(0.5 * p1)
-    ch1 = math.cos(0.5 * p1)
-    sh2 = math.sin(0.5 * p2)
-    ch2 = math.cos(0.5 * p2)
+    sh1, ch1 = fmath.sincos(0.5 * p1)
+    sh2, ch2 = fmath.sincos(0.5 * p2)
     y1, dy1 = _mul(k, dk, sh1, _sc(0.5 * ch1, dp))
     y2, dy2 = _mul(k, dk, sh2, _sc(0.5 * ch2, dp))
     t1, dt1 = _atan2(y1, dy1, ch1, _sc(-0.5 * sh1, dp))
@@ -249,7 +245,7 @@ def film_force_jac(model, X, Y, Xd, Yd, Om, DL):
     """
     vx = Xd + 0.5 * Om * Y
     vy = Yd - 0.5 * Om * X
-    eps = math.hypot(X, Y)
+    eps = fmath.hypot(X, Y)
     z5 = (0.0, 0.0, 0.0, 0.0, 0.0)
     if not (eps < 1.0) or eps == 0.0 or (vx == 0.0 and vy == 0.0):
         return 0.0, 0.0, z5, z5

@@ -160,7 +160,7 @@ class JournalBearing:
         self._kid = MODELS[model]
         self._DL = self._D / self._L
         R = 0.5 * self._D
-        self._fs = 2.0 * self._mu * self._L * R ** 3 / self._Cr ** 2
+        self._fs = 2.0 * self._mu * self._L * (R * R * R) / (self._Cr * self._Cr)
 
     # ------------------------------------------------------------------ properties
     @property

@@ -50,6 +50,7 @@ from __future__ import annotations
 import math
 
 from gearfmu._jit import jit
+from gearfmu.physics import fmath
 
 #: Kernel id of the finite-length impedance model (Childs, Moes & van Leeuwen 1977).
 FINITE = 0
@@ -112,8 +113,8 @@ def finite_force_nd(X, Y, Xd, Yd, Om, DL):
     # there, so the choice does not change the force.
     vx = Xd + 0.5 * Om * Y
     vy = Yd - 0.5 * Om * X
-    Vs = math.hypot(vx, vy)
-    eps = math.hypot(X, Y)
+    Vs = fmath.hypot(vx, vy)
+    eps = fmath.hypot(X, Y)
     if not (eps < 1.0) or Vs == 0.0:
         return 0.0, 0.0
     cv = vx / Vs
@@ -131,14 +132,13 @@ def finite_force_nd(X, Y, Xd, Yd, Om, DL):
     DL2 = DL * DL
     B = (1.0 - eps * eps) * DL2
     sq = math.sqrt(1.0 - b * b)
-    asb = math.asin(b)
+    asb = fmath.asin(b)
     # 1/A, finite through b = 0 (see docstring)
     Ainv = 3.0 * (1.0 + 3.60 * B) * b / (4.0 * (1.0 + 2.12 * B) * sq)
     # gamma - alpha; gamma itself enters only through cos/sin and through phi = beta - gamma
-    dg = (1.0 - a / sq) * (asb - math.atan(Ainv)) - asb
+    dg = (1.0 - a / sq) * (asb - fmath.atan(Ainv)) - asb
     # cos/sin of gamma = alpha + dg and of phi = beta - gamma = eta_V - dg
-    cd = math.cos(dg)
-    sd = math.sin(dg)
+    sd, cd = fmath.sincos(dg)
     cg = ca * cd - sa * sd
     sg = sa * cd + ca * sd
     zeta = eps * cg
@@ -147,7 +147,7 @@ def finite_force_nd(X, Y, Xd, Yd, Om, DL):
     Q = omz * DL2
     E = 1.0 + 2.12 * Q
     G = 3.0 * eta * (1.0 + 3.60 * Q) / (4.0 * omz)
-    W = 1.0 / (0.15 * math.hypot(E, G) * omz * math.sqrt(omz))
+    W = 1.0 / (0.15 * fmath.hypot(E, G) * omz * math.sqrt(omz))
     # phi = beta - gamma: cos(phi) = cb*cg + sb*sg, sin(phi) = sb*cg - cb*sg
     cphi = cb * cg + sb * sg
     sphi = sb * cg - cb * sg
@@ -224,8 +224,8 @@ def short_force_nd(X, Y, Xd, Yd, Om, DL):
     # there, so the choice does not change the force.
     vx = Xd + 0.5 * Om * Y
     vy = Yd - 0.5 * Om * X
-    Vs = math.hypot(vx, vy)
-    eps = math.hypot(X, Y)
+    Vs = fmath.hypot(vx, vy)
+    eps = fmath.hypot(X, Y)
     if not (eps < 1.0) or Vs == 0.0:
         return 0.0, 0.0
     cv = vx / Vs
@@ -239,7 +239,7 @@ def short_force_nd(X, Y, Xd, Yd, Om, DL):
     ca = cb * cv + sb * sv
     sa = sb * cv - cb * sv
     # Integration limits varphi1,2 = -alpha -+ pi/2, alpha in (-pi, pi]: |varphi| <= 3 pi / 2.
-    alpha = math.atan2(sa, ca)
+    alpha = fmath.atan2(sa, ca)
     p1 = -alpha - _HALF_PI
     p2 = -alpha + _HALF_PI
     e2 = eps * eps
@@ -247,13 +247,13 @@ def short_force_nd(X, Y, Xd, Yd, Om, DL):
     k = math.sqrt((1.0 + eps) / (1.0 - eps))
     # Sommerfeld variable Theta = 2 atan2(k sin(varphi/2), cos(varphi/2)),
     # tan(Theta/2) = k tan(varphi/2): continuous for |varphi| < 2 pi, which holds here.
-    t1 = 2.0 * math.atan2(k * math.sin(0.5 * p1), math.cos(0.5 * p1))
-    t2 = 2.0 * math.atan2(k * math.sin(0.5 * p2), math.cos(0.5 * p2))
+    sh1, ch1 = fmath.sincos(0.5 * p1)
+    sh2, ch2 = fmath.sincos(0.5 * p2)
+    t1 = 2.0 * fmath.atan2(k * sh1, ch1)
+    t2 = 2.0 * fmath.atan2(k * sh2, ch2)
     # sin/cos of Theta from varphi directly (exact, better than trig of the atan2 result)
-    c1 = math.cos(p1)
-    s1 = math.sin(p1)
-    c2 = math.cos(p2)
-    s2 = math.sin(p2)
+    s1, c1 = fmath.sincos(p1)
+    s2, c2 = fmath.sincos(p2)
     h1 = 1.0 - eps * c1
     h2 = 1.0 - eps * c2
     sqom = math.sqrt(om2)
@@ -305,13 +305,13 @@ EQ_UNBALANCED = 3   #: the force balance was not reached to rtol
 @jit
 def _g_mag(model, eps, Om, DL):
     gx, gy = film_force_nd(model, eps, 0.0, 0.0, 0.0, Om, DL)
-    return math.hypot(gx, gy)
+    return fmath.hypot(gx, gy)
 
 
 @jit
 def _eq_residual(model, X, Y, Om, DL, tx, ty, target):
     gx, gy = film_force_nd(model, X, Y, 0.0, 0.0, Om, DL)
-    return math.hypot((gx - tx) / target, (gy - ty) / target)
+    return fmath.hypot((gx - tx) / target, (gy - ty) / target)
 
 
 @jit
@@ -330,7 +330,7 @@ def static_equilibrium_nd(model, DL, Om, tx, ty, eps_max, rtol, h_fd):
     (status, X, Y, residual)
         status: EQ_OK, EQ_NO_SPIN, EQ_OVERLOAD (then X = |g(eps_max)|) or EQ_UNBALANCED.
     """
-    target = math.hypot(tx, ty)
+    target = fmath.hypot(tx, ty)
     if target == 0.0:
         return EQ_OK, 0.0, 0.0, 0.0
     if Om == 0.0:
@@ -350,9 +350,10 @@ def static_equilibrium_nd(model, DL, Om, tx, ty, eps_max, rtol, h_fd):
             hi = mid
     eps = lo if abs(_g_mag(model, lo, Om, DL) - target) <= abs(_g_mag(model, hi, Om, DL) - target) else hi
     gx, gy = film_force_nd(model, eps, 0.0, 0.0, 0.0, Om, DL)
-    beta = math.atan2(ty, tx) - math.atan2(gy, gx)
-    X = eps * math.cos(beta)
-    Y = eps * math.sin(beta)
+    beta = fmath.atan2(ty, tx) - fmath.atan2(gy, gx)
+    sbeta, cbeta = fmath.sincos(beta)
+    X = eps * cbeta
+    Y = eps * sbeta
     r = _eq_residual(model, X, Y, Om, DL, tx, ty, target)
     if r > 1e-13:
         for _ in range(20):
@@ -372,7 +373,7 @@ def static_equilibrium_nd(model, DL, Om, tx, ty, eps_max, rtol, h_fd):
                 break
             Xn = X - (j11 * fx - j01 * fy) / det
             Yn = Y - (-j10 * fx + j00 * fy) / det
-            if not math.hypot(Xn, Yn) < 1.0:
+            if not fmath.hypot(Xn, Yn) < 1.0:
                 break
             rn = _eq_residual(model, Xn, Yn, Om, DL, tx, ty, target)
             if not rn < r:

@@ -20,9 +20,9 @@ step; its jump at ``W = +-b`` is handled where the integrator restarts on the ne
 """
 from __future__ import annotations
 
-import math
 
 from gearfmu._jit import jit
+from gearfmu.physics import fmath
 from gearfmu.physics.bearing.jacobian import film_force_jac
 from gearfmu.physics.gearpair.kernels import (
     BEARING_LINEAR, MODE_APART, MODE_DRIVE, NH_MAX, P_B, P_BMODEL, P_CG, P_DAMP, P_DL, P_E0,
@@ -81,7 +81,7 @@ def torque_jac(p, off, tau, phi, Om):
     dOm = p[off + 1] + 2.0 * p[off + 2] * Om
     dphi = 0.0
     if p[off + 5] != 0.0:
-        dphi = -p[off + 5] * p[off + 6] * math.sin(p[off + 6] * phi)
+        dphi = -p[off + 5] * p[off + 6] * fmath.sin(p[off + 6] * phi)
     return dphi, dOm
 
 
@@ -138,8 +138,7 @@ def jac6(tau, y, p, J):
     if p[P_EU1] != 0.0:
         a = mu1 * p[P_EU1] * Om1 * Om1
         da = 2.0 * mu1 * p[P_EU1] * Om1
-        c = math.cos(y[2])
-        s = math.sin(y[2])
+        s, c = fmath.sincos(y[2])
         ux1_2 = -a * s
         ux1_8 = da * c
         uy1_2 = a * c
@@ -151,8 +150,7 @@ def jac6(tau, y, p, J):
     if p[P_EU2] != 0.0:
         a = mu2 * p[P_EU2] * Om2 * Om2
         da = 2.0 * mu2 * p[P_EU2] * Om2
-        c = math.cos(phi2)
-        s = math.sin(phi2)
+        s, c = fmath.sincos(phi2)
         ux2_p = -a * s
         ux2_o = da * c
         uy2_p = -a * c

@@ -36,9 +36,9 @@ reports it).
 """
 from __future__ import annotations
 
-import math
 
 from gearfmu._jit import jit
+from gearfmu.physics import fmath
 from gearfmu.physics.bearing.kernels import film_force_nd
 from gearfmu.physics.mesh import DAMPING_CONTACT, fourier, mesh_force
 
@@ -97,9 +97,9 @@ def torque(p, off, tau, phi, Om):
     """Normalised torque law M_hat = M0 + c1 Om + c2 Om^2 + A_t cos(nu tau) + A_phi cos(k phi)."""
     m = p[off] + p[off + 1] * Om + p[off + 2] * Om * Om
     if p[off + 3] != 0.0:
-        m += p[off + 3] * math.cos(p[off + 4] * tau)
+        m += p[off + 3] * fmath.cos(p[off + 4] * tau)
     if p[off + 5] != 0.0:
-        m += p[off + 5] * math.cos(p[off + 6] * phi)
+        m += p[off + 5] * fmath.cos(p[off + 6] * phi)
     return m
 
 
@@ -199,12 +199,12 @@ def rhs6(tau, y, p, dy):
     Fy2 = p[P_G2]
     if p[P_EU1] != 0.0:
         a = mu1 * p[P_EU1] * Om1 * Om1
-        Fx1 += a * math.cos(y[2])
-        Fy1 += a * math.sin(y[2])
+        Fx1 += a * fmath.cos(y[2])
+        Fy1 += a * fmath.sin(y[2])
     if p[P_EU2] != 0.0:
         a = mu2 * p[P_EU2] * Om2 * Om2
-        Fx2 += a * math.cos(phi2)
-        Fy2 -= a * math.sin(phi2)
+        Fx2 += a * fmath.cos(phi2)
+        Fy2 -= a * fmath.sin(phi2)
     for i in range(6):
         dy[i] = y[6 + i]
     dy[6] = (Fx1 - fx1) / mu1
@@ -253,12 +253,12 @@ def rhs5(tau, y, p, dy):
     Fy2 = p[P_G2]
     if p[P_EU1] != 0.0:
         a = mu1 * p[P_EU1] * Om1 * Om1
-        Fx1 += a * math.cos(phi1)
-        Fy1 += a * math.sin(phi1)
+        Fx1 += a * fmath.cos(phi1)
+        Fy1 += a * fmath.sin(phi1)
     if p[P_EU2] != 0.0:
         a = mu2 * p[P_EU2] * Om2 * Om2
-        Fx2 += a * math.cos(phi2)
-        Fy2 -= a * math.sin(phi2)
+        Fx2 += a * fmath.cos(phi2)
+        Fy2 -= a * fmath.sin(phi2)
     for i in range(5):
         dy[i] = y[5 + i]
     a1 = (Fy1 - fy1 - fg) / mu1

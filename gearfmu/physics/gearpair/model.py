@@ -18,6 +18,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from gearfmu._jit import jit
+from gearfmu.physics import fmath
 from gearfmu.physics.bearing import JournalBearing
 from gearfmu.errors import BearingContactError, IntegrationError, ParameterError
 from gearfmu.integrate import Event, Integrator
@@ -56,16 +57,16 @@ def pack(params: GearPairParams, *, omega1: float = 0.0, linear_bearings=None) -
     Cr, k0, w0, m = P.clearance, P.k0, n.omega0, n.m
     p = np.zeros(K.P_SIZE)
     p[K.P_MODE] = K.MODE_FREE_W
-    p[K.P_EPS2] = P.eps_contact ** 2
+    p[K.P_EPS2] = P.eps_contact * P.eps_contact
     p[K.P_MU1] = P.m1 / m
     p[K.P_MU2] = P.m2 / m
     p[K.P_R1C] = P.R1 / Cr
     p[K.P_R2C] = P.R2 / Cr
-    p[K.P_RR1] = m * P.R1 ** 2 / P.I1
-    p[K.P_RR2] = m * P.R2 ** 2 / P.I2
+    p[K.P_RR1] = m * (P.R1 * P.R1) / P.I1
+    p[K.P_RR2] = m * (P.R2 * P.R2) / P.I2
     p[K.P_N1] = P.n1
     R = P.diameter / 2
-    p[K.P_SIGMA] = 2 * P.viscosity * w0 * P.length * R ** 3 / (k0 * Cr ** 3)
+    p[K.P_SIGMA] = 2 * P.viscosity * w0 * P.length * (R * R * R) / (k0 * (Cr * Cr * Cr))   # products: no pow (fmath)
     p[K.P_DL] = P.diameter / P.length
     p[K.P_BMODEL] = {"finite": 0, "short": 1}[P.bearing_model]
     p[K.P_CG] = P.c_g * w0 / k0
@@ -388,8 +389,8 @@ class GearPair6(GearPairModel):
         F = self.static_tooth_force() if tooth_force is None else float(tooth_force)
         (x1, y1), (x2, y2) = self.bearing_equilibria(omega1, F)
         w0 = (P.backlash + F / P.k0) if F >= 0 else (-P.backlash + F / P.k0)
-        e = P.e0 + sum(c * math.cos((k + 1) * P.n1 * phi1) for k, c in enumerate(P.e_cos)) \
-            + sum(s * math.sin((k + 1) * P.n1 * phi1) for k, s in enumerate(P.e_sin))
+        e = P.e0 + sum(c * fmath.cos((k + 1) * P.n1 * phi1) for k, c in enumerate(P.e_cos)) \
+            + sum(s * fmath.sin((k + 1) * P.n1 * phi1) for k, s in enumerate(P.e_sin))
         delta = w0 - y1 + y2 + e           # R1 phi1 - R2 phi2, eq. (7)
         phi2 = (P.R1 * phi1 - delta) / P.R2
         return np.array([x1, y1, phi1, x2, y2, phi2, 0, 0, omega1, 0, 0, omega1 / P.gear_ratio])

@@ -57,6 +57,7 @@ from pathlib import Path
 import numpy as np
 from scipy import linalg
 
+from gearfmu.physics import fmath
 from gearfmu.physics.train import cms
 from gearfmu.physics.bearing import JournalBearing
 from gearfmu.errors import BearingContactError, IntegrationError, ParameterError
@@ -271,7 +272,7 @@ class TrainModel:
         p[TK.TP_J] = self.j
         p[TK.TP_N1] = P.n1
         R = P.diameter / 2
-        p[TK.TP_SIGMA] = 2 * P.viscosity * w0 * P.length * R ** 3 / (k0 * Cr ** 3)
+        p[TK.TP_SIGMA] = 2 * P.viscosity * w0 * P.length * (R * R * R) / (k0 * (Cr * Cr * Cr))
         p[TK.TP_DL] = P.diameter / P.length
         p[TK.TP_BMODEL] = {"finite": 0, "short": 1}[P.bearing_model]
         p[TK.TP_CG] = P.c_g * w0 / k0
@@ -466,8 +467,8 @@ class TrainModel:
         qA, qC = qs
         qA = qA + self.A.r_rot * phi1
         th = P.n1 * phi1
-        e = P.e0 + sum(c * math.cos((k + 1) * th) for k, c in enumerate(P.e_cos)) \
-            + sum(s * math.sin((k + 1) * th) for k, s in enumerate(P.e_sin))
+        e = P.e0 + sum(c * fmath.cos((k + 1) * th) for k, c in enumerate(P.e_cos)) \
+            + sum(s * fmath.sin((k + 1) * th) for k, s in enumerate(P.e_sin))
         ws = (P.backlash + F / P.k0) if F >= 0 else (-P.backlash + F / P.k0)
         v1 = qA[self.A.b("gy")]
         v2 = qC[self.C.b("gy")]
