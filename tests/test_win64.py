@@ -10,7 +10,10 @@ with its message through the host's logger, free. Checked: the outputs of the tw
 agree (not bit for bit: another libm), the error message is the same text, a state
 serialized by one binary has the same size and header as the other's, restores into the
 other binary and is serialized again byte for byte, and continues there to the same
-outputs; the tolerances are in TOL (1e-12 where different libm can agree that long).
+outputs: bit for bit, also after 1000 mesh periods of the nominal rattling gear pair (the
+kernels call no libm transcendental: gearfmu.physics.fmath; the objects are compiled from
+one IR without fast-math or fma for the same baseline CPU), and the kernel objects import no
+libm function but exact ones (floor, ceil, rint, nextafter, fmax).
 Also: the DLLs import KERNEL32.dll and msvcrt.dll only and export fmi2* only, fmpy
 validates the two-platform FMUs, the FMU sizes (printed with -s).
 
@@ -45,21 +48,15 @@ BAD = {"Motor": "s_k", "Load": "a", "GearPair6": "viscosity", "GearPair5": "visc
        "FlexibleTrain": "viscosity"}
 #: input ramped by the host for the FMUs without dynamics: (input, u0, du per step)
 RAMP = {"Motor": ("omega", -100.0, 0.4), "Load": ("omega", 0.0, 0.5)}
-#: Agreement (difference / the output's largest magnitude in the run) of the two binaries:
-#: (after step 1, one step after restoring the other platform's state at step 500, after
-#: step 1000). 1e-12 is met by Motor and Load everywhere (measured: equal) and by the gear
-#: pairs after one step (measured 2e-13). Not more: the binaries run the same machine code
-#: but call different libm (glibc; msvcrt, here Wine's), which differ in the last bit for
-#: some calls of sin, atan, asin, hypot, ...; the rattling gear pair amplifies that (about
-#: 1e-12 after 100 periods, 1e-5 largest after 1000). The linux64 binary against itself
-#: with glibc's non-FMA code paths (GLIBC_TUNABLES=glibc.cpu.hwcaps=-AVX2,-FMA) differs as
-#: much (1e-9 median, 1.6e-5 largest after 1000 periods): a property of the dynamics and of
-#: libm, not of win64. FlexibleTrain differs after one step already (7e-6, its bearing
-#: forces; its displacements to 1e-11): its initialisation solves for the static
-#: equilibrium iteratively, and where that stops depends on the last bits.
-TOL = {"Motor": (1e-12, 1e-12, 1e-12), "Load": (1e-12, 1e-12, 1e-12),
-       "GearPair6": (1e-12, 1e-9, 1e-3), "GearPair5": (1e-12, 1e-9, 1e-3),
-       "FlexibleTrain": (1e-4, 1e-6, 1e-3)}
+#: The two binaries agree bit for bit: they run machine code compiled from one IR for the same
+#: baseline CPU (x86-64, no FMA, no fast-math flags: gearfmu.fmi.native.compile.strict_fp),
+#: and the kernels call no library function that rounds differently per platform
+#: (gearfmu.physics.fmath replaces sin, cos, atan, atan2, asin, hypot, pow). Before fmath the
+#: rattling gear pair amplified the last-bit differences of glibc's and msvcrt's sin/atan/...
+#: to 1e-5 after 1000 periods (and FlexibleTrain differed by 7e-6 after one step). So every
+#: comparison below is exact equality, the stronger statement than the 1e-12 relative that
+#: issue #16 asks for.
+EXACT = 0.0
 
 pytestmark = [
     pytest.mark.skipif(shutil.which(MINGW) is None,
@@ -210,8 +207,14 @@ def test_win64_binary_under_wine_equals_linux64_and_states_cross_platforms(
     assert len(a) == len(b) and a[:64] == b[:64] and a[72:96] == b[72:96]
     assert (win_dir / "again.bin").read_bytes() == a
     assert (linux_dir / "again.bin").read_bytes() == b
+    if name in ("GearPair6", "GearPair5"):
+        # the nominal rattling pair, the case that drifted: the teeth separate during the
+        # steps read (contact_loss > 0: measured 4 of 17 samples in each of the 1000 steps)
+        names = [v.name for v in md.modelVariables if v.causality == "output" and v.type == "Real"]
+        j = names.index("contact_loss")
+        assert all(lv[j + i * k] > 0 for i in range(3)), [lv[j + i * k] for i in range(3)]
     # one step from the start, one step from a state saved by the other platform (against
-    # that platform's own continuation), the end: see TOL
+    # that platform's own continuation), the end: all equal (EXACT)
     step1 = {"win64 vs linux64, step 1": _close(lv[:k], wv[:k], scale)}
     cross = {"linux64 state on win64, step 501": _close(lwc[:k], lv[k:2 * k], scale),
              "win64 state on linux64, step 501": _close(wlc[:k], wv[k:2 * k], scale)}
@@ -220,8 +223,9 @@ def test_win64_binary_under_wine_equals_linux64_and_states_cross_platforms(
             "win64 state on linux64, step 1000": _close(wlc[k:], wv[2 * k:], scale)}
     print(f"\n{name}: largest relative difference of the Real outputs: "
           + ", ".join(f"{key} {v:.1e}" for key, v in {**step1, **cross, **last}.items()))
-    for measured, tol in zip((step1, cross, last), TOL[name]):
-        assert max(measured.values()) < tol, measured
+    for measured in (step1, cross, last):
+        assert max(measured.values()) == EXACT, measured
+    assert lv == wv and lwc == lv[k:] and wlc == wv[k:]         # the same doubles, all of them
 
 
 def test_dlls_import_kernel32_msvcrt_only_export_fmi2_only(fmu_path, tmp_path):
@@ -278,3 +282,52 @@ def test_missing_cross_compiler_is_reported(monkeypatch):
     status = platform_status()
     assert status["linux64"] is None
     assert "gcc-mingw-w64-x86-64" in status["win64"]
+
+
+#: what the kernel objects may still take from the C library: exactly rounded operations only
+#: (IEEE 754 defines their result; no library can round them differently)
+EXACT_LIBM = {"floor", "ceil", "rint", "trunc", "nextafter", "fmax", "fmin", "fabs", "sqrt",
+              "copysign", "memset", "memcpy", "memmove"}
+#: transcendental and power functions of the C library (rounded differently by each)
+TRANSCENDENTAL = {"sin", "cos", "tan", "sincos", "asin", "acos", "atan", "atan2", "exp", "exp2",
+                  "expm1", "log", "log2", "log10", "log1p", "pow", "hypot", "sinh", "cosh",
+                  "tanh", "cbrt", "erf", "erfc", "tgamma", "lgamma"}
+
+
+def _undefined(obj: Path) -> set:
+    """Symbols an object takes from outside, less numba's own (mangled njit callees that a
+    COFF object also lists, its runtime, the Python error-path stubs of runtime.c)."""
+    def names(*flags):
+        r = subprocess.run(["nm", *flags, str(obj)], capture_output=True, text=True, check=True)
+        return {line.split()[-1] for line in r.stdout.splitlines() if line.strip()}
+
+    out = names("-u") - names("--defined-only")
+    return {s for s in out if not s.startswith(("_ZN", "NRT_", "Py", "_Py", "numba_"))} | (
+        {"nextafter"} if "numba_nextafter" in out else set())
+
+
+def test_no_libm_transcendental_in_the_objects_or_binaries(fmu_path, tmp_path):
+    """Each FMU's kernel objects (linux64 ELF, win64 COFF, as linked) take from the C
+    library exactly rounded operations only (EXACT_LIBM), and neither the .so's dynamic
+    imports nor the DLL's import table names a transcendental (TRANSCENDENTAL)."""
+    from gearfmu.fmi.native.compile import compile_in_child
+
+    for name in NAMES:
+        fmu = fmu_path(name)                   # built: the objects come from the cache
+        objs = {"linux64": tmp_path / f"{name}-linux64.o", "win64": tmp_path / f"{name}-win64.o"}
+        compile_in_child(ROOT / "fmus" / f"{name}.py", objs)
+        for plat, obj in objs.items():
+            assert _undefined(obj) <= EXACT_LIBM, (name, plat, _undefined(obj) - EXACT_LIBM)
+        d = tmp_path / name
+        with zipfile.ZipFile(fmu) as z:
+            z.extractall(d)
+        r = subprocess.run(["nm", "-D", "--undefined-only", str(d / "binaries" / "linux64" / f"{name}.so")],
+                           capture_output=True, text=True, check=True)
+        so_imports = {line.split()[-1].split("@")[0] for line in r.stdout.splitlines() if line.strip()}
+        assert so_imports & TRANSCENDENTAL == set(), (name, so_imports & TRANSCENDENTAL)
+        r = subprocess.run([shutil.which("x86_64-w64-mingw32-objdump") or "objdump", "-p",
+                            str(d / "binaries" / "win64" / f"{name}.dll")],
+                           capture_output=True, text=True, check=True)
+        dll_imports = set(re.findall(r"^\s+[0-9a-f]+\s+\d+\s+(\w+)$", r.stdout, re.M))
+        assert "malloc" in dll_imports                                   # the table was read
+        assert {i.lstrip("_") for i in dll_imports} & TRANSCENDENTAL == set(), name
