@@ -98,27 +98,70 @@ def test_bad_geometry_fails_initialisation(open_fmu, fmu_path, backend):
     assert any("'d_A'" in m and "valid range" in m for _, _, m in log), log
 
 
+def _kernel_states(path, h, n):
+    """The integrator's kernel state y after initialisation and after each of n steps of h,
+    read from the serialized FMU state (native: the work array from W_Y = 8 on, after the
+    96-byte header, times, mode and the variable values, y first; pythonfmu: the hidden 'y')."""
+    import struct
+
+    from gearfmu.state_format import unpack
+    from test_native_fmus import _open
+
+    s, md = _open(path)
+    s.setupExperiment(startTime=0.0)
+    s.enterInitializationMode()
+    s.exitInitializationMode()
+    ys = []
+    for k in range(n + 1):
+        if k:
+            s.doStep((k - 1) * h, h)
+        st = s.getFMUstate()
+        b = bytes(s.serializeFMUstate(st))
+        s.freeFMUstate(st)
+        if b[:8] == b"GFMUSTAT":
+            nv, nw = struct.unpack_from("<II", b, 72)
+            w = np.frombuffer(b, "<f8", nw, 96 + 32 + 12 * nv + 4 * (nv % 2))
+            ys.append(w[8:])
+        else:
+            ys.append(np.asarray(unpack(b)[1]["hidden"]["y"]))
+    s.terminate()
+    s.freeInstance()
+    return ys
+
+
 def test_native_equals_pythonfmu(fmu_path, backend):
     """Native against pythonfmu at the start values and at another omega1_start and
-    viscosity (both computed by the native init). Same kernels on a bit-identical state at
-    the start values: the outputs differ by the rounding of the Python slave's output path
-    (state -> SI -> kernel units), below 5e-12 of each output's largest magnitude.
-    Otherwise the native static equilibrium is summed in another order: the initial outputs
-    agree to 1e-13 of their magnitude, and the train's journal forces amplify that
-    difference along the run (measured after 8 steps of T_M/8: 3e-5 of the largest Fb2x,
-    2e-7 of Fb1x, 1e-9 of the displacements; the same growth as from a 1-ulp change of the
-    Python FMU's initial state), so the run is compared to 1e-4. At the start values the run
-    stays within 1e-9 of each output's magnitude, the FMUs' integration tolerance (rtol): it
-    was bit for bit before the kernels were compiled once for both platforms (win64), and is
-    2.6e-11 since; a difference below the integrator's own error is not a physical one."""
+    viscosity (both computed by the native init). At the start values the kernel state is
+    bit for bit the same after initialisation and after every step (same kernels, no libm
+    transcendental: gearfmu.physics.fmath), and the outputs differ only by the rounding of
+    the Python slave's output path (state -> SI -> kernel units): below 5e-12 of each
+    output's scale (measured 2.3e-13). It had been 2.6e-11 with libm's sin/atan2 (the JIT's
+    and the binary's calls did not give the same bits). Otherwise the native static
+    equilibrium is summed in another order: the initial outputs agree to 1e-13 of their
+    magnitude, and the train's journal forces amplify that difference along the run
+    (measured after 8 steps of T_M/8: 7e-6 of the bearing-2 force, 4e-8 of bearing 1's, 1e-9
+    of the displacements; the same growth as from a 1-ulp change of the Python FMU's initial
+    state), so the run is compared to 1e-4. The scale of a bearing force component is that
+    bearing's largest force magnitude (Fb2x starts at 4e-10 N: its own maximum is no scale)."""
     if backend != "native":
         pytest.skip("compares the two backends once")
-    from test_native_fmus import _trajectory_with
-    for start, bound0, bound in (({}, 5e-12, 1e-9),
+    from test_native_fmus import _outputs, _trajectory_with
+    ya = _kernel_states(fmu_path("FlexibleTrain"), TM / 8, 8)
+    yb = _kernel_states(fmu_path("FlexibleTrain", "pythonfmu"), TM / 8, 8)
+    assert len(ya) == len(yb) == 9
+    assert all(np.array_equal(p[:q.size], q) for p, q in zip(ya, yb))     # native: y, then p...
+    md = read_model_description(str(fmu_path("FlexibleTrain")))
+    reals, ints = _outputs(md)
+    by_vr = {v.valueReference: v.name for v in md.modelVariables}
+    cols = [by_vr[r] for r in reals] + [by_vr[i] for i in ints]
+    for start, bound0, bound in (({}, 5e-12, 5e-12),
                                  ({"omega1_start": 700.0, "viscosity": 0.008}, 1e-13, 1e-4)):
         a = _trajectory_with(fmu_path("FlexibleTrain"), TM / 8, 8, start)
         b = _trajectory_with(fmu_path("FlexibleTrain", "pythonfmu"), TM / 8, 8, start)
         scale = np.max(np.abs(b), axis=0)
+        for i in (1, 2):
+            x, y = cols.index(f"Fb{i}x"), cols.index(f"Fb{i}y")
+            scale[[x, y]] = np.max(np.hypot(b[:, x], b[:, y]))
         scale = np.where(scale > 0, scale, 1.0)
         assert (np.abs(a[0] - b[0]) / scale).max() < bound0, start
         err = np.max(np.abs(a - b), axis=0) / scale
