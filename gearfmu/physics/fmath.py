@@ -148,14 +148,15 @@ def _rem_pio2_large(x0, x1, x2, nx, e0):
     (n mod 8, y0, y1) with x - n pi/2 = y0 + y1, |y0 + y1| <= pi/4."""
     jk = 4
     jp = 4
-    tx = np.empty(3)
+    buf = np.empty(63)                           # two allocations: the arrays are views
+    f = buf[0:20]
+    q = buf[20:40]
+    fq = buf[40:60]
+    tx = buf[60:63]
     tx[0] = x0
     tx[1] = x1
     tx[2] = x2
-    f = np.zeros(20)
-    q = np.zeros(20)
-    fq = np.zeros(20)
-    iq = np.zeros(20, dtype=np.int64)
+    iq = np.empty(20, dtype=np.int64)
     jx = nx - 1
     jv = (e0 - 3) // 24
     if jv < 0:
