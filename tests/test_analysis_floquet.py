@@ -62,11 +62,19 @@ def test_floquet_multipliers_of_linear_oscillator_closed_form():
 def test_shooting_linear_oscillator_one_newton_step():
     """The T-periodic solution is y(0) = Re[(i omega I - A)^-1 f]. The flow map is affine,
     so one Newton step from zero reduces the residual by the relative accuracy of the
-    difference Jacobian (< 1e-8) and the second reaches the integration floor."""
+    difference Jacobian (< 1e-8) and the second, if that one is not already below Newton's
+    tolerance (1e-9), reaches the integration floor. Which of the two happens depends on the
+    last bits of the integration (measured 6.9e-10 after one step since the DOP853 controller
+    computes err^(-1/8) as three square roots, gearfmu.physics.fmath: done in one step)."""
     y_exact = np.real(np.linalg.solve(1j * OMEGA * np.eye(4) - A_OSC, F_OSC))
     y, M, res = newton(_flow(), np.zeros(4))
-    assert len(res) <= 3 and res[1] < 1e-8 * res[0] and res[-1] < 1e-12
-    assert np.max(np.abs(y - y_exact)) < 1e-9
+    assert len(res) <= 3 and res[1] < 1e-8 * res[0]
+    assert res[-1] < 1e-12 or (len(res) == 2 and res[-1] < ShootingOptions().tol)
+    # G is affine, G(y) = (M - I)(y - y_exact): the error of y is at most
+    # ||(M - I)^-1|| ||G(y)|| (1e-9 when the second step reached the floor); 1 % for the
+    # difference Jacobian's accuracy
+    bound = 1.01 * np.linalg.norm(np.linalg.inv(M - np.eye(4)), np.inf) * res[-1]
+    assert np.max(np.abs(y - y_exact)) < max(1e-9, bound)
 
 
 def test_newton_converges_quadratically_on_nominal_gear_pair():
