@@ -19,10 +19,10 @@ finite double: Cody-Waite with pi/2 in three 33-bit parts for |x| < 2^20 pi/2, P
 with 1584 bits of 2/pi above (the rotation angle grows without bound in long runs).
 :func:`hypot` is ``sqrt(x*x + y*y)``: its callers pass normalised quantities (eccentricity
 ratios, velocities in clearance units per time unit, magnitudes near 1) where the squares
-can neither overflow nor underflow; it is within 1 ulp of the correctly rounded value for such
+can neither overflow nor underflow; it is below 2 ulp from the exact value for such
 arguments, not bit for bit libm's hypot. :func:`inv_root8` is ``x**(-1/8)`` for the
-DOP853 step-size controller, as 1 / sqrt(sqrt(sqrt(x))) (three correctly rounded roots,
-within 2 ulp of the exact value), :func:`root8` the same without the reciprocal.
+DOP853 step-size controller, as 1 / sqrt(sqrt(sqrt(x))) (three correctly rounded roots and
+a division: below 2.25 ulp), :func:`root8` the same without the reciprocal (below 1.75 ulp).
 
 Not changed: the special values follow fdlibm (sin(+-inf) = nan, sin(-0) = -0, atan2's
 signed zeros and infinities, asin(|x| > 1) = nan); floating-point exceptions (inexact,
@@ -630,7 +630,7 @@ def asin(x):
 def hypot(x, y):
     """sqrt(x^2 + y^2) with IEEE operations only. For the kernels' normalised arguments
     (|x|, |y| between 1e-150 and 1e150) the squares neither overflow nor underflow and the
-    result is within 1 ulp of the exact one; not a general replacement of libm's hypot."""
+    result is below 2 ulp from the exact one; not a general replacement of libm's hypot."""
     return math.sqrt(x * x + y * y)
 
 
