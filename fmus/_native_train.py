@@ -168,8 +168,8 @@ def train_adapter(cls) -> NativeSpec:
     BMODEL_START = int(start["bearing_model"])
     STOP_IDS = tuple(_STOP.items())
     Pg_m = Pg.m
-    R3 = (DIAM / 2) ** 3         # TrainModel._pack: 2 mu w0 L R^3 / (k0 Cr^3), same order
-    CR3 = CR ** 3
+    R3 = (DIAM / 2) * (DIAM / 2) * (DIAM / 2)   # TrainModel._pack: 2 mu w0 L R^3 / (k0 Cr^3),
+    CR3 = CR * CR * CR                           # same order; products, no pow (portable)
 
     def kernels():
         from numba import carray, njit
@@ -261,7 +261,7 @@ def train_adapter(cls) -> NativeSpec:
         @njit
         def equilibrium(r, iv, lx, ly, spin, info):
             R = 0.5 * DIAM
-            fs = 2.0 * r[VISC] * LEN * R ** 3.0 / CR ** 2.0
+            fs = 2.0 * r[VISC] * LEN * (R * R * R) / (CR * CR)
             if lx == 0.0 and ly == 0.0:
                 return OK, 0.0, 0.0
             st, X, Y, res = BK.static_equilibrium_nd(iv[BMODEL] - 1, DIAM / LEN, spin, lx / fs,
