@@ -108,6 +108,18 @@ def _count_distinct(X, tol):
     return c, labels
 
 
+def _classes_within(X, n, tol):
+    """Whether each residue class x_j, x_{j+n}, x_{j+2n}, ... lies within ``tol`` of its mean:
+    the n points of a period-n motion each repeat for the whole record, not only from one
+    iterate to the next (a slowly turning ring of points, as at a Hopf point, has small steps
+    |x_{k+n} - x_k| but classes spread around the ring)."""
+    for j in range(n):
+        C = X[j::n]
+        if float(np.max(np.linalg.norm(C - C.mean(axis=0), axis=1))) > tol:
+            return False
+    return True
+
+
 def correlation_dimension(points, *, max_points: int = 1500, q_hi: float = 0.1) -> float:
     """Correlation dimension of a point set (Grassberger-Procaccia [3]).
 
@@ -201,9 +213,14 @@ def classify(points, *, rtol: float = 1e-3, tol: float | None = None, scale=None
        has a meaningful tolerance. Points should be in comparable units (e.g. normalised by
        Cr: :func:`kernel_points`), or pass ``scale``.
     2. **Periodic.** The smallest n <= ``max_period`` with max_k |x_{k+n} - x_k| <= tol
-       (each of the n points repeats) whose points also fall into at most n clusters of
-       radius ``tol`` (a slowly turning curve has small steps but many clusters).
-       ``n_distinct`` is that cluster count.
+       (each of the n points repeats from one period to the next) and each residue class
+       x_j, x_{j+n}, x_{j+2n}, ... within ``tol`` of its mean over the whole record (each
+       of the n points stays put). A slowly turning curve has steps below tol but spread
+       classes: not periodic. (Counting clusters instead, as before, read a ring of
+       diameter about 2 tol turning slowly, the section of the small motion born at a Hopf
+       point, as period-3 to period-7: a few balls of radius tol cover it.)
+       ``n_distinct`` is the number of clusters of radius ``tol`` covering the points
+       (n for a period-n motion whose points are more than 2 tol apart).
     3. **Settled?** If the median recurrence distance |x_{k+n} - x_k| (at the n <=
        ``max_period`` where its median is smallest) changes by
        more than ``drift_factor`` (2) between the first and last quarter of the sequence, the
@@ -299,7 +316,7 @@ def classify(points, *, rtol: float = 1e-3, tol: float | None = None, scale=None
         dn = np.linalg.norm(X[n:] - X[:-n], axis=1)
         r = float(dn.max())
         best_r = min(best_r, r)
-        if r <= tol and n_distinct <= n:
+        if r <= tol and _classes_within(X, n, tol):
             period = n
             break
     if period is not None:
