@@ -130,13 +130,14 @@ def _g(x):
     return f"{x:.4g}"
 
 
-def paper_table(results: dict) -> list:
-    """Markdown lines of the table (empty when no row)."""
+def paper_table(results: dict, onset_ratio: float | None = None) -> list:
+    """Markdown lines of the table (empty when no row); ``onset_ratio``: the onset's ours /
+    paper when fig5 is not in ``results`` (a ``--only`` run merged into a report)."""
     rows = paper_rows(results)
     if not rows:
         return []
     onset = next((r for r in rows if r.quantity.startswith("linearised onset")), None)
-    k = onset.ratio if onset is not None else None
+    k = onset.ratio if onset is not None else onset_ratio
     L = ["| number | where in the paper | paper | ours | ours / paper | ratio / onset ratio | note |",
          "| --- | --- | --- | --- | --- | --- | --- |"]
     for r in rows:
