@@ -1,14 +1,12 @@
-"""Study kinds 'orbits' (long-time integration: Figs. 6, 7, 9, 11, 12) and 'six_vs_five' (Fig. 3)."""
+"""Study kind 'orbits' (long-time integration: Figs. 6, 7, 9, 11, 12)."""
 from __future__ import annotations
 
 import numpy as np
 
 from gearfmu.report.branches import _label_runs
 from gearfmu.report.common import (
-    _COLORS,
     Headline,
     _bifs_text,
-    _failed_points,
     _figure,
     _g,
     _pv,
@@ -18,7 +16,7 @@ from gearfmu.report.common import (
 from gearfmu.report.execute import Job, JobFailure, Plan, SweepTask
 from gearfmu.report.jobs import job_branches
 from gearfmu.report.kinds import _Kind
-from gearfmu.report.points import ResponsePoint, SixFivePoint
+from gearfmu.report.points import ResponsePoint
 from gearfmu.report.schema import _REQUIRED, _Opt
 from gearfmu.scenario.types import ScenarioError
 
@@ -272,79 +270,3 @@ class Orbits(_Kind):
                                              f"{_g(r['Omega1'])}; peak mesh force "
                                              f"{_g(r['F_mesh_max'], 3)} M10/R1",
                                              _pv(sc, "whirl"), ""))
-
-
-class SixVsFive(_Kind):
-    """Fig. 3: six- against five-DOF model with a speed-dependent load (module docstring)."""
-
-    options = {"alpha": _Opt("floats", _REQUIRED, "alpha values of eq. (27), > 0"),
-               "Omega1": _Opt("linspace", _REQUIRED, "mean speeds {start, stop, num}"),
-               "transient": _Opt("int", 1500, "mesh periods discarded"),
-               "record": _Opt("pint", 500, "mesh periods analysed")}
-    paper_keys = ("coincide",)
-
-    def validate(self, path, opts, curves):
-        if any(a <= 0 for a in opts["alpha"]):
-            raise ScenarioError(path, "study.alpha", "values > 0 (alpha = 0 leaves the free "
-                                "rotation of the six-DOF model without a steady speed)")
-
-    def plan(self, sc):
-        o = sc.study
-        M20 = sc.base["torque"]["M20"]
-        plan = Plan()
-        for a in o["alpha"]:
-            plan.sweeps[f"alpha={a:g}"] = SweepTask(
-                SixFivePoint(sc.params, M20, a, o["transient"], o["record"]), o["Omega1"],
-                continuation=False)
-        return plan
-
-    def finish(self, sc, jobs, sweeps, out_dir, res):
-        fig, axes = _figure(2, 1, (7.5, 7.0), sharex=True)
-        failed, worst = [], []
-        for i, (key, sw) in enumerate(sweeps.items()):
-            col = _COLORS[(i + 1) % len(_COLORS)]
-            if isinstance(sw, JobFailure):
-                failed.append(f"{key}: {sw}")
-                continue
-            rows = sorted([(v, r) for v, r, lab, ok, _ in _sweep_rows(sw) if ok], key=lambda t: t[0])
-            bad = _failed_points(sw)
-            if bad:
-                failed.append(f"{key}: {len(bad)} points failed: " + "; ".join(bad[:3]))
-            x = [v for v, _ in rows]
-            for ax, q in zip(axes[:, 0], ("U1", "V1")):
-                ax.plot(x, [r[f"{q}_5"] for _, r in rows], "-", color=col, lw=1.2,
-                        label=f"{key}: five-DOF (eq. 18)")
-                ax.plot(x, [r[f"{q}_6"] for _, r in rows], "o", color=col, ms=4, mfc="none",
-                        label=f"{key}: six-DOF (eq. 12)")
-            if rows:
-                dU = max(abs(r["U1_6"] - r["U1_5"]) for _, r in rows)
-                dV = max(abs(r["V1_6"] - r["V1_5"]) for _, r in rows)
-                dw = max(abs(r["speed_ratio"] - 1) for _, r in rows)
-                med = float(np.median([abs(r["U1_6"] - r["U1_5"]) for _, r in rows]))
-                labels = {v: lab for v, r, lab, ok, _ in _sweep_rows(sw) if ok}
-                worst_at = max(rows, key=lambda t: abs(t[1]["U1_6"] - t[1]["U1_5"]))[0]
-                worst.append((key, dU, dV, med, dw, worst_at, labels.get(worst_at, "")))
-                res.numbers[key] = {"max_dU1": dU, "max_dV1": dV, "median_dU1": med,
-                                    "max_speed_dev": dw, "points": len(rows)}
-        for ax, q in zip(axes[:, 0], ("U1", "V1")):
-            ax.set_ylabel(f"max |{q}| ({q[0].lower()}1 / Cr)")
-            ax.grid(alpha=0.3)
-        axes[0, 0].legend(fontsize=7, ncol=2)
-        axes[0, 0].set_title(sc.title, fontsize=10)
-        axes[1, 0].set_xlabel("mean speed Omega1 = omega1 / omega0")
-        res.figures.append(_save(fig, out_dir, sc.name))
-        for key, dU, dV, med, dw, at, lab in worst:
-            res.findings.append(
-                f"**{key}** (M10 = M20 + alpha Omega2^2 makes each speed steady): six- and five-DOF "
-                f"max |U1| differ by at most {_g(dU, 2)} Cr (median {_g(med, 2)}; largest at Omega1 = "
-                f"{_g(at)}, where the five-DOF motion is {lab or 'unclassified'}), max |V1| by "
-                f"{_g(dV, 2)} Cr; the six-DOF mean speed stays within {_g(dw, 2)} of the set speed.")
-        if failed:
-            res.fail("; ".join(failed), partial=bool(worst))
-        if worst and "coincide" in sc.paper:
-            med = max(w[3] for w in worst)
-            res.headline.append(Headline(15, "six-DOF (free rotation) against five-DOF model, alpha > 0 "
-                                         "(Fig. 3)", f"max |U1| agree to a median {_g(med, 2)} Cr, at worst "
-                                         f"{_g(max(w[1] for w in worst), 2)} Cr", _pv(sc, "coincide"),
-                                         "the largest differences are in irregular (chaotic or "
-                                         "quasi-periodic) ranges, where a long-time maximum is not unique"))

@@ -93,7 +93,8 @@ class SixFivePoint:
     five-DOF model (eq. 18) at the six-DOF run's measured mean speed with the same torques.
     Result: ``U1_6``, ``V1_6``, ``U1_5``, ``V1_5`` (max |.| over Cr after the transient),
     ``speed_ratio`` (six-DOF mean speed / Omega1), ``M10``; ``points``: the five-DOF
-    stroboscopic section."""
+    stroboscopic section. With ``alpha0`` also ``U1_50``, ``V1_50``: the five-DOF model of
+    the rest of the study (alpha = 0, M10 = M20) at the same speed, from its static state."""
 
     params: GearPairParams
     M20: float
@@ -101,6 +102,7 @@ class SixFivePoint:
     transient: int = 1500
     record: int = 500
     samples: int = 16
+    alpha0: bool = False
 
     def __call__(self, Omega1, state_in):
         from gearfmu.physics.gearpair import GearPair5, GearPair6
@@ -121,10 +123,15 @@ class SixFivePoint:
         t5 = np.arange(self.transient * s, (self.transient + self.record) * s + 1) * (TM5 / s)
         s5 = m5.simulate(m5.static_state(), (0.0, float(t5[-1])), t_eval=t5)
         Cr = P.clearance
-        return ({"points": m5.to_kernel(s5.x[::s]), "M10": M10, "speed_ratio": om_mean / om1,
-                 "U1_6": float(np.abs(s6["u1"]).max() / Cr), "V1_6": float(np.abs(s6["v1"]).max() / Cr),
-                 "U1_5": float(np.abs(s5["u1"]).max() / Cr), "V1_5": float(np.abs(s5["v1"]).max() / Cr)},
-                None)
+        out = {"points": m5.to_kernel(s5.x[::s]), "M10": M10, "speed_ratio": om_mean / om1,
+               "U1_6": float(np.abs(s6["u1"]).max() / Cr), "V1_6": float(np.abs(s6["v1"]).max() / Cr),
+               "U1_5": float(np.abs(s5["u1"]).max() / Cr), "V1_5": float(np.abs(s5["v1"]).max() / Cr)}
+        if self.alpha0:
+            m0 = GearPair5(base.with_normalised_torque(self.M20, self.M20, 0.0), omega1=om_mean)
+            s0 = m0.simulate(m0.static_state(), (0.0, float(t5[-1])), t_eval=t5)
+            out["U1_50"] = float(np.abs(s0["u1"]).max() / Cr)
+            out["V1_50"] = float(np.abs(s0["v1"]).max() / Cr)
+        return out, None
 
 
 def _reduced_to_complete(red, full, x):

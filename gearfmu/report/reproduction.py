@@ -14,7 +14,8 @@ from gearfmu.report.common import Headline, StudyResult, _g
 from gearfmu.report.compare import paper_table
 from gearfmu.report.execute import _execute, _say
 from gearfmu.report.merge import Parts, _strip, cells, merge, parse, render
-from gearfmu.report.orbits import Orbits, SixVsFive
+from gearfmu.report.orbits import Orbits
+from gearfmu.report.sixfive import SixVsFive
 from gearfmu.report.schema import load_paper_scenarios
 from gearfmu.report.speed_scale import SpeedScale
 from gearfmu.report.train import TrainModes, TrainResponse
