@@ -201,3 +201,66 @@ class TrainPoint:
             out["whirl_r"] = out["whirl_fraction"] = float("nan")
             out["whirl_forward"] = False
         return out, None
+
+
+def _simulate(model, x0, t_span, method, **kw):
+    """``model.simulate`` with the integration method passed through when it is not today's
+    default (DOP853): ``method`` reaches the models once their ``simulate`` takes it (the
+    implicit Radau IIA integrator, gearfmu.integrate.radau5)."""
+    if method != "dop853":
+        kw["method"] = method
+    return model.simulate(x0, t_span, **kw)
+
+
+@dataclass(frozen=True)
+class TrainFromRestPoint:
+    """Fig. 10 as the paper runs it, at speed ``Omega1``: the reduced train (``n_modes``) and
+    the complete FE train, each on its own from its static state (no state shared), driven by
+    the nominal constant torques, ``periods`` mesh periods, integrated with ``method``.
+
+    Result (suffix ``_r`` reduced, ``_c`` complete): ``overall`` and ``dynamic`` (as
+    :class:`TrainPoint`) over the last ``record`` periods; ``amp``: the dynamic displacement
+    (max distance from the static position / Cr) in each window of ``window`` mesh periods
+    (about one whirl cycle at 64); ``settled``: mesh periods after which the window amplitude
+    changes by less than 1 % from one window to the next for the rest of the run (None: not
+    settled); ``last_change``: its relative change over the last window; ``seconds``: wall
+    time of each model's run."""
+
+    n_modes: int = 5
+    periods: int = 480
+    record: int = 64
+    window: int = 64
+    samples: int = 16
+    method: str = "dop853"
+
+    def __call__(self, Omega1, state_in):
+        import time
+
+        from gearfmu.physics.train.model import CompleteTrain, ReducedTrain, TrainParams
+
+        tp = TrainParams(gyroscopic=False)
+        red = ReducedTrain(tp, n_modes=self.n_modes)
+        Cr = tp.gear.clearance
+        om1 = float(Omega1) * tp.gear.omega0
+        T = red.mesh_period(om1)
+        s, W = int(self.samples), int(self.window)
+        t_eval = np.arange(0, self.periods * s + 1) * (T / s)
+        out = {}
+        for tag, m in (("r", red), ("c", CompleteTrain(tp))):
+            x0 = m.static_state(om1)
+            t0 = time.perf_counter()
+            o = _simulate(m, x0, (0.0, float(t_eval[-1])), self.method, t_eval=t_eval).outputs()
+            out[f"seconds_{tag}"] = time.perf_counter() - t0
+            st = m.outputs(0.0, x0)
+            u1, v1 = o["u1"], o["v1"]
+            d = np.hypot(u1 - st["u1"][0], v1 - st["v1"][0]) / Cr
+            amp = [float(d[k * W * s:(k + 1) * W * s + 1].max()) for k in range(self.periods // W)]
+            ch = [abs(b - a) / b for a, b in zip(amp[:-1], amp[1:]) if b > 0]
+            k = next((i for i in range(len(ch)) if all(c < 0.01 for c in ch[i:])), None)
+            last = -self.record * s - 1
+            out[f"overall_{tag}"] = float(np.hypot(u1[last:], v1[last:]).max() / Cr)
+            out[f"dynamic_{tag}"] = float(d[last:].max())
+            out[f"amp_{tag}"] = amp
+            out[f"settled_{tag}"] = None if k is None else (k + 1) * W
+            out[f"last_change_{tag}"] = ch[-1] if ch else float("nan")
+        return out, None

@@ -171,7 +171,7 @@ class SixVsFive(_Kind):
             note = ("the largest differences at fixed alpha are in irregular (chaotic or "
                     "quasi-periodic) ranges, where a long-time maximum is not unique")
             if lim and lim.get("slope") is not None:
-                txt += (f"; as alpha -> 0 (alpha = {_g(lim['alpha'])}, periodic motions) the difference "
+                txt += (f"; as alpha -> 0 (alpha = {_g(lim['alpha'][:3])}, periodic motions) the difference "
                         f"from the five-DOF model at alpha = 0 falls as alpha^{lim['slope']:.2f}, the one "
                         f"from the five-DOF model at the same torques stays at a floor of "
                         f"{_g(min(lim['max_d_same_U1']), 2)} Cr (slope {lim['slope_same_U1']:+.2f})")
@@ -303,10 +303,15 @@ class SixVsFive(_Kind):
             return [max(x[j] for rows in use.values() for x in rows if x[0] == a) for a in alphas]
 
         d = {"same_U1": worst(1), "same_V1": worst(2), "zero_U1": worst(3), "zero_V1": worst(4)}
-        sl = {k: _slope(alphas, v) for k, v in d.items()}
+        # the limit alpha -> 0: the slope over the three smallest alphas (all of them: the
+        # whole range, where the response is no longer linear in the torque change at large alpha)
+        k3 = min(3, len(alphas))
+        sl = {k: _slope(alphas[:k3], v[:k3]) for k, v in d.items()}
+        sl_all = {k: _slope(alphas, v) for k, v in d.items()}
         res.numbers["alpha_limit"] = {"alpha": alphas, "speeds": sorted(use), "periodic_only": bool(periodic),
                                       **{f"max_d_{k}": v for k, v in d.items()},
                                       **{f"slope_{k}": v for k, v in sl.items()}, "slope": sl["zero_U1"],
+                                      **{f"slope_all_{k}": v for k, v in sl_all.items()},
                                       "per_speed": {float(v): [x[:5] for x in rows] for v, rows in per.items()}}
         if not alphas:
             return
@@ -322,7 +327,9 @@ class SixVsFive(_Kind):
             "Against the five-DOF model of the rest of the study (alpha = 0, M10 = M20) the largest "
             "difference of max |U1| is " + ", ".join(_g(x, 2) for x in d["zero_U1"]) + " Cr and of max |V1| "
             + ", ".join(_g(x, 2) for x in d["zero_V1"]) + f" Cr: it {trend(sl['zero_U1'])} (U1; slope of log "
-            f"difference against log alpha {_g(sl['zero_U1'], 3)}, V1 {_g(sl['zero_V1'], 3)}); the "
+            f"difference against log alpha over the {k3} smallest alphas {_g(sl['zero_U1'], 3)}, V1 "
+            f"{_g(sl['zero_V1'], 3)}; over all of them {_g(sl_all['zero_U1'], 3)} and "
+            f"{_g(sl_all['zero_V1'], 3)}); the "
             "torque difference alpha Omega2^2 between the two loadings is linear in alpha: the "
             "paper's limit. Against "
             "the five-DOF model at the same torques the difference is " + ", ".join(_g(x, 2) for x in d["same_U1"])

@@ -15,7 +15,7 @@ from gearfmu.report.common import (
 from gearfmu.report.execute import Job, JobFailure, Plan, SweepTask
 from gearfmu.report.jobs import job_train_modes
 from gearfmu.report.kinds import _Kind
-from gearfmu.report.points import TrainPoint
+from gearfmu.report.points import TrainFromRestPoint, TrainPoint
 from gearfmu.report.schema import _REQUIRED, _Opt
 
 
@@ -136,7 +136,15 @@ class TrainResponse(_Kind):
                "record": _Opt("pint", 64, "mesh periods compared (one whirl cycle is about 64)"),
                "whirl_record": _Opt("pint", 256, "mesh periods of the reduced run for the whirl ratio"),
                "n_modes": _Opt("pint", 5, "kept modes of the reduced train"),
-               "gyroscopic": _Opt("bool", True, "also the reduced train with gyroscopics (curve 3)")}
+               "gyroscopic": _Opt("bool", True, "also the reduced train with gyroscopics (curve 3)"),
+               "from_rest": _Opt("table", None, "reduced and complete train each from its own static "
+                                 "state, as the paper runs them", sub={
+                   "Omega1": _Opt("pfloats", _REQUIRED, "speeds"),
+                   "periods": _Opt("pint", 480, "mesh periods from rest"),
+                   "record": _Opt("pint", 64, "last mesh periods compared"),
+                   "window": _Opt("pint", 64, "mesh periods per amplitude window (settling test)"),
+                   "method": _Opt("str", "dop853", "integration method passed to the models",
+                                  choices=("dop853", "radau5", "auto"))})}
     paper_keys = ("identical", "gyroscopic")
 
     def plan(self, sc):
@@ -148,6 +156,11 @@ class TrainResponse(_Kind):
         if o["gyroscopic"]:
             plan.sweeps["gyro"] = SweepTask(TrainPoint(True, False, *common), o["Omega1"],
                                             continuation=False)
+        fr = o["from_rest"]
+        if fr:
+            plan.sweeps["rest"] = SweepTask(TrainFromRestPoint(o["n_modes"], fr["periods"], fr["record"],
+                                                               fr["window"], 16, fr["method"]),
+                                            fr["Omega1"], continuation=False)
         grid = tuple(float(x) for x in np.linspace(0.01, 0.2, 39))
         plan.jobs["onset"] = Job(job_train_onset, (False, grid), f"{sc.name}: train stability")
         if o["gyroscopic"]:
@@ -162,7 +175,10 @@ class TrainResponse(_Kind):
         gy = sweeps.get("gyro")
         grows = (sorted([(v, r) for v, r, lab, ok, _ in _sweep_rows(gy) if ok], key=lambda t: t[0])
                  if gy is not None and not isinstance(gy, JobFailure) else [])
-        fig, axes = _figure(1, 2, (11, 4.3))
+        rest = sweeps.get("rest")
+        rrows = (sorted([(v, r) for v, r, lab, ok, _ in _sweep_rows(rest) if ok], key=lambda t: t[0])
+                 if rest is not None and not isinstance(rest, JobFailure) else [])
+        fig, axes = _figure(1, 3 if rest is not None else 2, (16 if rest is not None else 11, 4.3))
         x = [v for v, _ in rows]
         for ax, q, title in ((axes[0, 0], "overall", "(a) overall lateral displacement"),
                              (axes[0, 1], "dynamic", "(b) deviation from the static position")):
@@ -172,11 +188,18 @@ class TrainResponse(_Kind):
             if grows:
                 ax.plot([v for v, _ in grows], [r[f"{q}_r"] for _, r in grows], "s:", color="tab:orange",
                         mfc="none", label="3: reduced with gyroscopics")
+            if rrows:
+                ax.plot([v for v, _ in rrows], [r[f"{q}_r"] for _, r in rrows], "D", color="tab:blue",
+                        mfc="none", ms=9, label="1: reduced, from rest")
+                ax.plot([v for v, _ in rrows], [r[f"{q}_c"] for _, r in rrows], "+", color="k", ms=12,
+                        label="2: complete, from rest")
             ax.set_title(title, fontsize=9)
             ax.set_xlabel("Omega1 = omega1 / omega0")
             ax.set_ylabel("max |(u1, v1)| / Cr" if q == "overall" else "max |(u1, v1) - static| / Cr")
             ax.grid(alpha=0.3)
             ax.legend(fontsize=7)
+        if rest is not None:
+            self._from_rest(sc, rest, rrows, axes[0, 2], res)
         fig.suptitle(sc.title, fontsize=10)
         res.figures.append(_save(fig, out_dir, sc.name))
         if rows:
@@ -215,11 +238,60 @@ class TrainResponse(_Kind):
             res.fail("; ".join(bad + ([f"gyroscopic: {gy}"] if isinstance(gy, JobFailure) else [])),
                      partial=bool(rows))
         if rows and "identical" in sc.paper:
-            res.headline.append(Headline(14, "Fig. 10: reduced against complete train response",
-                                         f"dynamic displacement within {_g(100 * res.numbers['max_rel_diff'], 2)} %",
-                                         _pv(sc, "identical"),
-                                         "the complete train starts from the reduced train's settled state "
-                                         "(mapped exactly): the complete model alone would need far longer runs"))
+            fr = res.numbers.get("from_rest")
+            ours = f"dynamic displacement within {_g(100 * res.numbers['max_rel_diff'], 2)} %"
+            note = ("from a shared state: the complete train starts from the reduced train's settled "
+                    "state (mapped exactly)")
+            if fr:
+                ours += (f"; each from its own static state at Omega1 = {_g([v for v, _ in fr])}: within "
+                         f"{_g(100 * max(abs(r['dynamic_c'] / r['dynamic_r'] - 1) for _, r in fr), 2)} %")
+                note += (f"; from rest only where the explicit integrator affords the complete train "
+                         f"({sc.study['from_rest']['method']})")
+            res.headline.append(Headline(14, "Fig. 10: reduced against complete train response", ours,
+                                         _pv(sc, "identical"), note))
+
+    def _from_rest(self, sc, rest, rrows, ax, res):
+        """Panel (c) and the finding: both trains from their own static states."""
+        fr = sc.study["from_rest"]
+        if isinstance(rest, JobFailure):
+            return res.fail(f"from rest: {rest}")
+        bad = _failed_points(rest)
+        if bad:
+            res.fail("from rest: " + "; ".join(bad), partial=True)
+        W = fr["window"]
+        for i, (v, r) in enumerate(rrows):
+            k = np.arange(1, len(r["amp_r"]) + 1) * W
+            ax.plot(k, r["amp_r"], "o-", color=f"C{i}", ms=3, label=f"reduced, Omega1 = {v:g}")
+            ax.plot(k, r["amp_c"], "x--", color=f"C{i}", ms=7, label=f"complete, Omega1 = {v:g}")
+        ax.set_xlabel(f"mesh periods from the static state (max over each {W})")
+        ax.set_ylabel("max |(u1, v1) - static| / Cr")
+        ax.set_title(f"(c) from rest, each model alone ({fr['method']})", fontsize=9)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7)
+        if not rrows:
+            return
+        res.numbers["from_rest"] = rrows
+        parts = []
+        for v, r in rrows:
+            rel = abs(r["dynamic_c"] / r["dynamic_r"] - 1) if r["dynamic_r"] else float("nan")
+            relo = abs(r["overall_c"] / r["overall_r"] - 1) if r["overall_r"] else float("nan")
+
+            def st(tag):
+                n = r[f"settled_{tag}"]
+                return (f"settled (window amplitude changing by < 1 % per {W} periods) after {n} "
+                        f"periods" if n is not None else
+                        f"not settled within {fr['periods']} periods (last change {_g(100 * r[f'last_change_{tag}'], 2)} %)")
+
+            parts.append(f"Omega1 = {_g(v)}: overall and dynamic displacement over the last "
+                         f"{fr['record']} periods differ by {_g(100 * relo, 2)} % and {_g(100 * rel, 2)} % "
+                         f"(dynamic {_g(r['dynamic_r'], 4)} reduced, {_g(r['dynamic_c'], 4)} complete); "
+                         f"reduced {st('r')}, complete {st('c')}; wall time {_g(r['seconds_r'], 2)} s "
+                         f"reduced, {_g(r['seconds_c'], 2)} s complete "
+                         f"({_g(1e3 * r['seconds_c'] / fr['periods'], 3)} ms per mesh period)")
+        res.findings.append(
+            f"**From rest, as the paper runs it** (panel (c)): the reduced and the complete train, "
+            f"each on its own from its static state, {fr['periods']} mesh periods with "
+            f"{fr['method']}: " + "; ".join(parts) + ".")
 
 
 #: the study kinds of the scenario format, by ``[study] kind``
