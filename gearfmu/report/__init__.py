@@ -4,7 +4,8 @@ nominal parameter set: ``scenarios/paper/*.toml`` -> one Markdown report with it
 :func:`reproduce_command` (``gearfmu reproduce [--out DIR] [--only NAME ...] [--quick]``)
 loads every scenario of ``scenarios/paper/``, runs them (independent computations and
 sweep points in parallel on a dask cluster of 2 worker processes), and writes
-``DIR/report.md`` with one PNG per scenario beside it. Each section shows our figure next
+``DIR/report.md`` with one PNG per scenario beside it. ``--only`` runs the named scenarios
+and merges their parts into the report already in ``DIR`` (:mod:`gearfmu.report.merge`). Each section shows our figure next
 to the paper's caption and what the paper's figure shows, lists what ours shows, and says
 why the numbers differ where they do; a headline table puts our numbers next to the paper's.
 A scenario that fails (invalid file, or an exception while it runs) is marked FAILED in the
@@ -61,12 +62,16 @@ Study kinds (:data:`KINDS`)
     the branch across the range (flip/Hopf locations) and a bifurcation diagram (sweep).
 ``six_vs_five``
     Fig. 3: speed-dependent load (alpha > 0): long-time integration of the six-DOF model
-    (free rotation) against the five-DOF model at the same mean speeds.
+    (free rotation) against the five-DOF model at the same mean speeds; ``low`` adds the lowest
+    speeds, ``stationary`` the stationary position down to Omega1 -> 0 (the paper's U1 -> 0),
+    ``alpha_limit`` the six-DOF model as alpha decreases against the five-DOF model at the
+    same torques and at alpha = 0.
 ``train_modes``
     Table 1: natural frequencies of the reduced (CMS) and complete flexible train.
 ``train_response``
     Fig. 10: response of the reduced and complete train against speed, and with
-    gyroscopics.
+    gyroscopics; ``from_rest``: both trains each from its own static state, with the
+    integration method passed through (``method``).
 
 Numbers are normalised as the paper's: speeds Omega1 = omega1 / omega0, lengths / Cr,
 the mesh force over its static value M10/R1."""
