@@ -1,6 +1,6 @@
 """Fig. 10 from rest (gearfmu.report.points.TrainFromRestPoint): the reduced (CMS, 26 DOF) and
 the complete (170 DOF) train, each on its own from its static state, over the first 8 mesh
-periods at Omega1 = 0.2 (~10 s: the complete train costs ~0.2-0.4 s per mesh period with DOP853).
+periods at Omega1 = 0.2 (seconds: the complete train costs ~0.1 s per mesh period with Radau IIA, 0.2-0.4 s with DOP853).
 
 Expected: the two models' responses agree as their natural frequencies do. Table 1 puts the
 reduced train's lowest 14 frequencies within 6.5e-5 of the complete train's, and the static
@@ -12,7 +12,7 @@ Cr over the first 64 periods), so after 8 periods neither run is settled: the la
 change exceeds the 1 % of the settling test."""
 import pytest
 
-from gearfmu.report.points import TrainFromRestPoint, _simulate
+from gearfmu.report.points import TrainFromRestPoint
 
 
 def test_reduced_and_complete_train_from_rest_agree():
@@ -26,13 +26,14 @@ def test_reduced_and_complete_train_from_rest_agree():
         assert r[f"settled_{tag}"] is None and r[f"last_change_{tag}"] > 0.01
 
 
-def test_method_is_passed_to_the_model_only_when_not_the_default():
-    seen = []
-
-    class Model:
-        def simulate(self, x0, t_span, **kw):
-            seen.append(kw)
-
-    _simulate(Model(), None, (0.0, 1.0), "dop853", t_eval=[0.0])
-    _simulate(Model(), None, (0.0, 1.0), "radau5", t_eval=[0.0])
-    assert seen == [{"t_eval": [0.0]}, {"t_eval": [0.0], "method": "radau5"}]
+def test_from_rest_method_reaches_both_models():
+    """The method of study.from_rest reaches the reduced and the complete model: Radau IIA and
+    DOP853 give the same amplitudes over these 8 periods to well within Radau's measured error on
+    the trains (50-1000x its tolerance 1e-9 in kernel units, README "Performance"): 1e-5 of the
+    amplitudes, which are ~1e-2 Cr and larger. The first test above ran with the default method
+    ("auto": Radau for the trains)."""
+    kw = dict(n_modes=5, periods=8, record=4, window=4, samples=16)
+    a, _ = TrainFromRestPoint(method="radau5", **kw)(0.2, None)
+    b, _ = TrainFromRestPoint(method="dop853", **kw)(0.2, None)
+    for q in ("overall_r", "dynamic_r", "overall_c", "dynamic_c"):
+        assert a[q] == pytest.approx(b[q], rel=1e-5)

@@ -203,15 +203,6 @@ class TrainPoint:
         return out, None
 
 
-def _simulate(model, x0, t_span, method, **kw):
-    """``model.simulate`` with the integration method passed through when it is not today's
-    default (DOP853): ``method`` reaches the models once their ``simulate`` takes it (the
-    implicit Radau IIA integrator, gearfmu.integrate.radau5)."""
-    if method != "dop853":
-        kw["method"] = method
-    return model.simulate(x0, t_span, **kw)
-
-
 @dataclass(frozen=True)
 class TrainFromRestPoint:
     """Fig. 10 as the paper runs it, at speed ``Omega1``: the reduced train (``n_modes``) and
@@ -231,7 +222,7 @@ class TrainFromRestPoint:
     record: int = 64
     window: int = 64
     samples: int = 16
-    method: str = "dop853"
+    method: str = "auto"
 
     def __call__(self, Omega1, state_in):
         import time
@@ -239,17 +230,17 @@ class TrainFromRestPoint:
         from gearfmu.physics.train.model import CompleteTrain, ReducedTrain, TrainParams
 
         tp = TrainParams(gyroscopic=False)
-        red = ReducedTrain(tp, n_modes=self.n_modes)
+        red = ReducedTrain(tp, n_modes=self.n_modes, method=self.method)
         Cr = tp.gear.clearance
         om1 = float(Omega1) * tp.gear.omega0
         T = red.mesh_period(om1)
         s, W = int(self.samples), int(self.window)
         t_eval = np.arange(0, self.periods * s + 1) * (T / s)
         out = {}
-        for tag, m in (("r", red), ("c", CompleteTrain(tp))):
+        for tag, m in (("r", red), ("c", CompleteTrain(tp, method=self.method))):
             x0 = m.static_state(om1)
             t0 = time.perf_counter()
-            o = _simulate(m, x0, (0.0, float(t_eval[-1])), self.method, t_eval=t_eval).outputs()
+            o = m.simulate(x0, (0.0, float(t_eval[-1])), t_eval=t_eval).outputs()
             out[f"seconds_{tag}"] = time.perf_counter() - t0
             st = m.outputs(0.0, x0)
             u1, v1 = o["u1"], o["v1"]

@@ -143,7 +143,7 @@ class TrainResponse(_Kind):
                    "periods": _Opt("pint", 480, "mesh periods from rest"),
                    "record": _Opt("pint", 64, "last mesh periods compared"),
                    "window": _Opt("pint", 64, "mesh periods per amplitude window (settling test)"),
-                   "method": _Opt("str", "dop853", "integration method passed to the models",
+                   "method": _Opt("str", "auto", "integration method of the models (auto: Radau IIA for the trains)",
                                   choices=("dop853", "radau5", "auto"))})}
     paper_keys = ("identical", "gyroscopic")
 
