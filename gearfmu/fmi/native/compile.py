@@ -187,10 +187,10 @@ def compile_in_child(definition: Path, objects: dict, timeout: float = 900.0) ->
     import shutil
 
     cache = cache_dir()
-    symbols, missing = None, {}
+    symbols, missing, keys = None, {}, {}
     for plat, obj_path in objects.items():
         if cache is not None:
-            key = cache_key(definition, plat)
+            key = keys[plat] = cache_key(definition, plat)
             try:
                 symbols = json.loads((cache / f"{key}.json").read_text())
                 shutil.copyfile(cache / f"{key}.o", obj_path)
@@ -203,7 +203,12 @@ def compile_in_child(definition: Path, objects: dict, timeout: float = 900.0) ->
     symbols = _compile_in_child(definition, missing, timeout)
     if cache is not None:
         for plat, obj_path in missing.items():
-            key = cache_key(definition, plat)
+            # stored under the key of the sources the child compiled, and only if they did not
+            # change meanwhile (a key computed after the compile from edited sources would
+            # file an object of the old sources under the new key: a stale build later)
+            key = keys[plat]
+            if cache_key(definition, plat) != key:
+                continue
             obj_c, json_c = cache / f"{key}.o", cache / f"{key}.json"
             try:
                 cache.mkdir(parents=True, exist_ok=True)
