@@ -34,6 +34,16 @@ def _lyap_text(ly):
     return f"lambda_1 = {lam:+.3f} per forcing period (halves differ by {sp:.3f}: {verdict})"
 
 
+def label_with_exponent(label: str, ly) -> str:
+    """The classifier's label, checked against the largest Lyapunov exponent ``ly`` (None: not
+    computed): points that no period fits ("chaotic") with an exponent negative beyond its
+    spread are an attracting motion of a period longer than the test's, or one not yet settled,
+    not chaos; the label says so instead of contradicting the exponent."""
+    if label == "chaotic" and ly and ly["lyapunov"] < -3 * ly["spread"] and ly["lyapunov"] < -0.01:
+        return "aperiodic, lambda_1 < 0 (long period or unsettled)"
+    return label
+
+
 class Orbits(_Kind):
     """Orbits by long-time integration (module docstring)."""
 
@@ -101,6 +111,8 @@ class Orbits(_Kind):
         exp = dict(zip(o["Omega1"], o["expect"] or [None] * n))
         for i, (v, r, lab, ok, err) in enumerate(rows):
             ax = fig.add_subplot(gs[i // ncol, i % ncol])
+            ly = jobs.get(f"lyap{v!r}") if isinstance(jobs.get(f"lyap{v!r}"), dict) else None
+            lab = label_with_exponent(lab, ly) if ok else lab
             if ok:
                 U, V = r["U"][-o["record"] * s - 1:], r["V"][-o["record"] * s - 1:]
                 ax.plot(U, V, lw=0.6, color="tab:blue")
@@ -127,8 +139,7 @@ class Orbits(_Kind):
                              # a whirl only when that line dominates the motion
                              "whirl": bool(ok and r.get("whirl_fraction", 0) > 0.5),
                              "F_mesh_max": r.get("F_mesh_max") if ok else None, "error": err,
-                             "lyapunov": (jobs.get(f"lyap{v!r}") if isinstance(jobs.get(f"lyap{v!r}"), dict)
-                                          else None)})
+                             "lyapunov": ly})
         if have_dg:
             ax = fig.add_subplot(gs[nrow - 1, :])
             xs, ys = [], []
