@@ -18,6 +18,18 @@ study), :mod:`gearfmu.cli`.
 """
 __version__ = "0.1.0"
 
+import os as _os
+
+#: the BLAS/OpenMP thread settings of the environment this process started with (the ones its
+#: BLAS was initialised with; dask's nannies, for one, set OMP_NUM_THREADS=1 and friends in
+#: os.environ later). The native build's compile child gets these, so that the matrices it
+#: freezes into an FMU (the train's CMS reduction, its static state) are rounded as this
+#: process rounds them: gearfmu.fmi.native.compile._compile_in_child.
+BLAS_ENV_AT_IMPORT = {k: _os.environ.get(k) for k in (
+    "OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "BLIS_NUM_THREADS",
+    "VECLIB_MAXIMUM_THREADS", "NUMEXPR_NUM_THREADS", "GOTO_NUM_THREADS")}
+del _os
+
 #: public name -> module that defines it
 _API = {
     "GearPairParams": "gearfmu.physics.params",

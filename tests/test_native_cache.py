@@ -39,3 +39,34 @@ def test_unchanged_sources_are_cached_and_reused(tmp_path, monkeypatch):
     C.compile_in_child(Path("X.py"), {"linux64": tmp_path / "b.o"})
     assert len(calls) == 1                            # the second build came from the cache
     assert (tmp_path / "b.o").read_bytes() == (tmp_path / "a.o").read_bytes()
+
+
+def test_compile_child_gets_the_blas_threading_this_process_started_with(tmp_path, monkeypatch):
+    """The FlexibleTrain FMU freezes its CMS reduction and static state at build time (numpy /
+    LAPACK in the compile child) where the pythonfmu FMU computes them in the host process: the
+    two are bit for bit equal only if both BLAS run with the same threads (measured: the static
+    state with OPENBLAS_NUM_THREADS=1 differs by 1.8e-7 in kernel units from the default). A
+    dask LocalCluster sets OMP_NUM_THREADS=1 etc. in os.environ of the process that starts it,
+    after its BLAS was initialised; the child must not inherit that."""
+    import subprocess
+
+    import gearfmu
+    seen = {}
+
+    class Done(Exception):
+        pass
+
+    def run(cmd, env, **kw):
+        seen.update(env)
+        raise Done
+
+    monkeypatch.setattr(gearfmu, "BLAS_ENV_AT_IMPORT", {"OMP_NUM_THREADS": None,
+                                                        "OPENBLAS_NUM_THREADS": "2"})
+    monkeypatch.setenv("OMP_NUM_THREADS", "1")              # set after start-up, as dask does
+    monkeypatch.setenv("OPENBLAS_NUM_THREADS", "1")
+    monkeypatch.setattr(subprocess, "run", run)
+    try:
+        C._compile_in_child(Path("X.py"), {"linux64": tmp_path / "x.o"}, 10.0)
+    except Done:
+        pass
+    assert "OMP_NUM_THREADS" not in seen and seen["OPENBLAS_NUM_THREADS"] == "2"

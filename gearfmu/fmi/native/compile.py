@@ -176,7 +176,9 @@ def cache_key(definition: Path, plat: str = "linux64") -> str:
     for part in (bundle.source_hash(Path(gearfmu.fmus.__file__).parent),
                  Path(definition).read_text(), numba.__version__, llvmlite.__version__,
                  platform.python_version(), platform.machine(),
-                 os.environ.get("GEARFMU_NATIVE_CPU", ""), plat, TRIPLES.get(plat)):
+                 os.environ.get("GEARFMU_NATIVE_CPU", ""), plat, TRIPLES.get(plat),
+                 # the BLAS threading the compile child rounds the frozen matrices with
+                 sorted((k, v) for k, v in gearfmu.BLAS_ENV_AT_IMPORT.items() if v is not None)):
         h.update(str(part).encode() + b"\0")
     return h.hexdigest()[:32]
 
@@ -230,6 +232,12 @@ def _compile_in_child(definition: Path, objects: dict, timeout: float) -> dict:
     env = dict(os.environ, NUMBA_CPU_NAME=os.environ.get("GEARFMU_NATIVE_CPU") or "generic",
                GEARFMU_NUMBA_CACHE="0")
     env.pop("NUMBA_CPU_FEATURES", None)
+    import gearfmu
+    for k, v in gearfmu.BLAS_ENV_AT_IMPORT.items():     # this process's BLAS threading, not
+        if v is None:                                  # what was set in os.environ since
+            env.pop(k, None)
+        else:
+            env[k] = v
     proc = subprocess.run([sys.executable, "-m", "gearfmu.fmi.native.compile",
                            str(definition), str(json_path),
                            *(f"{plat}={path}" for plat, path in objects.items())],
