@@ -80,31 +80,40 @@ static double now(void)
     return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
 }
 
+/* Stage the signals of the write batch w (elements of type T) into its value buffer; same
+ * (in: the batch was sent before) stays true when they equal the values sent last, and the
+ * buffer is then left as it is. One body for the Real and the Integer/Boolean batches. */
+#define GF_STAGE(T, w, same)                                    \
+    do {                                                        \
+        const T *vec_ = (const T *)(w)->vec;                    \
+        T *buf_ = (T *)(w)->values;                             \
+        for (size_t i = 0; (same) && i < (w)->n; i++)           \
+            (same) = vec_[(w)->src[i]] == buf_[i];              \
+        if (!(same))                                            \
+            for (size_t i = 0; i < (w)->n; i++)                 \
+                buf_[i] = vec_[(w)->src[i]];                    \
+    } while (0)
+
+/* The time since clock added to *acc; returns now (the next lap's start). */
+static double lap(double *acc, double clock)
+{
+    double t1 = now();
+    *acc += t1 - clock;
+    return t1;
+}
+
 static int write_inputs(gf_comp *c, int64_t *batch)
 {
     int sent = c->sent != 0;
     for (int64_t b = 0; b < c->n_writes; b++) {
         const gf_write *w = &c->writes[b];
         int same = sent;
-        if (w->is_real) {
-            const double *vec = (const double *)w->vec;
-            double *buf = (double *)w->values;
-            for (size_t i = 0; same && i < w->n; i++)
-                same = vec[w->src[i]] == buf[i];
-            if (same)
-                continue;
-            for (size_t i = 0; i < w->n; i++)
-                buf[i] = vec[w->src[i]];
-        } else {
-            const int32_t *vec = (const int32_t *)w->vec;
-            int32_t *buf = (int32_t *)w->values;
-            for (size_t i = 0; same && i < w->n; i++)
-                same = vec[w->src[i]] == buf[i];
-            if (same)
-                continue;
-            for (size_t i = 0; i < w->n; i++)
-                buf[i] = vec[w->src[i]];
-        }
+        if (w->is_real)
+            GF_STAGE(double, w, same);
+        else
+            GF_STAGE(int32_t, w, same);
+        if (same)
+            continue;
         int st = w->fn(c->instance, w->vr, w->n, w->values);
         if (st > 1) {
             c->sent = 0;
@@ -134,10 +143,8 @@ static int do_step(gf_comp *c, double a, double h, int nsp, double *clock)
 {
     c->mark = *c->n_log;
     int st = c->do_step(c->instance, a, h, nsp);
-    double t1 = now();
-    c->do_step_s += t1 - *clock;
+    *clock = lap(&c->do_step_s, *clock);
     c->do_step_calls += 1;
-    *clock = t1;
     return st;
 }
 
@@ -179,31 +186,25 @@ void gf_run(const gf_args *args)
         const double a = t[j];
         const double h = t[j + 1] - a;
         const int full = due[j] != 0;
-        double clock = now(), t1;
+        double clock = now();
         int st;
         if (!jacobi) {
             for (int64_t q = 0; q < n_comps; q++) {
                 gf_comp *c = &comps[order[q]];
                 st = write_inputs(c, &batch);
-                t1 = now();
-                c->exchange_s += t1 - clock;
-                clock = t1;
+                clock = lap(&c->exchange_s, clock);
                 if (st) FAIL(order[q], GF_SET, st);
                 st = do_step(c, a, h, (int)nsp, &clock);
                 if (st > 1) FAIL(order[q], GF_DOSTEP, st);
                 st = read_outputs(c, full, &batch);
-                t1 = now();
-                c->exchange_s += t1 - clock;
-                clock = t1;
+                clock = lap(&c->exchange_s, clock);
                 if (st) FAIL(order[q], GF_GET, st);
             }
         } else {
             for (int64_t q = 0; q < n_comps; q++) {
                 gf_comp *c = &comps[order[q]];
                 st = write_inputs(c, &batch);
-                t1 = now();
-                c->exchange_s += t1 - clock;
-                clock = t1;
+                clock = lap(&c->exchange_s, clock);
                 if (st) FAIL(order[q], GF_SET, st);
             }
             for (int64_t q = 0; q < n_comps; q++) {
@@ -214,9 +215,7 @@ void gf_run(const gf_args *args)
             for (int64_t q = 0; q < n_comps; q++) {
                 gf_comp *c = &comps[order[q]];
                 st = read_outputs(c, full, &batch);
-                t1 = now();
-                c->exchange_s += t1 - clock;
-                clock = t1;
+                clock = lap(&c->exchange_s, clock);
                 if (st) FAIL(order[q], GF_GET, st);
             }
         }

@@ -52,9 +52,10 @@ from gearfmu._jit import jit
 from gearfmu.integrate import _radau5_coefficients as _co
 from gearfmu.integrate import _radau5_linalg as _la
 from gearfmu.integrate.core import (ARRIVED, DENSE_RADAU, GRAZE_TOL, MAX_STEPS, NONFINITE, OK,
-                                    STEP, STEP_TOO_SMALL, begin_step, capture_at,
-                                    capture_dense, dense_eval, dot, event_levels, event_root,
+                                    STEP, STEP_TOO_SMALL, at_switch, begin_step, capture_at,
+                                    capture_dense, dense_eval, dot, step_event_levels, event_root,
                                     locate_events, next_step, switch_root)
+from gearfmu.physics.fmath import ipow
 from gearfmu.physics.jacobian import jac, second_order
 from gearfmu.physics.rhs import GEARPAIR5, GEARPAIR6, LINEAR, TRAIN, clear_mode, rhs, set_mode, switch_value
 
@@ -88,12 +89,24 @@ ST_JAC, ST_LU, ST_NEWTON, ST_SWITCH_REDO = 0, 1, 2, 3
 
 
 @jit
+def _redo_past(x, h, min_step, nrej, stats):
+    """A crossing (switching surface or event) at ``x`` of the step, not within ``X_NEAR`` of
+    its end: the step is redone to end just past it, ``h x (1 + X_NEAR / 2)`` (a rejection
+    and an ``ST_SWITCH_REDO``) while that is above ``1e3 min_step``; returns
+    ``(redo, h, nrej)``."""
+    if x < 1.0 - X_NEAR and x * h > 1e3 * min_step:
+        stats[ST_SWITCH_REDO] += 1
+        return True, h * (x * (1.0 + 0.5 * X_NEAR)), nrej + 1
+    return False, h, nrej
+
+
+@jit
 def _root(x, k):
     """x^(1/k) for x > 0 and integer k >= 1, by Newton's method on y^k = x after scaling x
     into [1, 2^k) by exact powers of two (only + - * /: the same bits everywhere)."""
     if x == 1.0 or k == 1 or not (x < np.inf) or not (x > 0.0):
         return x
-    base = _ipow(2.0, k)
+    base = ipow(2.0, k)
     s = 1.0
     while x >= base:
         x /= base
@@ -103,23 +116,13 @@ def _root(x, k):
         s *= 0.5
     y = 2.0                    # >= x^(1/k): Newton from above decreases monotonically
     for _ in range(100):
-        yk1 = 1.0
-        for _ in range(k - 1):
-            yk1 *= y
+        yk1 = ipow(y, k - 1)
         ynew = y - (yk1 * y - x) / (k * yk1)
         if not (ynew < y):
             break
         y = ynew
-    yk1 = _ipow(y, k - 1)
+    yk1 = ipow(y, k - 1)
     return s * (y - (yk1 * y - x) / (k * yk1))     # one more step, either way
-
-
-@jit
-def _ipow(x, k):
-    r = 1.0
-    for _ in range(k):
-        r *= x
-    return r
 
 
 @jit
@@ -210,12 +213,12 @@ def _integrate(model, p, t0, y, t_end, h, atol_in, rtol_in, hmax, max_steps,
     amin = np.inf
     for i in range(n):
         if rtol_in[i] > 0.0:
-            r = 0.1 * _ipow(_root(rtol_in[i], 3), 2)
+            r = 0.1 * ipow(_root(rtol_in[i], 3), 2)
             atol[i] = r * atol_in[i] / rtol_in[i]
             rtol[i] = r
             tolst = min(tolst, r)
         else:
-            atol[i] = 0.1 * _ipow(_root(atol_in[i], 3), 2) if atol_in[i] > 0.0 else 0.0
+            atol[i] = 0.1 * ipow(_root(atol_in[i], 3), 2) if atol_in[i] > 0.0 else 0.0
             rtol[i] = 0.0
         if atol[i] > 0.0:
             amin = min(amin, atol[i])
@@ -347,7 +350,7 @@ def _integrate(model, p, t0, y, t_end, h, atol_in, rtol_in, hmax, max_steps,
                     W[1, i] = TI21 * z1 + TI22 * z2 + TI23 * z3
                     W[2, i] = TI31 * z1 + TI32 * z2 + TI33 * z3
             # ---- simplified Newton iteration
-            faccon = _root(_ipow(max(faccon, UROUND), 4), 5)        # faccon^0.8
+            faccon = _root(ipow(max(faccon, UROUND), 4), 5)        # faccon^0.8
             theta = THET
             newt = 0
             dynold = 0.0
@@ -392,7 +395,7 @@ def _integrate(model, p, t0, y, t_end, h, atol_in, rtol_in, hmax, max_steps,
                     thqold = thq
                     if theta < 0.99:
                         faccon = theta / (1.0 - theta)
-                        dyth = faccon * dyno * _ipow(theta, NIT - 1 - newt) / fnewt
+                        dyth = faccon * dyno * ipow(theta, NIT - 1 - newt) / fnewt
                         if dyth >= 1.0:
                             qnewt = max(1e-4, min(20.0, dyth))
                             hhfac = 0.8 / _root(qnewt, 4 + NIT - 1 - newt)
@@ -506,41 +509,28 @@ def _integrate(model, p, t0, y, t_end, h, atol_in, rtol_in, hmax, max_steps,
                 if end_margin < 0.0 or margin < -GRAZE_TOL:
                     xs = switch_root(DENSE_RADAU, model, p, t, h, CN, y, ytmp, n)
                     if xs > 0.0 and xs < 1.0:
-                        if xs < 1.0 - X_NEAR and xs * h > 1e3 * min_step:
-                            # redo the step so that it ends just past the surface
-                            h *= xs * (1.0 + 0.5 * X_NEAR)
+                        # redo the step so that it ends just past the surface
+                        redo, h, nrej = _redo_past(xs, h, min_step, nrej, stats)
+                        if redo:
                             clipped = False
-                            nrej += 1
-                            stats[ST_SWITCH_REDO] += 1
                             continue
-                        truncated = True
-                        xmax = xs
-                        t_new = t + xs * h
-                        dense_eval(DENSE_RADAU, CN, y, xs, ynew, n)
-                        clipped = False
-                    elif xs < 0.0 and margin < -GRAZE_TOL and h > 1e3 * min_step:
-                        h *= 0.5
-                        clipped = False
-                        nrej += 1
+                    truncated, xmax, t_new, h, nrej, clipped, again = at_switch(
+                        DENSE_RADAU, CN, y, xs, 0.0, margin, t, t_new, h, nrej, clipped, True,
+                        min_step, ynew, n)
+                    if again:
                         continue
             # an event crossing in the step's middle: redo the step to end just past it,
             # so that the crossing is located within X_NEAR of the end (as the switching)
-            g_new = 0.0
-            lo = 0.0
-            hi = -1.0
-            if use_ev:
-                g_new = dot(ev_a, ynew, n)
-                lo, hi = event_levels(g_old, g_new, ev_c, ev_period, ev_dir)
-                if hi >= lo:
-                    level = ev_c + (lo if g_new > g_old else hi) * ev_period
-                    xe = event_root(DENSE_RADAU, CN, y, ev_a, level, g_old - level, g_new - level,
-                                    xmax, ytmp, n)
-                    if xe < 1.0 - X_NEAR and xe * h > 1e3 * min_step:
-                        h *= xe * (1.0 + 0.5 * X_NEAR)
-                        clipped = False
-                        nrej += 1
-                        stats[ST_SWITCH_REDO] += 1
-                        continue
+            g_new, lo, hi = step_event_levels(use_ev, ev_a, ynew, n, g_old, ev_c, ev_period,
+                                              ev_dir)
+            if hi >= lo:
+                level = ev_c + (lo if g_new > g_old else hi) * ev_period
+                xe = event_root(DENSE_RADAU, CN, y, ev_a, level, g_old - level, g_new - level,
+                                xmax, ytmp, n)
+                redo, h, nrej = _redo_past(xe, h, min_step, nrej, stats)
+                if redo:
+                    clipped = False
+                    continue
             break
         # ---- accepted: Gustafsson's step-size prediction
         naccpt += 1

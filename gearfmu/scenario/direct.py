@@ -43,7 +43,7 @@ _SECTION_ROOM = 1.5
 def run_direct(scenario, *, progress: bool = True):
     """Integrate a scenario's drivetrain with the kernels; returns a :class:`Result` with the
     same FMU-qualified names and time grid as the co-simulation would record."""
-    from gearfmu.scenario.types import Result, ScenarioValueError
+    from gearfmu.scenario.types import ScenarioValueError
     gears = [e for e in scenario.fmus.values() if e.model in ("GearPair6", "GearPair5")]
     trains = [e for e in scenario.fmus.values() if e.model == "FlexibleTrain"]
     if len(trains) == 1 and not gears:
@@ -56,16 +56,8 @@ def run_direct(scenario, *, progress: bool = True):
                                  "GearPair6, GearPair5 or FlexibleTrain component")
     gear = gears[0]
     gvals = {**_defaults(gear.model), **gear.parameters}
-    laws = {}
-    for c in scenario.connections:
-        src, dst = str(c.source), str(c.target)
-        if dst.startswith(gear.name + ".") and dst.split(".", 1)[1] in ("M1", "M2"):
-            comp = scenario.fmus[src.split(".", 1)[0]]
-            vals = {**_defaults(comp.model), **comp.parameters}
-            laws[dst.split(".", 1)[1]] = torque_law(scenario, comp, vals)
-    P = params_from_values(gvals)
-    P = P.replace(M1=laws.get("M1", TorqueLaw(M0=gvals["M1"])),
-                  M2=laws.get("M2", TorqueLaw(M0=gvals["M2"])))
+    M1, M2 = _laws(scenario, gear, gvals)
+    P = params_from_values(gvals).replace(M1=M1, M2=M2)
     r = scenario.run
     # the start state is the static equilibrium under the torques at the start speed, as the
     # FMUs compute it from the torques the master hands them during initialisation
@@ -93,22 +85,9 @@ def run_direct(scenario, *, progress: bool = True):
     # n1 phi1 = 0 (mod 2 pi) from the integrator's event location (GearPair6)
     h = r.step
     T_M0 = 2 * np.pi / (P.n1 * om1)
-    m = max(1, int(round(int(gvals.get("mesh_samples", 16)) * h / T_M0)))
-    starts = t_eval - h
-    samples = starts[:, None] + h * np.arange(m + 1)[None, :] / m
-    samples[:, -1] = t_eval
-    samples = samples[starts >= r.start - 1e-12 * h]
-    t_all = np.unique(np.concatenate([t_eval, samples.ravel()]))
-    event = None
-    if six:
-        cap = int(_SECTION_ROOM * (grid[-1] - r.start) / T_M0) + 100
-        event = model.mesh_section_event(capacity=cap)
+    samples, t_all = _step_samples(t_eval, h, T_M0, int(gvals.get("mesh_samples", 16)), r.start)
     t0 = time.perf_counter()
-    sol = model.simulate(x0, (r.start, grid[-1]), t_eval=t_all, event=event)
-    if six and sol.stats["n_events"] > len(sol.t_events):
-        # more crossings than room for them (the speed rose during the run): again, with room
-        event = model.mesh_section_event(capacity=int(1.2 * sol.stats["n_events"]) + 100)
-        sol = model.simulate(x0, (r.start, grid[-1]), t_eval=t_all, event=event)
+    sol = _simulate(model, x0, (r.start, grid[-1]), t_all, T_M0 if six else None)
     wall = time.perf_counter() - t0
     Y = model.to_kernel(sol.x)
     tau = model.norm.time(sol.t)
@@ -120,30 +99,16 @@ def run_direct(scenario, *, progress: bool = True):
         cols_all[k] = out * scales
     at = np.searchsorted(sol.t, t_eval)
     cols = cols_all[at]
-    extra = {}
     # the step statistics (both gear FMUs)
-    F_all = cols_all[:, PORTS.index("F_mesh")]
-    F_max, F_min, loss = (cols[:, PORTS.index("F_mesh")].copy() for _ in range(3))
-    loss = (loss <= 0.0).astype(float)
-    first = len(t_eval) - samples.shape[0]          # record points without a full step
-    Fs = F_all[np.searchsorted(sol.t, samples)]
-    F_max[first:], F_min[first:] = Fs.max(axis=1), Fs.min(axis=1)
-    loss[first:] = np.mean(Fs <= 0.0, axis=1)
-    extra.update(F_mesh_max=F_max, F_mesh_min=F_min, contact_loss=loss)
+    extra = _step_stats(cols[:, PORTS.index("F_mesh")], cols_all[:, PORTS.index("F_mesh")],
+                        sol.t, samples)
     if six:
         from gearfmu.fmus._gearpair import SECTION_STATES
-        te, xe = sol.t_events, sol.x_events
-        cnt = np.searchsorted(te, t_eval, side="right")
-        extra["n_section"] = cnt.astype(float)
-        for suffix, back in (("", 1), ("_prev", 2)):
-            j = cnt - back
-            has = j >= 0
-            jj = np.maximum(j, 0)
-            extra[f"t_section{suffix}"] = np.where(has, te[jj] if len(te) else r.start, r.start)
-            for o, st in SECTION_STATES:
-                i = model.state_names.index(st)
-                x_start = float(x0[i])
-                extra[o + suffix] = np.where(has, xe[jj, i] if len(te) else x_start, x_start)
+        idx = {st: model.state_names.index(st) for _, st in SECTION_STATES}
+        extra.update(_section_columns(
+            sol.t_events, t_eval, r.start,
+            {st: sol.x_events[:, i] for st, i in idx.items()} if len(sol.t_events) else None,
+            {st: float(x0[i]) for st, i in idx.items()}))
     t_rec = sol.t[at]
     # the torque inputs as the FMU sees them: the laws at the recorded speeds (GearPair5:
     # the laws at the prescribed speed)
@@ -171,13 +136,79 @@ def run_direct(scenario, *, progress: bool = True):
             raise ScenarioValueError(scenario.file, "run.record",
                                      f"direct mode records the gear's outputs only, not {name!r}")
         values[name] = cols[:, PORTS.index(var)]
+    return _result(scenario, float(grid[-1]), wall, sol, t_rec, values, progress)
+
+
+def _result(scenario, stop, wall, sol, t_rec, values, progress):
+    """The Result of a direct run and its summary (logged when ``progress``)."""
+    from gearfmu.scenario.types import Result
+    r = scenario.run
     summary = {"scenario": scenario.name, "file": str(scenario.file), "mode": "direct",
-               "description": scenario.description, "start": r.start, "stop": float(grid[-1]),
+               "description": scenario.description, "start": r.start, "stop": stop,
                "transient": r.transient, "wall_time_s": wall, "integrator": sol.stats,
                "recorded": list(values), "samples": len(t_rec)}
     if progress:
         _log.info("gearfmu run %s (direct): %d samples, %.2f s", scenario.name, len(t_rec), wall)
     return Result(scenario, t_rec, values, summary)
+
+
+def _step_samples(t_eval, h, T_M0, mesh_samples, start):
+    """The points inside each recorded step where the FMU samples its step statistics
+    (``mesh_samples`` per mesh period, at least one a step; rows of the steps that start at
+    or after ``start``), and all output times of the run (record points and samples)."""
+    m = max(1, int(round(mesh_samples * h / T_M0)))
+    starts = t_eval - h
+    samples = starts[:, None] + h * np.arange(m + 1)[None, :] / m
+    samples[:, -1] = t_eval
+    samples = samples[starts >= start - 1e-12 * h]
+    return samples, np.unique(np.concatenate([t_eval, samples.ravel()]))
+
+
+def _simulate(model, x0, span, t_all, T_M0):
+    """``model.simulate`` over ``span`` with outputs at ``t_all`` and, unless ``T_M0`` is
+    None, the mesh-phase sections (room for them from the mesh period ``T_M0``)."""
+    if T_M0 is None:
+        return model.simulate(x0, span, t_eval=t_all, event=None)
+    cap = int(_SECTION_ROOM * (span[1] - span[0]) / T_M0) + 100
+    sol = model.simulate(x0, span, t_eval=t_all, event=model.mesh_section_event(capacity=cap))
+    if sol.stats["n_events"] > len(sol.t_events):
+        # more crossings than room for them (the speed rose during the run): again, with room
+        event = model.mesh_section_event(capacity=int(1.2 * sol.stats["n_events"]) + 100)
+        sol = model.simulate(x0, span, t_eval=t_all, event=event)
+    return sol
+
+
+def _step_stats(F_rec, F_all, t, samples):
+    """The FMU's step statistics of the mesh force: its maximum, minimum and the fraction
+    of samples out of contact over each recorded step (``F_rec`` at the record points,
+    ``F_all`` at all output times ``t``); record points without a full step keep the
+    recorded value."""
+    F_max, F_min = F_rec.copy(), F_rec.copy()
+    loss = (F_rec <= 0.0).astype(float)
+    first = len(F_rec) - samples.shape[0]          # record points without a full step
+    Fs = F_all[np.searchsorted(t, samples)]
+    F_max[first:], F_min[first:] = Fs.max(axis=1), Fs.min(axis=1)
+    loss[first:] = np.mean(Fs <= 0.0, axis=1)
+    return {"F_mesh_max": F_max, "F_mesh_min": F_min, "contact_loss": loss}
+
+
+def _section_columns(te, t_eval, t_start, at_events, start):
+    """The FMU's section outputs at the record points ``t_eval``: the number of sections
+    so far, the time and the states of the last and the one before (``_prev``), from the
+    section times ``te`` and the states there (``at_events[state]``, None without
+    sections); before a section, ``t_start`` and the ``start`` values."""
+    from gearfmu.fmus._gearpair import SECTION_STATES
+    cnt = np.searchsorted(te, t_eval, side="right")
+    cols = {"n_section": cnt.astype(float)}
+    for suffix, back in (("", 1), ("_prev", 2)):
+        j = cnt - back
+        has = j >= 0
+        jj = np.maximum(j, 0)
+        cols[f"t_section{suffix}"] = np.where(has, te[jj] if len(te) else t_start, t_start)
+        for o, st in SECTION_STATES:
+            v = at_events[st][jj] if at_events is not None else start[st]
+            cols[o + suffix] = np.where(has, v, start[st])
+    return cols
 
 
 def _laws(scenario, comp, defaults):
@@ -207,7 +238,6 @@ def _run_direct_train(scenario, train, *, progress: bool = True):
     from gearfmu.fmus._gearpair import SECTION_STATES
     from gearfmu.fmus._train import PORTS as TRAIN_PORTS, train_params_from_values
     from gearfmu.models.train import ReducedTrain
-    from gearfmu.scenario.types import Result
 
     vals = {**_defaults(train.model), **train.parameters}
     P0 = train_params_from_values(vals)
@@ -227,49 +257,24 @@ def _run_direct_train(scenario, train, *, progress: bool = True):
     t_eval = grid[keep & (np.arange(n + 1) % r.record_every == 0)]
     h = r.step
     T_M0 = model.mesh_period(om1)
-    m = max(1, int(round(int(vals["mesh_samples"]) * h / T_M0)))
-    starts = t_eval - h
-    samples = starts[:, None] + h * np.arange(m + 1)[None, :] / m
-    samples[:, -1] = t_eval
-    samples = samples[starts >= r.start - 1e-12 * h]
-    t_all = np.unique(np.concatenate([t_eval, samples.ravel()]))
-    cap = int(_SECTION_ROOM * (grid[-1] - r.start) / T_M0) + 100
+    samples, t_all = _step_samples(t_eval, h, T_M0, int(vals["mesh_samples"]), r.start)
     t0 = time.perf_counter()
-    sol = model.simulate(x0, (r.start, grid[-1]), t_eval=t_all,
-                         event=model.mesh_section_event(capacity=cap))
-    if sol.stats["n_events"] > len(sol.t_events):
-        # more crossings than room for them (the speed rose during the run): again, with room
-        event = model.mesh_section_event(capacity=int(1.2 * sol.stats["n_events"]) + 100)
-        sol = model.simulate(x0, (r.start, grid[-1]), t_eval=t_all, event=event)
+    sol = _simulate(model, x0, (r.start, grid[-1]), t_all, T_M0)
     wall = time.perf_counter() - t0
     jd = model.n_q + model.j                      # phi1' in the SI state: omega1
     o_all = model.outputs(sol.t, sol.x)
     o_all["omega1"] = sol.x[:, jd]
     at = np.searchsorted(sol.t, t_eval)
     cols = {k: o_all[k][at] for k in TRAIN_PORTS}
-    extra = {}
-    F_max, F_min = cols["F_mesh"].copy(), cols["F_mesh"].copy()
-    loss = (cols["F_mesh"] <= 0.0).astype(float)
-    first = len(t_eval) - samples.shape[0]        # record points without a full step
-    Fs = o_all["F_mesh"][np.searchsorted(sol.t, samples)]
-    F_max[first:], F_min[first:] = Fs.max(axis=1), Fs.min(axis=1)
-    loss[first:] = np.mean(Fs <= 0.0, axis=1)
-    extra.update(F_mesh_max=F_max, F_mesh_min=F_min, contact_loss=loss)
+    extra = _step_stats(cols["F_mesh"], o_all["F_mesh"], sol.t, samples)
     te, xe = sol.t_events, sol.x_events
     oe = model.outputs(te, xe) if len(te) else {}
     s0 = model.outputs(r.start, x0[None, :])
     start = {st: (float(x0[jd]) if st == "omega1" else float(s0[st][0]))
              for _, st in SECTION_STATES}
-    cnt = np.searchsorted(te, t_eval, side="right")
-    extra["n_section"] = cnt.astype(float)
-    for suffix, back in (("", 1), ("_prev", 2)):
-        j = cnt - back
-        has = j >= 0
-        jj = np.maximum(j, 0)
-        extra[f"t_section{suffix}"] = np.where(has, te[jj] if len(te) else r.start, r.start)
-        for o, st in SECTION_STATES:
-            v = (xe[:, jd] if st == "omega1" else oe[st]) if len(te) else None
-            extra[o + suffix] = np.where(has, v[jj] if v is not None else start[st], start[st])
+    at_events = ({st: (xe[:, jd] if st == "omega1" else oe[st]) for _, st in SECTION_STATES}
+                 if len(te) else None)
+    extra.update(_section_columns(te, t_eval, r.start, at_events, start))
     t_rec = sol.t[at]
     # the torque inputs as the FMU sees them: the laws at the recorded shaft-end speeds
     # (the Motor and Load laws of direct mode have no angle term)
@@ -288,10 +293,4 @@ def _run_direct_train(scenario, train, *, progress: bool = True):
         else:
             raise ScenarioValueError(scenario.file, "run.record",
                                      f"direct mode records the train's outputs only, not {name!r}")
-    summary = {"scenario": scenario.name, "file": str(scenario.file), "mode": "direct",
-               "description": scenario.description, "start": r.start, "stop": float(grid[-1]),
-               "transient": r.transient, "wall_time_s": wall, "integrator": sol.stats,
-               "recorded": list(values), "samples": len(t_rec)}
-    if progress:
-        _log.info("gearfmu run %s (direct): %d samples, %.2f s", scenario.name, len(t_rec), wall)
-    return Result(scenario, t_rec, values, summary)
+    return _result(scenario, float(grid[-1]), wall, sol, t_rec, values, progress)
