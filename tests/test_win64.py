@@ -32,9 +32,9 @@ import zipfile
 from pathlib import Path
 
 import pytest
-from fmpy import read_model_description
 
 from gearfmu.physics.params import GearPairParams
+from helpers import host_reads, unzip_fmu     # the FMU unpacked for a C host, its value references
 
 ROOT = Path(__file__).resolve().parents[1]
 HOST_SOURCE = ROOT / "tests" / "c_host" / "host.c"
@@ -91,13 +91,6 @@ def _windows_path(path: Path) -> str:
     return "Z:" + str(path).replace("/", "\\")        # Wine maps / to Z:
 
 
-def _unzip(fmu: Path, dest: Path):
-    with zipfile.ZipFile(fmu) as z:
-        z.extractall(dest)
-    md = read_model_description(str(fmu))
-    return md, {v.name: v.valueReference for v in md.modelVariables}
-
-
 def _reads(md):
     return [f"gr:{v.valueReference}" for v in md.modelVariables
             if v.causality == "output" and v.type == "Real"]
@@ -135,14 +128,7 @@ def _cross(name, md, vr, other):
 
 def _values(out: str) -> dict:
     """{instance: [values of its gr lines in order]} of a host's output."""
-    result, current = {}, None
-    for line in out.splitlines():
-        m = re.match(r"cmd inst:(\w+) status", line)
-        if m:
-            current = result.setdefault(m[1], [])
-        elif line.startswith("gr "):
-            current.append(float(line.split()[2]))
-    return result
+    return host_reads(out, "gr", float)
 
 
 def _close(a, b, scale):
@@ -162,7 +148,7 @@ def test_win64_binary_under_wine_equals_linux64_and_states_cross_platforms(
     host, host_exe = hosts
     fmu = fmu_path(name)
     d = tmp_path / "Gëar 100%"                        # a resource URI with %-escapes
-    md, vr = _unzip(fmu, d)
+    md, vr = unzip_fmu(fmu, d)
     so = d / "binaries" / "linux64" / f"{name}.so"
     dll = d / "binaries" / "win64" / f"{name}.dll"
     assert so.is_file() and dll.is_file()
@@ -235,8 +221,8 @@ def test_dlls_import_kernel32_msvcrt_only_export_fmi2_only(fmu_path, tmp_path):
     for name in NAMES:
         fmu = fmu_path(name)
         with zipfile.ZipFile(fmu) as z:
-            assert z.namelist() == ["modelDescription.xml", f"binaries/linux64/{name}.so",
-                                    f"binaries/win64/{name}.dll"]
+            assert z.namelist()[:3] == ["modelDescription.xml", f"binaries/linux64/{name}.so",
+                                        f"binaries/win64/{name}.dll"]   # aarch64: test_aarch64
             z.extractall(tmp_path / name)
             infos = {i.filename: i for i in z.infolist()}
         dll = tmp_path / name / "binaries" / "win64" / f"{name}.dll"
@@ -267,7 +253,7 @@ def test_platforms_option(tmp_path):
     from gearfmu.errors import BuildError
     from gearfmu.fmi.native.build import platform_status
 
-    assert platform_status() == {"linux64": None, "win64": None}
+    assert platform_status()["linux64"] is None and platform_status()["win64"] is None
     only = build_fmu("Load", tmp_path / "w", platforms=["win64"])
     with zipfile.ZipFile(only) as z:
         assert z.namelist() == ["modelDescription.xml", "binaries/win64/Load.dll"]
