@@ -71,9 +71,11 @@ def test_model_description_is_complete(fmu_path, name, backend):
     if backend == "pythonfmu":
         assert "resources/gearfmu/__init__.py" in names
         assert f"resources/gearfmu_fmu_{name}.py" in names
-    else:  # the binaries are all there is (win64 too where the cross compiler is installed)
+    else:  # the binaries and the documentation are all there is (win64 and aarch64-linux
+        # too where the cross compilers are installed; no sources/: docs/fmus.md)
         from gearfmu.fmi.native.build import platform_status
-        expected = {"modelDescription.xml", f"binaries/linux64/{name}.so"}
+        expected = {"modelDescription.xml", f"binaries/linux64/{name}.so",
+                    "documentation/index.html", "model.png"}
         if platform_status()["win64"] is None:
             expected.add(f"binaries/win64/{name}.dll")
         if platform_status()["aarch64-linux"] is None:
