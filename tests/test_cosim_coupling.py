@@ -241,6 +241,8 @@ def _state_error(fmu, h, T=4.0, **kw):
     ("ToyOscillator", dict(coupling="iterative", coupling_tolerance=1e-10), 2.0),
     ("ToyInterp", dict(coupling="iterative", accelerator="aitken",
                        coupling_tolerance=1e-10), 2.0),
+    ("ToyInterp", dict(coupling="iterative", iterate_slopes=True, extrapolation="derivative",
+                       iteration_order="gauss-seidel", coupling_tolerance=1e-10), 2.0),
 ])
 def test_convergence_order_with_the_step(fmus, fmu_name, kw, order):
     steps = [0.1, 0.05, 0.025, 0.0125]
@@ -340,11 +342,24 @@ def test_discarded_iterated_step_is_halved_and_equals_the_half_step_run(fmus, ac
     assert np.array_equal(halved.values, fine.values[::2])
 
 
+def test_iterated_slopes_need_output_derivatives(fmus):
+    # iterate_slopes takes the slopes at the step's end from fmi2GetRealOutputDerivatives:
+    # ToyOscillator (pythonfmu) declares none, so the first step says so
+    with System(_mild(fmus["ToyOscillator"]), COUPLED,
+                options=MasterOptions(step=0.1, stop=1.0, coupling="iterative",
+                                      iterate_slopes=True)) as s:
+        with pytest.raises(ConfigurationError, match="iterate_slopes.*ToyOscillator|"
+                                                     "iterate_slopes.*'a'"):
+            s.step()
+
+
 def test_options_are_validated():
     for kw, name in ((dict(coupling="implicit"), "coupling"), (dict(accelerator="newton"),
                      "accelerator"), (dict(relaxation=0.0), "relaxation"),
                      (dict(max_iterations=0), "max_iterations"),
                      (dict(extrapolation_order=3), "extrapolation_order"),
+                     (dict(iteration_order="serial"), "iteration_order"),
+                     (dict(iterate_slopes=1), "iterate_slopes"),
                      (dict(step_min=0.5), "step")):
         with pytest.raises(ConfigurationError, match=f"MasterOptions.{name}"):
             MasterOptions(step=0.1, **kw)
@@ -478,4 +493,10 @@ record = ["a.x"]
     assert load_scenario(p).master_options().coupling == "explicit"
     p.write_text(body + "relaxation = 1.5\n")
     with pytest.raises(ScenarioValueError, match="run.relaxation"):
+        load_scenario(p)
+    p.write_text(body + 'iteration_order = "gauss-seidel"\niterate_slopes = true\n')
+    o = load_scenario(p).master_options()
+    assert (o.iteration_order, o.iterate_slopes) == ("gauss-seidel", True)
+    p.write_text(body + 'iteration_order = "serial"\n')
+    with pytest.raises(ScenarioValueError, match="run.iteration_order"):
         load_scenario(p)

@@ -12,15 +12,26 @@ the communication points, over their dynamic range (peak to peak) in the referen
 * "after the start": over [4 T_M, 8 T_M] (the ringing of the start decayed by e^-11),
 * "whole run": over [0, 8 T_M], which includes that ringing.
 
-Measured (docs/coupling.md has the table):
+Measured (docs/coupling.md has the table and the orders):
 * explicit zero-order hold is unstable (stage 2 discards its step: journal contact) at
   every step from T_M to T_M/512 (Gauss-Seidel; Jacobi from T_M/128 to T_M/2048), and at
-  T_M/1024 (Gauss-Seidel) 1.1e3 times the shaft torque's range off;
-* iterated coupling (IQN-ILS, inputs along the line of the iterate, hold prediction) does
-  not reach 1 % at T_M (it diverges: a stage FMU discards); it reaches 1 % after the start
-  at T_M/32 (0.80 % of the shaft torque's range, 6.9 iterations per step), second order on
-  T_M/32 ... T_M/256;
-* explicit polynomial extrapolation (order 1) is stable from T_M/256 and second order.
+  T_M/1024 (Gauss-Seidel) 1.1e3 times the shaft torque's range off: no order;
+* explicit, inputs from the FMUs' output derivatives (first order, input derivatives set):
+  stable from T_M/256; whole-run orders 1.87 / 1.63 (torque, T_M/256 -> /512 -> /1024);
+* iterated (IQN-ILS, Jacobi, inputs along the line from the step start to the iterate):
+  diverges at T_M (a stage FMU discards); 1 % after the start first at T_M/32 (0.80 %,
+  6.9 iterations per step), order 2.03 (T_M/64 -> T_M/128);
+* iterated with the values *and slopes* at the step end as unknowns (``iterate_slopes``,
+  Gauss-Seidel iteration: stages, then the shaft with their new values; IQN-ILS on the
+  shaft torque only): runs at T_M but 49 % off (out of reach of any input that is a line
+  over the step: the torque has its mesh-frequency content inside one step, see
+  ``test_the_shaft_torque_is_no_line_over_T_M``); 1 % after the start first at T_M/16
+  (0.66 %, 4.5 iterations per step: the issue's <= 5), orders 3.1 (torque), 5.9, 5.0 (mesh
+  forces) from T_M/8 to T_M/16, then the iteration tolerance's floor (2e-4 to 6e-4 from
+  T_M/32 on);
+* step control with that iteration reaches 1 % over the whole run (start ringing
+  included) with 18 530 doStep calls; no fixed step of any scheme does with fewer than
+  40 960 (explicit, derivatives, T_M/1024: 1.23 %).
 """
 from __future__ import annotations
 
@@ -33,6 +44,14 @@ from gearfmu.cosim.errors import CouplingError, StepRejectedError
 from gearfmu.models.chain import Chain, ShaftParams
 from gearfmu.scenario.chain import chain_toml, two_stage_reducer
 
+#: iterated, unknowns the values and slopes of the step end (docs/coupling.md "The stiff
+#: two-stage chain"): the Gauss-Seidel iteration leaves the shaft torque (and the constant
+#: motor and load torques) as the only unknowns; the first update of a step is a small probe
+#: (relaxation 1e-4: the loop gain through the stiff shaft is about (omega_t h)^2 / 6 =
+#: 3400 at T_M), then IQN-ILS's secants; tolerance 1e-6 (of |T| ~ 90 N m: 1e-4 N m)
+SLOPES = dict(coupling="iterative", iterate_slopes=True, iteration_order="gauss-seidel",
+              extrapolation="derivative", relaxation=1e-4, coupling_tolerance=1e-6,
+              max_iterations=50, max_rejections=0)
 RECORD = ["shaft1.T", "stage1.F_mesh", "stage2.F_mesh"]
 REF = {"shaft1.T": "shaft1.T", "stage1.F_mesh": "1.F_mesh", "stage2.F_mesh": "2.F_mesh"}
 #: the FMUs' and the reference's integration tolerance: the coupling error of the angles is
@@ -124,11 +143,81 @@ def test_explicit_hold_fails_on_the_stiff_shaft(stiff):
 
 @pytest.mark.slow
 def test_iterated_coupling_misses_one_percent_at_T_M(stiff):
-    # The issue's target (1 % at T_M, <= 5 iterations per step) is not reached with position
-    # exchange and without input derivatives: at T_M (omega_t h = 143) the iterated step
-    # diverges (measured: a stage FMU discards within 1 T_M; with coupling_tolerance 1e-6,
-    # where it runs, 4.0 times the shaft torque's range off, 10 iterations per step)
+    # The line from the step start's values to the iterate (Jacobi) at T_M (omega_t h =
+    # 143): the converged step leaves the relative speed of the shaft's ends free (measured
+    # 0.25 rad/s after the first step: k_t h times that is 6e3 N m in the next), a stage FMU
+    # discards within 2 T_M
     assert _fails(stiff, 1, 0.01, mesh_periods=2.0, **ITERATED)
+
+
+def test_the_shaft_torque_is_no_line_over_T_M():
+    # Why 1 % at T_M is out of reach of any coupling whose inputs are lines over the step
+    # (FMI input derivatives of order 1): the reference shaft torque after the start has
+    # components at 1.0 and 1.25 / T_M (the stage-1 mesh frequency; amplitudes 5.4 and
+    # 7.3 N m, range 33.8 N m), a full period inside each step. Its piecewise-linear
+    # interpolation through the communication points is off by 66 % of its range at T_M and
+    # 1.4 % at T_M/16 (measured, 512 points per T_M), matching the coupled errors (49 % at
+    # T_M, 0.66 % at T_M/16 with iterate_slopes)
+    stages, shafts, om = stiff_chain()
+    T_M = 2 * math.pi / (stages[0].n1 * om)
+    ch = Chain(stages, shafts, rtol=TOL, atol=TOL)
+    t = np.linspace(0.0, MESH_PERIODS * T_M, int(MESH_PERIODS) * 512 + 1)
+    sol = ch.simulate(ch.start(om).x0, (0.0, t[-1]), t_eval=t)
+    T = ch.outputs(sol.t, sol.x)["shaft1.T"]
+    late = t >= AFTER_START * T_M * (1 - 1e-12)
+    miss = {}
+    for n in (1, 16):
+        nodes = slice(None, None, 512 // n)
+        miss[n] = np.max(np.abs(np.interp(t, t[nodes], T[nodes]) - T)[late]) / np.ptp(T[late])
+    assert miss[1] > 0.3 and miss[16] < 0.03, miss
+
+
+@pytest.mark.slow
+def test_iterated_slopes_at_T_M_stable_but_one_percent_only_at_T_M_over_16(stiff):
+    res = {n: stiff(n, **SLOPES) for n in (1, 8, 16)}
+    # at T_M the iteration on values and slopes runs the 8 mesh periods (the line scheme
+    # above diverges) but is 49 %, 48 %, 49 % (torque, mesh forces) of the ranges off after
+    # the start: the within-step content of the previous test (measured 7.3 it/step)
+    r1 = res[1]
+    assert r1["steps"] == 8 and all(0.2 < r1["after"][n] < 1.0 for n in RECORD), r1
+    # T_M/16, the largest power-of-two step reaching 1 % after the start (T_M/8: 5.8 %):
+    # measured 0.66 %, 0.011 %, 0.18 % with 4.52 iterations per step (recorded; the old
+    # line scheme needed T_M/32 and 6.9)
+    r16 = res[16]
+    assert max(r16["after"].values()) < 0.01, r16
+    assert res[8]["after"]["shaft1.T"] > 0.01, res[8]
+    assert 1.0 < r16["iterations"] <= 5.0, r16["iterations"]
+    # order (the formal one of a line input: 2): measured 3.1 (torque), 5.9, 5.0 (mesh
+    # forces) from T_M/8 to T_M/16 (pre-asymptotic; finer steps reach the floor the
+    # iteration tolerance sets)
+    for n in RECORD:
+        order = math.log2(res[8]["after"][n] / res[16]["after"][n])
+        assert order > 2.0, (n, order)
+
+
+@pytest.mark.slow
+def test_explicit_derivatives_order_and_iterated_step_control_saves_fmu_steps(stiff):
+    # explicit Gauss-Seidel with the inputs from the FMUs' output derivatives (value and
+    # slope at the step start; stable from T_M/256): whole-run orders measured 1.63
+    # (torque), 1.64, 1.63 (mesh forces) from T_M/512 to T_M/1024 (1.84-1.87 from T_M/256),
+    # below the 2 of the non-stiff pair (tests/test_cosim_coupling.py): the start's ringing
+    # (omega_t h = 0.27 at T_M/512) is still being resolved
+    e = {n: stiff(n, extrapolation="derivative") for n in (512, 1024)}
+    for n in RECORD:
+        order = math.log2(e[512]["whole"][n] / e[1024]["whole"][n])
+        assert 1.4 < order < 2.2, (n, order)
+    # the best fixed steps for 1 % over the whole run: explicit derivatives T_M/1024 still
+    # 1.23 % with 40 960 doStep calls (explicit polynomial 1.53 %, the next test; the
+    # iterated schemes 18 % and more at T_M/128: no step this coarse follows the 42 us
+    # ringing); step control on the iteration with slopes (first step T_M/16,
+    # step_tolerance 1e-3): measured 0.72 % (torque), 0.0024 %, 0.039 % with 18 530 calls
+    fixed = e[1024]
+    assert fixed["whole"]["shaft1.T"] > 0.01 and fixed["calls"] == 5 * 8 * 1024
+    ctrl = stiff(16, step_control=True, step_tolerance=1e-3, **SLOPES)
+    assert max(ctrl["whole"].values()) < 0.01, ctrl
+    assert ctrl["calls"] < 0.6 * fixed["calls"], (ctrl["calls"], fixed["calls"])
+    # iterations per accepted step (recorded): measured 3.55
+    assert ctrl["iterations"] <= 5.0, ctrl["iterations"]
 
 
 @pytest.mark.slow

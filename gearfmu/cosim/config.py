@@ -96,6 +96,24 @@ class MasterOptions:
         largest magnitude it has had (1 in SI units while it has been 0).
     max_iterations : int
         Iterations (each one doStep of every FMU) allowed per macro step (>= 1).
+    iteration_order : {"jacobi", "gauss-seidel"}
+        Order of the FMUs inside one iteration of "iterative" coupling. "jacobi": all from the
+        iterate. "gauss-seidel": in the master's order (`order`, else from the declared
+        dependencies), an FMU after the sources it reads gets their new values of this
+        iteration (the line from the step start to them), so that only the connections
+        against the order are unknowns of the iteration. Use it when an FMU with direct
+        feedthrough and a stiff law (a massless shaft: torque = stiffness times the
+        difference of two angles) sits between two others: Jacobi then iterates a two-cycle
+        whose loop gain is the stiff one squared.
+    iterate_slopes : bool
+        "iterative" coupling: the unknowns of a step are each coupling value's value *and
+        slope* at the step's end (the slope from ``fmi2GetRealOutputDerivatives`` after the
+        step), and every input is the line with that end value and slope (its value at the
+        step start ``x - h x'``, by ``fmi2SetReal`` and ``fmi2SetRealInputDerivatives``; a
+        held input gets the line's mean). The converged step then also agrees in the rates:
+        across a stiff massless element (a shaft) the relative speed of its ends is
+        consistent with its torque's rate, which a line from the previous value cannot
+        achieve. Needs output derivatives from every coupling source FMU.
     on_no_convergence : {"error", "halve"}
         A step that does not converge: a :class:`~gearfmu.cosim.errors.CouplingError` naming
         the connections with the largest residual ("error"), or rolled back and done as two
@@ -130,6 +148,8 @@ class MasterOptions:
     iqn_reuse: int = 0
     coupling_tolerance: float = 1e-6
     max_iterations: int = 20
+    iteration_order: str = "jacobi"
+    iterate_slopes: bool = False
     on_no_convergence: str = "error"
     step_control: bool = False
     step_tolerance: float = 1e-3

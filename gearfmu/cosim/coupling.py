@@ -258,6 +258,7 @@ class StepController:
 COUPLINGS = ("explicit", "iterative")
 EXTRAPOLATIONS = ("hold", "derivative", "polynomial")
 ON_NO_CONVERGENCE = ("error", "halve")
+ITERATION_ORDERS = ("jacobi", "gauss-seidel")
 
 
 def check_coupling_options(o) -> None:
@@ -279,7 +280,8 @@ def check_coupling_options(o) -> None:
 
     for name, allowed in (("coupling", COUPLINGS), ("extrapolation", EXTRAPOLATIONS),
                           ("accelerator", ACCELERATORS),
-                          ("on_no_convergence", ON_NO_CONVERGENCE)):
+                          ("on_no_convergence", ON_NO_CONVERGENCE),
+                          ("iteration_order", ITERATION_ORDERS)):
         if getattr(o, name) not in allowed:
             bad(name, f"must be one of {list(allowed)}, got {getattr(o, name)!r}")
     if o.extrapolation_order not in (1, 2) or isinstance(o.extrapolation_order, bool):
@@ -289,6 +291,8 @@ def check_coupling_options(o) -> None:
     number("step_tolerance", 0.0, 1.0)
     integer("iqn_reuse", 0)
     integer("max_iterations", 1)
+    if not isinstance(o.iterate_slopes, bool):
+        bad("iterate_slopes", f"must be true or false, got {o.iterate_slopes!r}")
     if not isinstance(o.step_control, bool):
         bad("step_control", f"must be true or false, got {o.step_control!r}")
     for name, default in (("step_min", o.step / 1000.0), ("step_max", 100.0 * o.step)):

@@ -19,9 +19,13 @@ One macro step ``[a, b]``, ``h = b - a`` (docs/coupling.md):
 3. explicit: the FMUs step (Jacobi, or Gauss-Seidel with the already stepped sources
    interpolated linearly between ``y_a`` and their new ``y_b``);
    iterative: the FMU states at ``a`` are saved; with the iterate ``x`` (first ``p(b)``)
-   the inputs are the line from ``y_a`` to ``x``, all FMUs step (Jacobi), the obtained
-   ``H(x) = y_b`` is compared with ``x``; until ``|H(x) - x| <= tol * scale`` the states are
-   restored and ``x`` is updated by the accelerator (Aitken, IQN-ILS, constant);
+   the inputs are the line from ``y_a`` to ``x`` (with ``iterate_slopes``: the line with
+   the end value ``x`` and end slope ``x'``, first ``p'(a)``, compared with the sources'
+   output derivatives at ``b``), all FMUs step (Jacobi; or in the master's order with
+   ``iteration_order = "gauss-seidel"``, later FMUs reading the new values, and only the
+   sources read against the order are unknowns), the obtained ``H(x) = y_b`` is compared
+   with ``x``; until ``|H(x) - x| <= tol * scale`` the states are restored and ``x`` is
+   updated by the accelerator (Aitken, IQN-ILS, constant);
 4. with step control the error estimate ``e = max |y_b - p(b)| / (tol_step * scale)``
    accepts (``e <= 1``) or rejects (roll back) the step and sizes the next one.
 """
@@ -65,6 +69,11 @@ class CouplingStepper:
         self.options = o
         comps = system.components.values()
         self.iterative = o.coupling == "iterative"
+        # iterate the value and the slope at the step's end (a line per step and input)
+        self.slopes = self.iterative and o.iterate_slopes
+        # FMUs stepped in order, later ones reading the new values of earlier ones
+        self.sequential = (o.iteration_order if self.iterative else o.algorithm) \
+            == "gauss-seidel"
         self.control = o.step_control
         if self.iterative or self.control:
             bad = [c.name for c in comps if not c.info.can_get_set_state]
@@ -128,7 +137,7 @@ class CouplingStepper:
         # sources whose FMU gives output derivatives (extrapolation = "derivative")
         self.deriv = {}
         missing = set()
-        if self.options.extrapolation == "derivative":
+        if self.options.extrapolation == "derivative" or self.slopes:
             for j, (sc, sv, _) in enumerate(sources):
                 c = s.components[sc]
                 if c.info.max_output_derivative_order >= 1:
@@ -137,6 +146,11 @@ class CouplingStepper:
                     js.append(j)
                 else:
                     missing.add(sc)
+            if missing and self.slopes:
+                raise ConfigurationError(
+                    "MasterOptions.iterate_slopes", f"the slopes of the coupling values come "
+                    f"from fmi2GetRealOutputDerivatives, but FMU(s) {sorted(missing)} declare "
+                    "no output derivatives (maxOutputDerivativeOrder = 0)")
             if missing and not self._noted_fallback:
                 _log.info("extrapolation = 'derivative': FMU(s) %s declare no output "
                           "derivatives (maxOutputDerivativeOrder = 0); their outputs are "
@@ -148,6 +162,18 @@ class CouplingStepper:
         for j, (sc, _, _) in enumerate(sources):
             sources_of.setdefault(sc, []).append(j)
         self.sources_of = {k: np.array(v) for k, v in sources_of.items()}
+        # the unknowns of an iteration: with a sequential (Gauss-Seidel) iteration only the
+        # sources read by an FMU stepped before (or as) them; the others reach their
+        # targets as this iteration's new values
+        n = len(sources)
+        self.unknown = np.ones(n, dtype=bool)
+        if self.iterative and self.sequential:
+            pos = {name: k for k, name in enumerate(s.order)}
+            self.unknown[:] = False
+            for name, (_, js, _, _) in self.targets.items():
+                for j in js:
+                    if pos[name] <= pos[sources[j][0]]:
+                        self.unknown[j] = True
         self._layout = s._layout
         self._hist = []
         self._range = None
@@ -177,6 +203,19 @@ class CouplingStepper:
     def _y(self) -> np.ndarray:
         return self.system._vectors["Real"][self.idx].copy()
 
+    def _dy(self, t: float, names, out: np.ndarray) -> None:
+        """Write into `out` the first output derivatives at `t` of the coupling values of
+        the components `names` that give them (fmi2GetRealOutputDerivatives)."""
+        s = self.system
+        for name in names:
+            dv = self.deriv.get(name)
+            if dv is None:
+                continue
+            vrs, js = dv
+            c = s.components[name]
+            out[js] = c.call("fmi2GetRealOutputDerivatives", t,
+                             c.fmu.getRealOutputDerivatives, vrs, [1] * len(vrs))
+
     def _predict(self, a: float, b: float, y_a: np.ndarray):
         """``(p(b), p'(a), mean of p over [a, b], order q)`` of the coupling values."""
         o = self.options
@@ -195,14 +234,13 @@ class CouplingStepper:
             p_end, slope, mean = w_end @ Y, w_slope @ Y, w_mean @ Y
         if self.deriv:
             p_end, slope, mean = p_end.copy(), slope.copy(), mean.copy()
-            s = self.system
+            d = slope.copy()
+            self._dy(a, self.deriv, d)
             for name, (vrs, js) in self.deriv.items():
-                c = s.components[name]
-                d = np.array(c.call("fmi2GetRealOutputDerivatives", a,
-                                    c.fmu.getRealOutputDerivatives, vrs, [1] * len(vrs)))
-                slope[js] = d
-                p_end[js] = y_a[js] + d * h
-                mean[js] = y_a[js] + d * (0.5 * h)
+                d_js = d[js]
+                slope[js] = d_js
+                p_end[js] = y_a[js] + d_js * h
+                mean[js] = y_a[js] + d_js * (0.5 * h)
             q = 1
         return p_end, slope, mean, q
 
@@ -236,8 +274,8 @@ class CouplingStepper:
         h = b - a
         comps = s.components
         nsp = False
-        if s.options.algorithm == "gauss-seidel" and not self.iterative:
-            slope, mean, end = slope.copy(), mean.copy(), end.copy()
+        if self.sequential:
+            y_a, slope, mean, end = y_a.copy(), slope.copy(), mean.copy(), end.copy()
             for name in s.order:
                 self._write(a, [name], y_a, slope, mean, end)
                 c = comps[name]
@@ -245,11 +283,17 @@ class CouplingStepper:
                     raise _Failed("discard", a, b, component=c)
                 c.read(b, True)
                 js = sources_of.get(name)
-                if js is not None:  # later FMUs: the line from y_a to the new y_b
-                    y_b = s._vectors["Real"][self.idx[js]]
+                if js is None:
+                    continue
+                y_b = s._vectors["Real"][self.idx[js]]
+                if self.slopes:  # later FMUs: the line with the new y_b and y'(b)
+                    self._dy(b, [name], slope)
+                    y_a[js] = y_b - h * slope[js]
+                    mean[js] = y_b - (0.5 * h) * slope[js]
+                else:  # later FMUs: the line from y_a to the new y_b
                     slope[js] = (y_b - y_a[js]) / h
                     mean[js] = 0.5 * (y_a[js] + y_b)
-                    end[js] = y_b
+                end[js] = y_b
         else:
             self._write(a, list(comps), y_a, slope, mean, end)
             for c in comps.values():
@@ -287,20 +331,40 @@ class CouplingStepper:
             acc = self.accelerator
             acc.start_step()
             x = p_end.copy()
+            n = x.size
+            if self.slopes:  # unknowns: values and (h times) slopes at b, scaled alike
+                x = np.concatenate([x, h * slope])
+                sc2 = np.concatenate([scale, scale])
+                m = np.concatenate([self.unknown, self.unknown])
+            else:
+                sc2 = scale
+                m = self.unknown
             snap = s._ckpt[0]
             for it in range(1, o.max_iterations + 1):
                 if it > 1:
                     s._restore(snap, a)
-                self._step_all(a, b, y_a, (x - y_a) / h, 0.5 * (y_a + x), x, sources_of)
-                hx = self._y()
-                res = np.abs(hx - x) / scale
+                if self.slopes:
+                    xb, xd = x[:n], x[n:] / h
+                    self._step_all(a, b, xb - h * xd, xd, xb - (0.5 * h) * xd, xb,
+                                   sources_of)
+                    hx = self._y()
+                    hd = np.zeros(n)
+                    self._dy(b, self.deriv, hd)
+                    hx = np.concatenate([hx, h * hd])
+                else:
+                    self._step_all(a, b, y_a, (x - y_a) / h, 0.5 * (y_a + x), x, sources_of)
+                    hx = self._y()
+                r2 = np.where(m, np.abs(hx - x) / sc2, 0.0)
+                res = r2[:n] if not self.slopes else np.maximum(r2[:n], r2[n:])
                 if not np.all(np.isfinite(hx)):
                     raise _Failed("diverged", a, b, residual=res, iterations=it)
                 if res.max(initial=0.0) <= o.coupling_tolerance:
                     break
                 if it == o.max_iterations:
                     raise _Failed("diverged", a, b, residual=res, iterations=it)
-                x = scale * acc.update(x / scale, hx / scale)
+                x_new = hx.copy()  # the values that are no unknowns: as obtained
+                x_new[m] = sc2[m] * acc.update(x[m] / sc2[m], hx[m] / sc2[m])
+                x = x_new
             acc.end_step()
             iterations = it
         y_b = self._y()

@@ -443,7 +443,7 @@ def _coupling_options(ck, t, step) -> tuple:
              "on_no_convergence": str, "extrapolation_order": int, "iqn_reuse": int,
              "max_iterations": int, "relaxation": float, "coupling_tolerance": float,
              "step_tolerance": float, "step_min": float, "step_max": float,
-             "step_control": bool}
+             "step_control": bool, "iteration_order": str, "iterate_slopes": bool}
     given = {}
     for name, kind in kinds.items():
         if name not in t:

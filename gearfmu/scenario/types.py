@@ -26,7 +26,7 @@ RUN_KEYS = ("start", "stop", "step", "algorithm", "record", "transient", "max_re
     # strong coupling (MasterOptions fields of the same names; docs/coupling.md)
     "coupling", "extrapolation", "extrapolation_order", "accelerator", "relaxation",
     "iqn_reuse", "coupling_tolerance", "max_iterations", "on_no_convergence", "step_control",
-    "step_tolerance", "step_min", "step_max")
+    "step_tolerance", "step_min", "step_max", "iteration_order", "iterate_slopes")
 SWEEP_KEYS = ("parameter", "values", "start", "stop", "num", "direction", "continuation",
                "transient", "points")
 CONNECTION_KEYS = ("from", "to")
