@@ -3,6 +3,7 @@
 Run from the repository root::
 
     python bench/bench_coupling.py [--target 0.01] [--T 5] [--repeat 3] [--ratio 25]
+    python bench/bench_coupling.py --stiff [--repeat 1]
 
 The case is the one of tests/test_cosim_coupling.py: two oscillators (the C toy FMU
 tests/toyfmus/cosim_toy_interp.c, exact for held and for linearly varying inputs, with
@@ -15,6 +16,13 @@ logarithmic ladder); the table gives, at that step, the doStep calls (all FMUs, 
 tries included) and the wall time per simulated second (best of ``--repeat`` runs of
 ``10 T``, in this process, FMUs extracted once). The plain explicit zero-order hold runs in the compiled loop;
 every other scheme in the Python loop.
+
+``--stiff``: the stiff two-stage chain of tests/test_stiff_chain.py (five native FMUs, the
+shaft 100 times stiffer than in scenarios/two-stage.toml), each scheme at the largest
+power-of-two step reaching 1 % of the ranges of the shaft torque and both mesh forces
+after the start (measured there, docs/coupling.md "The stiff two-stage chain"), and the
+step control reaching 1 % over the whole run: the errors, iterations per step, doStep calls
+and wall time (FMU instantiation included, best of ``--repeat``) per mesh period of stage 1.
 
 See docs/coupling.md for the schemes and bench/README.md for the numbers.
 """
@@ -86,6 +94,55 @@ def run(comps, A, z0, kc, T, unzip, **kw):
     return err, calls, wall
 
 
+#: the stiff chain's schemes and their steps (steps per mesh period; the largest power of
+#: two reaching 1 % after the start, docs/coupling.md), MasterOptions keywords
+STIFF = [
+    ("explicit hold (fails: discard)", 256, dict()),
+    ("explicit polynomial 1", 256, dict(extrapolation="polynomial")),
+    ("explicit derivative", 256, dict(extrapolation="derivative")),
+    ("iterated, Jacobi line", 32, dict(coupling="iterative", coupling_tolerance=1e-10,
+                                       max_iterations=50, on_no_convergence="halve")),
+    ("iterated, values and slopes", 16, "SLOPES"),
+    ("step control, values and slopes (tol 1e-3)", 16, "SLOPES_CONTROL"),
+]
+
+
+def stiff(repeat):
+    import test_stiff_chain as tsc
+    from gearfmu.fmi.build import build_fmu
+
+    tmp = Path(tempfile.mkdtemp(prefix="bench-coupling-stiff-"))
+    for name in ("GearPair6", "Shaft", "Motor", "Load"):
+        build_fmu(name, tmp, backend="native")
+    run = tsc.stiff_runner(tmp, tmp)
+    periods = tsc.MESH_PERIODS
+    print("| scheme | step | shaft T after / whole | F_mesh 1 after | F_mesh 2 after | "
+          "iterations per step | doStep calls per T_M | wall [ms] per T_M |")
+    print("| --- | --- | --- | --- | --- | --- | --- | --- |")
+    for label, n, kw in STIFF:
+        if kw == "SLOPES":
+            kw = tsc.SLOPES
+        elif kw == "SLOPES_CONTROL":
+            kw = dict(tsc.SLOPES, step_control=True, step_tolerance=1e-3)
+        best, res = math.inf, None
+        for _ in range(repeat):
+            try:
+                res = run(n, **kw)
+            except Exception as e:  # the explicit hold: a stage FMU discards
+                res = type(e).__name__
+                break
+            best = min(best, res["wall"])
+        if isinstance(res, str):
+            print(f"| {label} | T_M/{n} | {res} | | | | | |", flush=True)
+            continue
+        a, w = res["after"], res["whole"]
+        print(f"| {label} | T_M/{n} | {a['shaft1.T']:.2g} / {w['shaft1.T']:.2g} | "
+              f"{a['stage1.F_mesh']:.2g} | {a['stage2.F_mesh']:.2g} | "
+              f"{res['iterations']:.2f} | {res['calls'] / periods:.0f} | "
+              f"{1e3 * best / periods:.1f} |", flush=True)
+    os._exit(0)
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--target", type=float, default=0.01)
@@ -93,7 +150,11 @@ def main(argv=None):
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--ratio", type=float, default=25.0,
                     help="coupling-mode period / 0.1 s")
+    ap.add_argument("--stiff", action="store_true",
+                    help="the stiff two-stage chain of tests/test_stiff_chain.py instead")
     a = ap.parse_args(argv)
+    if a.stiff:
+        stiff(a.repeat)
     import toyfmus
 
     tmp = Path(tempfile.mkdtemp(prefix="bench-coupling-"))

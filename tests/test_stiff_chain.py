@@ -72,22 +72,23 @@ def stiff_chain():
     return stages, [ShaftParams(100.0 * shaft.k_t, 10.0 * shaft.c_t)], omega1
 
 
-@pytest.fixture(scope="module")
-def stiff(fmu_path, tmp_path_factory):
+def stiff_runner(fmu_dir, tmp):
+    """``run(steps_per_mesh, mesh_periods, **MasterOptions fields)`` of the stiff chain made
+    of the native FMUs in `fmu_dir` (GearPair6, Shaft, Motor, Load), scenarios written to
+    `tmp`; ``run.T_M`` the mesh period of stage 1 (also used by bench/bench_coupling.py)."""
+    import time
+
     from gearfmu.scenario.core import load_scenario
 
-    fmu_dir = fmu_path("GearPair6").parent
-    for name in ("Shaft", "Motor", "Load"):
-        fmu_path(name)
     stages, shafts, om = stiff_chain()
     T_M = 2 * math.pi / (stages[0].n1 * om)
     ch = Chain(stages, shafts, rtol=TOL, atol=TOL)
     start = ch.start(om)
-    tmp = tmp_path_factory.mktemp("stiff")
 
     def run(steps_per_mesh, mesh_periods=MESH_PERIODS, **options):
         """Errors after the start and over the whole run (per RECORD name), the mean
-        iterations per step (recorded by the master), the doStep calls of all FMUs."""
+        iterations per step (recorded by the master), the doStep calls of all FMUs, the
+        wall time of the run (FMU instantiation included)."""
         text = chain_toml(stages, shafts, om, name="stiff", description="stiff shaft",
                           mesh_periods=mesh_periods, steps_per_mesh=steps_per_mesh,
                           transient_fraction=0.0, fmu_dir=str(fmu_dir), analyses=(),
@@ -97,11 +98,13 @@ def stiff(fmu_path, tmp_path_factory):
             text = text.replace(head, f"{head}rtol = {TOL!r}\natol = {TOL!r}\n")
         path = tmp / f"s{steps_per_mesh}.toml"
         path.write_text(text)
+        t0 = time.perf_counter()
         with load_scenario(path).system(**options) as s:
             rec = s.recorder(RECORD)
             s.run()
             r = rec.recording()
             calls = sum(v["do_step_calls"] for v in s.timing().values())
+        wall = time.perf_counter() - t0
         sol = ch.simulate(start.x0, (0.0, r.time[-1]), t_eval=r.time)
         out = ch.outputs(sol.t, sol.x)
         late = r.time >= AFTER_START * T_M * (1 - 1e-12)
@@ -112,10 +115,18 @@ def stiff(fmu_path, tmp_path_factory):
             if late.any():
                 after[n] = np.max(d[late]) / np.ptp(out[REF[n]][late])
         return dict(after=after, whole=whole, iterations=float(np.mean(r.iterations[1:])),
-                    calls=calls, steps=len(r.time) - 1)
+                    calls=calls, steps=len(r.time) - 1, wall=wall)
 
     run.T_M = T_M
     return run
+
+
+@pytest.fixture(scope="module")
+def stiff(fmu_path, tmp_path_factory):
+    fmu_dir = fmu_path("GearPair6").parent
+    for name in ("Shaft", "Motor", "Load"):
+        fmu_path(name)
+    return stiff_runner(fmu_dir, tmp_path_factory.mktemp("stiff"))
 
 
 def _fails(stiff, steps_per_mesh, limit, mesh_periods=4.0, **options):

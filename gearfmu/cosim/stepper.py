@@ -157,7 +157,9 @@ class CouplingStepper:
                           "extrapolated by the polynomial of order 1", sorted(missing))
                 self._noted_fallback = True
             self.deriv = {k: (v[0], np.array(v[1])) for k, v in self.deriv.items()}
-        self._all_deriv = bool(self.deriv) and not missing  # no polynomial needed
+        # the prediction from the derivatives (iterate_slopes alone reads them at b only)
+        self._predict_deriv = self.options.extrapolation == "derivative" and bool(self.deriv)
+        self._all_deriv = self._predict_deriv and not missing  # no polynomial needed
         sources_of = {}
         for j, (sc, _, _) in enumerate(sources):
             sources_of.setdefault(sc, []).append(j)
@@ -232,7 +234,7 @@ class CouplingStepper:
             w_end, w_slope, w_mean = polynomial_weights([t for t, _ in pts], a, b)
             Y = np.array([y for _, y in pts])
             p_end, slope, mean = w_end @ Y, w_slope @ Y, w_mean @ Y
-        if self.deriv:
+        if self._predict_deriv:
             p_end, slope, mean = p_end.copy(), slope.copy(), mean.copy()
             d = slope.copy()
             self._dy(a, self.deriv, d)
