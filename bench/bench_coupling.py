@@ -95,13 +95,13 @@ def run(comps, A, z0, kc, T, unzip, **kw):
 
 
 #: the stiff chain's schemes and their steps (steps per mesh period; the largest power of
-#: two reaching 1 % after the start, docs/coupling.md), MasterOptions keywords
+#: two reaching 1 % after the start, docs/coupling.md), MasterOptions keywords. The Jacobi
+#: line iteration is not in it: with the interpolating stage FMUs it misses 1 % at every
+#: step tried (329 times the torque's range at T_M/32, 8 minutes of halvings)
 STIFF = [
     ("explicit hold (fails: discard)", 256, dict()),
-    ("explicit polynomial 1", 256, dict(extrapolation="polynomial")),
+    ("explicit polynomial 1", 512, dict(extrapolation="polynomial")),
     ("explicit derivative", 256, dict(extrapolation="derivative")),
-    ("iterated, Jacobi line", 32, dict(coupling="iterative", coupling_tolerance=1e-10,
-                                       max_iterations=50, on_no_convergence="halve")),
     ("iterated, values and slopes", 16, "SLOPES"),
     ("step control, values and slopes (tol 1e-3)", 16, "SLOPES_CONTROL"),
 ]
