@@ -84,11 +84,12 @@ def lu_real(E, m, ip):
 def lu_solve_real(E, m, ip, b):
     """Solve (LU) x = b in place for the factors of :func:`lu_real`."""
     _permute(b, m, ip)
-    for i in range(1, m):
-        acc = b[i]
-        for k in range(i):
-            acc -= E[i, k] * b[k]
-        b[i] = acc
+    # forward substitution by columns: b[i] -= E[i, k] b[k] for k = 0, 1, ... in the order of
+    # the row-wise sum (the same bits), the rows' updates independent (no latency chain)
+    for k in range(m - 1):
+        bk = b[k]
+        for i in range(k + 1, m):
+            b[i] -= E[i, k] * bk
     for i in range(m - 1, -1, -1):
         acc = b[i]
         for k in range(i + 1, m):
@@ -127,16 +128,14 @@ def lu_complex(Er, Ei, m, ip):
 def lu_solve_complex(Er, Ei, m, ip, br, bi):
     _permute(br, m, ip)
     _permute(bi, m, ip)
-    for i in range(1, m):
-        accr = br[i]
-        acci = bi[i]
-        for k in range(i):
+    for k in range(m - 1):          # by columns, as lu_solve_real (the same bits)
+        bkr = br[k]
+        bki = bi[k]
+        for i in range(k + 1, m):
             lr = Er[i, k]
             li = Ei[i, k]
-            accr -= lr * br[k] - li * bi[k]
-            acci -= lr * bi[k] + li * br[k]
-        br[i] = accr
-        bi[i] = acci
+            br[i] -= lr * bkr - li * bki
+            bi[i] -= lr * bki + li * bkr
     for i in range(m - 1, -1, -1):
         accr = br[i]
         acci = bi[i]
@@ -208,10 +207,13 @@ def solve_real(E, ip, J, n, so, fac, r, w):
     m = n // 2
     inv = 1.0 / fac
     for i in range(m):
-        acc = 0.0
-        for k in range(m):
-            acc += J[m + i, k] * r[k]
-        w[i] = r[m + i] + acc * inv
+        w[i] = 0.0
+    for k in range(m):              # Jx r by columns (each row's sum in the same order)
+        rk = r[k]
+        for i in range(m):
+            w[i] += J[m + i, k] * rk
+    for i in range(m):
+        w[i] = r[m + i] + w[i] * inv
     lu_solve_real(E, m, ip, w)
     for i in range(m):
         r[i] = (r[i] + w[i]) * inv
@@ -229,12 +231,18 @@ def solve_complex(Er, Ei, ip, J, n, so, fr, fi, rr, ri, wr, wi):
     ir = fr / d
     ii = -fi / d
     for i in range(m):
-        ar = 0.0
-        ai = 0.0
-        for k in range(m):
+        wr[i] = 0.0
+        wi[i] = 0.0
+    for k in range(m):              # Jx (rr, ri) by columns (as solve_real)
+        rrk = rr[k]
+        rik = ri[k]
+        for i in range(m):
             jx = J[m + i, k]
-            ar += jx * rr[k]
-            ai += jx * ri[k]
+            wr[i] += jx * rrk
+            wi[i] += jx * rik
+    for i in range(m):
+        ar = wr[i]
+        ai = wi[i]
         wr[i] = rr[m + i] + ar * ir - ai * ii
         wi[i] = ri[m + i] + ar * ii + ai * ir
     lu_solve_complex(Er, Ei, m, ip, wr, wi)

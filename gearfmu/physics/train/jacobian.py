@@ -15,7 +15,7 @@ import numpy as np
 from gearfmu._jit import jit
 from gearfmu.physics.gearpair.jacobian import mesh_force_branch_jac, torque_jac
 from gearfmu.physics.bearing.jacobian import film_force_jac
-from gearfmu.physics.mesh import fourier
+from gearfmu.physics.mesh import fourier, fourier2
 from gearfmu.physics.train.kernels import (
     BEARING_LINEAR, C_FX1, C_FX2, C_FY1, C_FY2, C_M1, C_M2, C_MESH, NH_MAX, R_T2, R_TL, R_TM,
     R_W, R_X1, R_X2, R_Y1, R_Y2, TP_B, TP_BMODEL, TP_CG, TP_DAMP, TP_DL, TP_E0, TP_EC, TP_ES,
@@ -94,8 +94,7 @@ def jac_train(tau, y, p, J):
     nh = int(p[TP_NH])
     n1 = p[TP_N1]
     th = n1 * y[j]
-    kg, dkg, _ = fourier(th, 1.0, p[TP_KC:TP_KC + NH_MAX], p[TP_KS:TP_KS + NH_MAX], nh)
-    e, de, dde = fourier(th, p[TP_E0], p[TP_EC:TP_EC + NH_MAX], p[TP_ES:TP_ES + NH_MAX], nh)
+    kg, dkg, _, e, de, dde = fourier2(th, p, 1.0, TP_KC, TP_KS, p[TP_E0], TP_EC, TP_ES, nh)
     W = dot(p, oH + R_W * n, y, 0, n) - e
     Wd = dot(p, oH + R_W * n, y, n, n) - de * n1 * Om1
     _, fW, fWd, fk = mesh_force_branch_jac(W, Wd, kg, p[TP_B], p[TP_CG], int(p[TP_DAMP]),

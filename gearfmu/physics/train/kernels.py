@@ -45,7 +45,7 @@ from __future__ import annotations
 
 from gearfmu._jit import jit
 from gearfmu.physics.bearing.kernels import film_force_nd
-from gearfmu.physics.mesh import fourier
+from gearfmu.physics.mesh import fourier2
 from gearfmu.physics.gearpair.kernels import MODE_FREE_W, NH_MAX, NLB, NTL, branch_margin, mesh_force_branch, region, torque
 
 # ---- header -------------------------------------------------------------------------------
@@ -109,12 +109,28 @@ def dot(p, off, y, yoff, n):
 @jit
 def journals(p, oH, y, n):
     """Journal-centre coordinates and speeds of the two bearings and the speed of shaft 2:
-    ``(X1, Y1, X2, Y2, X1', Y1', X2', Y2', Omega2)``, rows ``h`` of ``p`` times ``z`` or ``z'``."""
-    return (dot(p, oH + R_X1 * n, y, 0, n), dot(p, oH + R_Y1 * n, y, 0, n),
-            dot(p, oH + R_X2 * n, y, 0, n), dot(p, oH + R_Y2 * n, y, 0, n),
-            dot(p, oH + R_X1 * n, y, n, n), dot(p, oH + R_Y1 * n, y, n, n),
-            dot(p, oH + R_X2 * n, y, n, n), dot(p, oH + R_Y2 * n, y, n, n),
-            dot(p, oH + R_T2 * n, y, n, n))
+    ``(X1, Y1, X2, Y2, X1', Y1', X2', Y2', Omega2)``, rows ``h`` of ``p`` times ``z`` or ``z'``.
+    The nine sums in one pass, each in the order of :func:`dot` (the same bits), so that
+    they do not wait on each other's additions."""
+    x1 = oH + R_X1 * n
+    y1 = oH + R_Y1 * n
+    x2 = oH + R_X2 * n
+    y2 = oH + R_Y2 * n
+    t2 = oH + R_T2 * n
+    X1 = Y1 = X2 = Y2 = Xd1 = Yd1 = Xd2 = Yd2 = Om2 = 0.0
+    for k in range(n):
+        z = y[k]
+        v = y[n + k]
+        X1 += p[x1 + k] * z
+        Y1 += p[y1 + k] * z
+        X2 += p[x2 + k] * z
+        Y2 += p[y2 + k] * z
+        Xd1 += p[x1 + k] * v
+        Yd1 += p[y1 + k] * v
+        Xd2 += p[x2 + k] * v
+        Yd2 += p[y2 + k] * v
+        Om2 += p[t2 + k] * v
+    return X1, Y1, X2, Y2, Xd1, Yd1, Xd2, Yd2, Om2
 
 
 @jit
@@ -143,8 +159,8 @@ def mesh_train(p, y, mode):
     nh = int(p[TP_NH])
     n1 = p[TP_N1]
     th = n1 * y[j]
-    kg, _, _ = fourier(th, 1.0, p[TP_KC:TP_KC + NH_MAX], p[TP_KS:TP_KS + NH_MAX], nh)
-    e, de, _ = fourier(th, p[TP_E0], p[TP_EC:TP_EC + NH_MAX], p[TP_ES:TP_ES + NH_MAX], nh)
+    # both series in one pass, offsets instead of slices (fourier2: the bits of fourier)
+    kg, _, _, e, de, _ = fourier2(th, p, 1.0, TP_KC, TP_KS, p[TP_E0], TP_EC, TP_ES, nh)
     W = dot(p, oH + R_W * n, y, 0, n) - e
     Wd = dot(p, oH + R_W * n, y, n, n) - de * n1 * y[n + j]
     fg = mesh_force_branch(W, Wd, kg, p[TP_B], p[TP_CG], int(p[TP_DAMP]), mode)
@@ -172,11 +188,19 @@ def rhs_train(tau, y, p, dy):
     n3 = 3 * n
     for i in range(n):
         dy[i] = y[n + i]
+        dy[n + i] = p[o0 + i]
+    # [A_K | A_C] (z, z') column by column: each row's sum is accumulated in the same order
+    # as a row-wise dot product (the same bits), but the rows' sums are independent, so the
+    # loop is not bound by the latency of one chain of n additions per row
+    for k in range(n):
+        zk = y[k]
+        vk = y[n + k]
+        for i in range(n):
+            row = oA + i * n3
+            dy[n + i] += p[row + k] * zk + p[row + n + k] * vk
     for i in range(n):
         row = oA + i * n3
-        acc = p[o0 + i]
-        for k in range(n):
-            acc += p[row + k] * y[k] + p[row + n + k] * y[n + k]
+        acc = dy[n + i]
         if gyro != 0.0:
             g = 0.0
             for k in range(n):
