@@ -1,15 +1,18 @@
 """The FlexibleTrain FMU's logic: numba kernels over the value arrays of the FMI layer
 (:mod:`gearfmu.fmi.native.spec`), which both backends run (native and
-:mod:`gearfmu.fmi.shell`), calling the package's numba kernels (the DOP853 loop, the
-train's right-hand side and outputs ``aux_train``), as :mod:`gearfmu.fmus._native_gearpair`
+:mod:`gearfmu.fmi.shell`), calling the package's numba kernels (the Radau IIA loop, the
+train's right-hand side, Jacobian and outputs ``aux_train``), as :mod:`gearfmu.fmus._native_gearpair`
 does for the gear pairs.
 
 * ``init``: the tunable header entries of :meth:`TrainModel._pack`, the static state (the CMS
   reduction and its static parts are computed at build time from the start values), the
   outputs;
-* ``step``: zero-order hold of M1, M2, DOP853 to the FMU tolerance over [t, t + h] with the
-  step size carried over, the mesh-force extremes from ``mesh_samples`` points per mesh
-  period (cubic Hermite interpolants of the integrator's steps) and the Poincare-section
+* ``step``: zero-order hold of M1, M2, Radau IIA (:mod:`gearfmu.integrate.radau5`, the
+  method of the direct model, ``resolve_method``: the train is stiff, and an explicit method
+  is held to ~T_M/240 steps by stability whatever the tolerance) to the FMU tolerance over
+  [t, t + h] with the step size carried over, the mesh-force extremes from ``mesh_samples``
+  points per mesh period (the collocation polynomials of the integrator's steps) and the
+  Poincare-section
   crossings on the pinion's mesh angle ``n1 phi1 = 0 (mod 2 pi)`` (event location on the
   dense output), with GearPair6's rules (:mod:`gearfmu.fmus._native_gearpair`); journal
   contact -> discard.
@@ -25,7 +28,7 @@ import numpy as np
 
 from gearfmu.physics.bearing import kernels as BK
 from gearfmu.physics.bearing.journal import COEF_STEP, EPS_MAX, EQUILIBRIUM_RTOL
-from gearfmu.integrate import dop853
+from gearfmu.integrate import core as IC, radau5
 from gearfmu.physics.mesh import DAMPING_CONTACT, DAMPING_LINEAR
 from gearfmu.physics.gearpair import kernels as K
 from gearfmu.physics.rhs import TRAIN as TK_MODEL
@@ -426,13 +429,12 @@ def train_adapter(cls) -> NativeSpec:
             y_ev = np.empty((cap, n))
             ev_a = np.zeros(n)
             ev_a[J] = 1.0                     # TrainModel.mesh_section_event
-            res = dop853.integrate_cubic_out(TK_MODEL, p, tau, y, tau1, w[W_H],
-                                             w[W_ATOL:W_ATOL + n], w[W_RTOL:W_RTOL + n], np.inf,
-                                             iv[MAXST], tau_s, y_out, ev_a, 0.0 / N1,
-                                             TWO_PI / N1, 1, t_ev, y_ev)
+            res = radau5.integrate(TK_MODEL, p, tau, y, tau1, w[W_H], w[W_ATOL:W_ATOL + n],
+                                   w[W_RTOL:W_RTOL + n], np.inf, iv[MAXST], tau_s, y_out, ev_a,
+                                   0.0 / N1, TWO_PI / N1, 1, t_ev, y_ev)
             status = res[0]
-            if status != dop853.OK:
-                if status == dop853.CONTACT1 or status == dop853.CONTACT2:
+            if status != IC.OK:
+                if status == IC.CONTACT1 or status == IC.CONTACT2:
                     message(info, M_TRAIN_CONTACT, status, r[EPSC], res[1] / W0)
                     return DISCARD
                 for k in range(len(STOP_IDS)):

@@ -10,7 +10,7 @@ pinion's rotation ``phi1`` and speed ``omega1`` (the train's rigid rotation coor
 which the mesh stiffness and error depend), and the outputs GearPair6 has that do not depend
 on the communication step (:func:`gearfmu.fmus._gearpair.step_statistics_table`,
 :func:`~gearfmu.fmus._gearpair.section_table`): the mesh-force extremes over each step from
-``mesh_samples`` points per mesh period (the integrator steps' cubic Hermite interpolants)
+``mesh_samples`` points per mesh period (the Radau IIA steps' collocation polynomials)
 and the Poincare section on the mesh angle ``n1 phi1 = 0 (mod 2 pi)``, phi1 increasing,
 located by the integrator inside doStep (:meth:`TrainModel.mesh_section_event`), with the
 gear-centre displacements ``u1 .. v2`` and the pinion speed ``omega1`` at the last two
