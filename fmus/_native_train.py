@@ -1,8 +1,8 @@
 """The FlexibleTrain FMU's logic: numba kernels over the value arrays of the FMI layer
 (:mod:`gearfmu.fmi.native.spec`), which both backends run (native and
 :mod:`gearfmu.fmi.shell`), calling the package's numba kernels (the Radau IIA loop, the
-train's right-hand side, Jacobian and outputs ``aux_train``), as :mod:`gearfmu.fmus._native_gearpair`
-does for the gear pairs.
+train's right-hand side, Jacobian and outputs ``aux_train``), as
+:mod:`gearfmu.fmus._native_gearpair` does for the gear pairs.
 
 * ``init``: the tunable header entries of :meth:`TrainModel._pack`, the static state (the CMS
   reduction and its static parts are computed at build time from the start values), the
