@@ -10,11 +10,12 @@ What it measures, in one run:
   ``FlexibleTrain`` (default tolerance) are stepped by ``tests/c_host/host.c`` (compiled here
   with ``-O2``; it dlopens the FMU binary as a simulation tool does) at the communication
   step T_M = 2 pi / (n1 omega1_start), the inputs held at their start values (the nominal
-  torques). CPU time of the host process (``os.wait4``), not wall time: the machine is
-  shared. Each case runs twice, ``--steps`` and 2 ``--steps`` steps after the same start;
-  the difference divided by ``--steps`` is the CPU time of one step (loading, instantiation
-  and initialisation cancel), the best of ``--repeat`` rounds over all cases. Real-time factor RTF =
-  T_M / (CPU time per step): above 1, the FMU computes faster than the motion happens (a
+  torques). CPU time of the host process (user + system, ``getrusage`` of the children),
+  not wall time: the machine is shared. Each case runs twice, ``--steps`` and 2 ``--steps``
+  steps after the same start; the difference divided by ``--steps`` is the CPU time of one
+  step (loading, instantiation and initialisation cancel), the best of ``--repeat`` rounds
+  over all cases. Real-time factor RTF = T_M / (CPU time per step): above 1, the FMU
+  computes faster than the motion happens (a
   hardware-in-the-loop figure for one core of this machine). ``--baseline-dir``: the FMUs
   of another build (e.g. an earlier commit's ``gearfmu build``) in the same rounds.
 * **Right-hand sides per step**: counted by the package's :class:`gearfmu.integrate.Integrator`
@@ -35,7 +36,6 @@ from __future__ import annotations
 
 import argparse
 import math
-import os
 import pathlib
 import subprocess
 import sys
