@@ -11,14 +11,15 @@ Exactness against independent routes (same kernels):
   incommensurate with the mesh period;
 * the crossings equal the event crossings of one direct ``ReducedTrain.simulate`` with
   ``mesh_section_event`` (one integration instead of one per step): to the integrator
-  tolerance (rtol = atol = 1e-9; measured 2e-13 T_M, 5e-13 Cr, 1e-14 of omega1 over 40 mesh
-  periods: the stiff train's steps, ~T_M/240, are set by stability, so stopping at the
-  communication points barely changes them);
+  tolerance (rtol = atol = 1e-9; both integrate with Radau IIA, the FMU stopping at every
+  communication point, the direct run not; measured 3e-12 T_M, 2e-10 Cr, 3e-13 of omega1
+  over 40 mesh periods; with DOP853 in the FMU before issue 27: 2e-13 T_M, 5e-13 Cr);
 * F_mesh_max / F_mesh_min at a step of T_M with mesh_samples = 16 (samples at t + j T_M/16
-  from the cubic Hermite interpolants of the integrator's steps) equal the extremes of
-  F_mesh read at the ends of a run at step T_M/16 (the same instants, reached as step ends)
-  to the interpolation error, O(h^4) in the integrator step h: GearPair6's 1.8e-4 of the
-  static force on steps of T_M/13 scales to ~2e-9 on the train's ~T_M/240 (measured 1.1e-8);
+  from the collocation polynomials of the Radau IIA steps) equal the extremes of F_mesh read
+  at the ends of a run at step T_M/16 (the same instants, reached as step ends) to the
+  interpolation error, O(h^4) in the integrator step h (the degree-3 polynomial): GearPair6's
+  1.8e-4 of the static force on steps of T_M/13 scales to ~3e-7 on the train's ~T_M/67
+  (measured 6e-8; 1.1e-8 with DOP853's cubic Hermite interpolants on ~T_M/240 before);
 * the two backends give the same bits (they run the same kernels, gearfmu.fmi.shell).
 
 Direct mode (``mode = "direct"``: one ReducedTrain integration of the same drivetrain) gives
@@ -103,10 +104,10 @@ def test_mesh_force_extremes_over_a_step_equal_fine_step_samples(fmu_path):
     assert len(fine["time"]) == 16 * PERIODS + 1 and len(coarse["time"]) == PERIODS + 1
     F = fine["F_mesh"]
     windows = np.stack([F[16 * (k - 1):16 * k + 1] for k in range(1, PERIODS + 1)])
-    tol = 1e-6 * F_STATIC                  # cubic Hermite inside the step (docstring)
+    tol = 1e-6 * F_STATIC                  # interpolant inside the step (docstring)
     np.testing.assert_allclose(coarse["F_mesh_max"][1:], windows.max(axis=1), rtol=0, atol=tol)
     np.testing.assert_allclose(coarse["F_mesh_min"][1:], windows.min(axis=1), rtol=0, atol=tol)
-    # the end of each step is an integrator step end, not interpolated (measured 3e-11)
+    # the end of each step is an integrator step end, not interpolated (measured 6e-10)
     np.testing.assert_allclose(coarse["F_mesh"][1:], windows[:, -1], rtol=0,
                                atol=1e-8 * F_STATIC)
     # the teeth separate for part of every mesh period here (tooth rattle)
