@@ -10,6 +10,9 @@ linearised onset ``Omega1 = 0.195`` (Fig. 5):
   B2: e = 0.05 Cr; B3: both with x_c).
 * ``C``: x_c = Cr as printed; both polar inertias multiplied by s (the inertia split
   m1/m = m1 / (s m_nominal)), s fitted.
+* ``G``: x_c = Cr as printed; gravity at an angle theta to the line of action, the weight
+  balance of M20 = 0.0163 on the weight's part along it (k0 = m1 g cos theta / (0.0163 Cr)),
+  theta fitted (issue 28; :mod:`gearfmu.report.gravity_angle` adds n1 as a second fit).
 
 Every other number (:data:`PAPER`) is then a prediction. :func:`measure` computes them: the
 linearised onset, the Hopf point of the n = 1 branch at zeta_g = 0.05 and 0.005, the
@@ -69,6 +72,16 @@ def mapping_C(s: float, n1: int = 32) -> PaperMapping:
     return PaperMapping(base=g0.replace(n1=n1, I1=g0.I1 * s, I2=g0.I2 * s))
 
 
+def mapping_G(theta: float, n1: int = 32) -> PaperMapping:
+    """x_c = Cr; gravity at ``theta`` [rad] to the line of action, the weight balance on its
+    part along the line of action (k0 = m1 g cos theta / (0.0163 Cr), issue 28)."""
+    return PaperMapping(gravity_angle=theta, base=GearPairParams().replace(n1=n1))
+
+
+#: bracket of the gravity-angle fit [rad] (the onset rises from 0.073 at 0 to above 0.195)
+G_BRACKET = (0.1, 1.2)
+
+
 def reading(name: str):
     """(description, mapping, fitted parameter name, fitted value) of a named reading.
     ``B1-n12`` etc.: reading B1 / C with another tooth count (n1 does not enter the
@@ -83,6 +96,10 @@ def reading(name: str):
         xc = fit(lambda q: mapping_B(q, e, b, n1), 2e-4, 1.5e-3)
         return (f"x_c fitted; e = 0.05 {e}, b = 1.312 {b}" + (f", n1 = {n1}" if n else ""),
                 mapping_B(xc, e, b, n1), "x_c", xc)
+    if base == "G":
+        th = fit(lambda q: mapping_G(q, n1), *G_BRACKET)
+        return ("x_c = Cr; gravity angle theta fitted" + (f", n1 = {n1}" if n else ""),
+                mapping_G(th, n1), "theta", th)
     if base == "C":
         s = fit(lambda q: mapping_C(q, n1), 5.0, 14.0)
         return ("x_c = Cr; inertias x s fitted (m1/m)" + (f", n1 = {n1}" if n else ""),
@@ -205,3 +222,47 @@ def inside(value, paper):
     if isinstance(paper, tuple):
         return paper[0] <= value <= paper[1]
     return abs(value / paper - 1) <= 0.02
+
+
+# ------------------------------------------------------------------ the gravity-angle study
+#: the window in mesh frequency n1 Omega1 where the cascade of Fig. 11 is searched: the
+#: cascade of every reading above starts at n1 Omega1 = 0.89-0.93 (A: 32 x 0.02774; B1 at
+#: n1 = 10, 11: 0.922, 0.923), its period-2 bubble at 0.72 and its right flip at 2.0 lie outside
+CASCADE_WINDOW = (0.8, 1.5)
+
+
+def cascade_window(P: GearPairParams, window=CASCADE_WINDOW, zeta: float = 0.005) -> dict:
+    """The start of the period-doubling cascade of Fig. 11 at zeta_g = ``zeta``, searched on
+    the n = 1 branch over the mesh-frequency window ``n1 Omega1`` in ``window`` (started at its
+    lower end) with the n = 2 branches born at its flips: the first doubling is the lowest flip
+    of the n = 1 branch in the window, the second the first flip of an n = 2 branch above it.
+    Cheaper than :func:`measure` ``full``, which traces the whole low-speed range."""
+    from gearfmu.analysis.diagram import job_branches
+    lo, hi = window[0] / P.n1, window[1] / P.n1
+    d = job_branches(P.replace(zeta_g=zeta), (lo, hi), [lo], 2)
+    bifs = [{k: b[k] for k in ("kind", "Omega1", "period_multiple")} for b in d["bifurcations"]]
+    f1 = sorted(b["Omega1"] for b in bifs if b["kind"] == "flip" and b["period_multiple"] == 1)
+    f2 = sorted(b["Omega1"] for b in bifs if b["kind"] == "flip" and b["period_multiple"] == 2)
+    first = f1[0] if f1 else None
+    second = next((x for x in f2 if first is not None and x > first), None)
+    return {"window": (lo, hi), "flips": f1, "flips_n2": f2, "flip1": first, "flip2": second}
+
+
+def gravity_measure(theta: float, n1: int, part: str) -> dict:
+    """One part of the gravity-angle study for reading G (x_c = Cr, gravity at ``theta`` [rad],
+    k0 = m1 g cos theta / (0.0163 Cr)) with ``n1`` teeth: ``"hopf"``: the linearised onset and
+    the Hopf points at zeta_g = 0.05 and 0.005 (:func:`hopf_points`); ``"cascade"``: the first
+    two doublings at zeta_g = 0.005 (:func:`cascade_window`)."""
+    t0 = time.perf_counter()
+    P = mapping_G(theta, n1).params()
+    if part == "hopf":
+        on, h, hz = hopf_points(P)
+        out = {"onset": on, "hopf": h, "hopf_z005": hz}
+    elif part == "cascade":
+        c = cascade_window(P)
+        out = {"flip1_z005": c["flip1"], "flip2_z005": c["flip2"], "cascade_window": c["window"],
+               "flips_z005": c["flips"], "flips_n2_z005": c["flips_n2"]}
+    else:
+        raise KeyError(part)
+    out.update(n1=n1, theta=theta, k0=P.k0, omega0=P.omega0, seconds=time.perf_counter() - t0)
+    return out

@@ -25,8 +25,9 @@ which is ``M1/R1`` whenever ``M1/R1 = M2/R2`` (the steady state of eq. 27 with a
 ``M10 = M20``); normalised, ``F / (k0 Cr) = r1 M10 + r2 M20`` with ``r_i = m R_i^2 / I_i``,
 ``r1 + r2 = 1``. The mesh deflection is ``w = b + F/k0`` (drive-side contact, also taken for
 ``F = 0``) or ``-b + F/k0`` for ``F < 0``. Rows 1, 2, 4, 5 give the bearing restoring forces
-``f_b1 = (0, m1 g - F)`` and ``f_b2 = (0, m2 g + F)`` (gravity along +y, the line of action),
-i.e. the journals carry the loads ``(0, m1 g - F)`` and ``(0, m2 g + F)`` in the sense of
+``f_b1 = (0, m1 g - F)`` and ``f_b2 = (0, m2 g + F)`` (gravity along +y, the line of action;
+with ``gravity_angle`` theta the weights are ``m_i g (sin theta, cos theta)``: ``f_b1 =
+(m1 g sin theta, m1 g cos theta - F)`` and so on), i.e. the journals carry these loads in the sense of
 :meth:`gearfmu.physics.bearing.JournalBearing.static_equilibrium`.
 
 Eigenvalues and their reading
@@ -114,7 +115,8 @@ class StaticEquilibrium:
     tooth_force : float
         Mean mesh force F [N].
     loads : ((float, float), (float, float))
-        External loads on the journals [N]: (0, m1 g - F), (0, m2 g + F).
+        External loads on the journals [N]: (0, m1 g - F), (0, m2 g + F) (plus the x parts
+        m_i g sin theta of weights at ``gravity_angle`` theta).
     journals : ((float, float), (float, float))
         Static journal-centre positions (x, y) [m].
     w : float
@@ -170,8 +172,8 @@ def static_equilibrium(params: GearPairParams, Omega1: float) -> StaticEquilibri
     omega1 = Omega1 * P.omega0
     spins = (omega1, -omega1 / P.gear_ratio)
     F = mean_tooth_force(P, omega1)
-    g = P.g if P.gravity else 0.0
-    loads = ((0.0, P.m1 * g - F), (0.0, P.m2 * g + F))
+    (gx1, gy1), (gx2, gy2) = P.weights
+    loads = ((gx1, gy1 - F), (gx2, gy2 + F))
     brg = _bearing(P)
     journals = tuple(brg.static_equilibrium(ld, s) for ld, s in zip(loads, spins))
     w = (P.backlash + F / P.k0) if F >= 0 else (-P.backlash + F / P.k0)

@@ -72,9 +72,11 @@ def pack(params: GearPairParams, *, omega1: float = 0.0, linear_bearings=None) -
     p[K.P_CG] = P.c_g * w0 / k0
     p[K.P_B] = P.backlash / Cr
     p[K.P_DAMP] = DAMPING_CONTACT if P.mesh_damping == "contact" else DAMPING_LINEAR
-    g = P.g if P.gravity else 0.0
-    p[K.P_G1] = P.m1 * g / (k0 * Cr)
-    p[K.P_G2] = P.m2 * g / (k0 * Cr)
+    (gx1, gy1), (gx2, gy2) = P.weights
+    p[K.P_G1] = gy1 / (k0 * Cr)
+    p[K.P_G2] = gy2 / (k0 * Cr)
+    p[K.P_GX1] = gx1 / (k0 * Cr)
+    p[K.P_GX2] = gx2 / (k0 * Cr)
     p[K.P_EU1] = P.unbalance1 / Cr
     p[K.P_EU2] = P.unbalance2 / Cr
     p[K.P_OMEGA1] = omega1 / w0
@@ -334,12 +336,12 @@ class GearPairModel:
         speed omega1 [rad/s] (bearing 2 spins at -omega1 R1/R2)."""
         P = self.params
         F = self.static_tooth_force() if tooth_force is None else tooth_force
-        g = P.g if P.gravity else 0.0
+        (gx1, gy1), (gx2, gy2) = P.weights
         omega2 = omega1 / P.gear_ratio
         if self.linear_bearings is not None:
             return tuple(tuple(lb.x0) for lb in self.linear_bearings)
-        e1 = self.bearing.static_equilibrium((0.0, P.m1 * g - F), omega1)
-        e2 = self.bearing.static_equilibrium((0.0, P.m2 * g + F), -omega2)
+        e1 = self.bearing.static_equilibrium((gx1, gy1 - F), omega1)
+        e2 = self.bearing.static_equilibrium((gx2, gy2 + F), -omega2)
         return e1, e2
 
 

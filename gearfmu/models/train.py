@@ -112,6 +112,9 @@ class TrainParams:
             raise ParameterError("zeta_s", self.zeta_s, "0 <= zeta_s < 1")
         if not isinstance(self.gear, GearPairParams):
             raise ParameterError("gear", self.gear, "a GearPairParams")
+        if self.gear.gravity_angle != 0.0:
+            raise ParameterError("gear.gravity_angle", self.gear.gravity_angle,
+                                 "0 (the flexible train applies gravity along the line of action)", "rad")
         if not isinstance(self.geometry, TrainGeometry):
             raise ParameterError("geometry", self.geometry, "a TrainGeometry")
 

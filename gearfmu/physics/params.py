@@ -141,6 +141,10 @@ class GearPairParams:
     gravity: bool = _f(True, "", "True or False", "choice (along the line of action, +y)",
                        "include the gear weights m_i g along +y", lambda x: isinstance(x, bool))
     g: float = _f(G_STANDARD, "m/s2", ">= 0", "choice", "gravitational acceleration", _nonneg)
+    gravity_angle: float = _f(0.0, "rad", "-pi <= angle <= pi", "choice (0: along the line of action)",
+                              "angle theta of gravity from the line of action (+y) towards +x: "
+                              "weights m_i g (sin theta, cos theta) (docs/physics.md section 1.5)",
+                              lambda x: math.isfinite(x) and abs(x) <= math.pi)
     unbalance1: float = _f(0.0, "m", ">= 0, < Cr", "paper Fig. 6(a) uses 10e-6",
                            "mass eccentricity of the driving gear", _nonneg)
     unbalance2: float = _f(0.0, "m", ">= 0, < Cr", "choice", "mass eccentricity of the driven gear", _nonneg)
@@ -206,6 +210,15 @@ class GearPairParams:
     def gear_ratio(self) -> float:
         """R2/R1: omega2 = omega1 / gear_ratio at rolling without slip."""
         return self.R2 / self.R1
+
+    @property
+    def weights(self) -> tuple:
+        """The gear weights in the model frame [N]: ``((Wx1, Wy1), (Wx2, Wy2))`` with
+        ``W_i = m_i g (sin theta, cos theta)``, theta = ``gravity_angle`` (docs/physics.md
+        section 1.5); zero without ``gravity``. theta = 0 gives ``(0, m_i g)`` exactly."""
+        g = self.g if self.gravity else 0.0
+        s, c = math.sin(self.gravity_angle), math.cos(self.gravity_angle)
+        return ((self.m1 * g * s, self.m1 * g * c), (self.m2 * g * s, self.m2 * g * c))
 
     @property
     def norm(self) -> "Normalisation":
@@ -308,7 +321,9 @@ class PaperMapping:
     ``0.0163 k0 x_c = m1 g``. With the gear data (``base``: n1, R_i, m_i, I_i, bearing, zeta_g)
     this fixes every SI value:
 
-    * ``k0 = m1 g / (balance_M20 x_c)``;
+    * ``k0 = m1 g cos(theta) / (balance_M20 x_c)``: with gravity at ``gravity_angle`` theta
+      [rad] to the line of action (issue 28's reading; 0: along it, the nominal set) the
+      tooth load balances the weight's part along the line of action;
     * ``M_i = M_hat k0 x_c R_i`` (physical torques independent of x_c);
     * ``e_c1 = e_c1_hat x_c`` (``e_ref = "x_c"``, eq. 13) or ``e_c1_hat Cr`` (``"Cr"``);
     * ``b = b_hat Cr`` (``b_ref = "Cr"``: the paper prints b_g = b/Cr) or ``b_hat x_c``.
@@ -330,10 +345,16 @@ class PaperMapping:
     b_hat: float = 1.312
     b_ref: str = "Cr"
     base: GearPairParams | None = None
+    gravity_angle: float = 0.0
 
     def __post_init__(self):
         if self.x_c is not None and not _pos(self.x_c):
             raise ParameterError("x_c", self.x_c, "> 0 or None (= Cr)", "m")
+        if not (isinstance(self.gravity_angle, (int, float)) and math.isfinite(self.gravity_angle)
+                and abs(self.gravity_angle) < math.pi / 2):
+            raise ParameterError("gravity_angle", self.gravity_angle,
+                                 "-pi/2 < theta < pi/2 (the weight must have a part along the "
+                                 "line of action for the balance remark)", "rad")
         for name in ("e_ref", "b_ref"):
             if getattr(self, name) not in ("x_c", "Cr"):
                 raise ParameterError(name, getattr(self, name), "'x_c' or 'Cr'")
@@ -354,13 +375,13 @@ class PaperMapping:
 
     def k0(self) -> float:
         g = self.gear
-        return g.m1 * g.g / (self.balance_M20 * self.xc)
+        return g.m1 * g.g * math.cos(self.gravity_angle) / (self.balance_M20 * self.xc)
 
     def torque_si(self, M_hat: float, gear: int) -> float:
         """``M_hat k0 x_c R_i`` [N m] (eq. 27, the expression order of the nominal set)."""
         g, xc = self.gear, self.xc
         R = g.R1 if gear == 1 else g.R2
-        return M_hat * g.m1 * g.g / (self.balance_M20 * xc) * xc * R
+        return M_hat * g.m1 * g.g * math.cos(self.gravity_angle) / (self.balance_M20 * xc) * xc * R
 
     def params(self, M10: float | None = None, M20: float | None = None,
                alpha: float = 0.0) -> GearPairParams:
@@ -372,7 +393,8 @@ class PaperMapping:
         e_len = xc if self.e_ref == "x_c" else Cr
         b_len = Cr if self.b_ref == "Cr" else xc
         k0 = self.k0()
-        P = g.replace(k0=k0, e_cos=(self.e_c1_hat * e_len,), backlash=self.b_hat * b_len)
+        P = g.replace(k0=k0, e_cos=(self.e_c1_hat * e_len,), backlash=self.b_hat * b_len,
+                      gravity_angle=float(self.gravity_angle))
         c2 = 0.0
         if alpha:
             c2 = self.torque_si(alpha, 2) / P.omega0 ** 2

@@ -2,6 +2,7 @@
 (the branches job, which the speed-scale study runs too, is :mod:`gearfmu.analysis.diagram`)."""
 from __future__ import annotations
 
+import math
 import warnings
 
 import numpy as np
@@ -40,7 +41,7 @@ def job_campbell(params, Omega1_range, n_points, decoupled):
         out["eccentricities_at_onset"] = tuple(e / params.clearance for e in eq.eccentricities)
     eq = static_equilibrium(params, 0.5 * (lo + hi))
     g = params.g if params.gravity else 0.0
-    out["pinion_load_fraction"] = abs(eq.loads[0][1]) / (params.m1 * g) if g else float("nan")
+    out["pinion_load_fraction"] = math.hypot(*eq.loads[0]) / (params.m1 * g) if g else float("nan")
     out["omega0"] = params.omega0
     if decoupled:
         dec = campbell(params, Om, decoupled=True)

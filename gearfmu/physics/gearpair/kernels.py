@@ -27,7 +27,8 @@ section 4; tests check the residual of the matrix form).
 
 Bearing restoring forces f_i (the f_x1... of eqs. 1-6) are minus the film force on the
 journal; journal spins are +Omega1 (gear 1) and -Omega2 (gear 2 turns the other way).
-Gravity acts along +y (the line of action): Fy_i includes mu_i g_hat. Unbalance: force
+Gravity acts along +y (the line of action) by default: Fy_i includes mu_i g_hat cos(theta)
+and Fx_i mu_i g_hat sin(theta), theta = ``GearPairParams.gravity_angle`` (0 nominal). Unbalance: force
 mu_i (e_u/Cr) Omega_i^2 along the rotating mass offset (angle phi1, and -phi2 for gear 2).
 
 Each rhs returns 0, or 1 / 2 when the journal of bearing 1 / 2 reaches eps >= eps_contact
@@ -60,8 +61,8 @@ P_BMODEL = 9        # 0 finite, 1 short, 2 linear (eight coefficients, eq. 20)
 P_CG = 10           # c_g omega0 / k0 = 2 zeta_g
 P_B = 11            # b/Cr
 P_DAMP = 12         # mesh damping mode (mesh.DAMPING_*)
-P_G1 = 13           # m1 g / (k0 Cr) (0 without gravity)
-P_G2 = 14           # m2 g / (k0 Cr)
+P_G1 = 13           # m1 g cos(theta) / (k0 Cr) (0 without gravity; theta = gravity_angle)
+P_G2 = 14           # m2 g cos(theta) / (k0 Cr)
 P_EU1 = 15          # unbalance eccentricity gear 1 / Cr
 P_EU2 = 16          # unbalance eccentricity gear 2 / Cr
 P_OMEGA1 = 17       # prescribed Omega1 (five-DOF model)
@@ -77,7 +78,9 @@ P_LB1 = P_ES + NH_MAX  # linear bearing 1 (NLB)
 P_LB2 = P_LB1 + NLB
 P_MODE = P_LB2 + NLB   # frozen backlash branch during a step (set by the integrator), -1: from W
 P_EPS2 = P_MODE + 1    # eps_contact^2: journal contact where eps >= eps_contact
-P_SIZE = P_EPS2 + 1
+P_GX1 = P_EPS2 + 1     # m1 g sin(theta) / (k0 Cr): weight component normal to the line of action
+P_GX2 = P_EPS2 + 2     # m2 g sin(theta) / (k0 Cr)  (theta = gravity_angle; P_G1, P_G2: cos parts)
+P_SIZE = P_EPS2 + 3
 
 # backlash branches (eq. after 10): drive-side contact, teeth apart, back-side contact
 MODE_FREE_W = -1
@@ -197,9 +200,9 @@ def rhs6(tau, y, p, dy):
         return 2
     M1 = torque(p, P_T1, tau, y[2], Om1)
     M2 = torque(p, P_T2, tau, phi2, Om2)
-    Fx1 = 0.0
+    Fx1 = p[P_GX1]
     Fy1 = p[P_G1]
-    Fx2 = 0.0
+    Fx2 = p[P_GX2]
     Fy2 = p[P_G2]
     if p[P_EU1] != 0.0:
         a = mu1 * p[P_EU1] * Om1 * Om1
@@ -250,9 +253,9 @@ def rhs5(tau, y, p, dy):
     M1 = torque(p, P_T1, tau, phi1, Om1)
     M2 = torque(p, P_T2, tau, phi2, Om2)
     F = p[P_RR1] * M1 + p[P_RR2] * M2 - edd
-    Fx1 = 0.0
+    Fx1 = p[P_GX1]
     Fy1 = p[P_G1]
-    Fx2 = 0.0
+    Fx2 = p[P_GX2]
     Fy2 = p[P_G2]
     if p[P_EU1] != 0.0:
         a = mu1 * p[P_EU1] * Om1 * Om1
