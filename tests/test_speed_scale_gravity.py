@@ -200,3 +200,20 @@ def test_hopf_points_at_the_fitted_theta():
     assert on == pytest.approx(0.195, abs=1e-6)
     assert h == pytest.approx(0.1953, abs=5e-5)
     assert hz == pytest.approx(0.1951, abs=5e-5)
+
+
+# ------------------------------------------------------------------ issue 28 part 3: Fig. 9(a)
+def test_fig9a_inset_at_0_05_is_the_unstable_n1_orbit():
+    """Omega1 = 0.05 lies inside the flip range of Fig. 9(a)'s n = 1 branch (0.030-0.063, the
+    report): the 300-period transient leaves the unstable orbit, so the inset shoots from the
+    static state. The orbit found is periodic (the force closes over one mesh period, to the
+    Newton tolerance of the state, 1e-9 relative) and unstable (a multiplier outside the unit
+    circle); its peak is above the static value (Fig. 9: "far from the static value 1")."""
+    from gearfmu.report.jobs import job_force_history
+    h = job_force_history(P0, 0.05)
+    assert h["start"] == "static" and not h["stable"]
+    assert h["t"][0] == 0.0 and h["t"][-1] == pytest.approx(1.0, abs=1e-12)
+    assert h["F"][-1] == pytest.approx(h["F"][0], rel=1e-6)
+    assert h["F_max"] > 1.0
+    # a stable speed keeps the transient start (the earlier insets unchanged)
+    assert job_force_history(P0, 0.07)["start"] == "transient"

@@ -162,6 +162,9 @@ class Branches(Kind):
         axes[-1, 0].set_xlabel("Omega1 = omega1 / omega0")
         axes[0, 0].set_title(sc.title, fontsize=10)
         fi = [jobs.get(f"force{v!r}") for v in o["force_insets"] or ()]
+        for v, x in zip(o["force_insets"] or (), fi):
+            if isinstance(x, JobFailure):
+                res.fail(f"mesh-force inset at {v:g}: {x}")
         fi = [x for x in fi if isinstance(x, dict)]
         if fi:
             k = len(fi)
@@ -176,7 +179,10 @@ class Branches(Kind):
             res.findings.append("Insets: the mesh force over one period of the n = 1 orbit (red dotted: "
                                 "its static value 1), at " + "; ".join(
                                     f"{fmt(h['Omega1'])} (peak {fmt(h['F_max'], 3)}, "
-                                    f"{'stable' if h['stable'] else 'unstable'})" for h in fi) + ".")
+                                    f"{'stable' if h['stable'] else 'unstable'}"
+                                    + (", shot from the static state: the transient leaves the "
+                                       "unstable orbit" if h.get("start") == "static" else "")
+                                    + ")" for h in fi) + ".")
         if inset is not None:
             a, b = o["inset"]
             inset.set_xlim(a, b)

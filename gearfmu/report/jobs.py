@@ -122,14 +122,23 @@ def convergence(base: dict, refined: dict) -> dict:
 
 def job_force_history(params, Omega1):
     """The mesh force over one period of the n = 1 orbit at Omega1 (Fig. 9's insets): Newton
-    shooting from a 300-period transient; t / T_M, f_g / (M10/R1), stability."""
+    shooting from a 300-period transient; where the n = 1 orbit is unstable the transient
+    leaves it (at 0.05, inside the flip range of Fig. 9(a), it settles on the n = 2 motion and
+    Newton fails with a singular M - I), and shooting starts from the static state instead.
+    Returns t / T_M, f_g / (M10/R1), stability and the start used."""
     from gearfmu.analysis import ParameterFamily, orbit_measures, shoot
+    from gearfmu.analysis.shooting import ShootingError
     fam = ParameterFamily(params, "Omega1")
-    orb = shoot(fam, float(Omega1), transient=300)
+    start = "transient"
+    try:
+        orb = shoot(fam, float(Omega1), transient=300)
+    except ShootingError:
+        start = "static"
+        orb = shoot(fam, float(Omega1))
     meas, tau, Y, fg = orbit_measures(fam, orb)
     Fs = fam.static_tooth_force(float(Omega1))
     return {"t": tau / fam.mesh_period(float(Omega1)), "F": fg / Fs, "stable": bool(orb.stable),
-            "F_max": meas.F_mesh_max, "Omega1": float(Omega1)}
+            "F_max": meas.F_mesh_max, "Omega1": float(Omega1), "start": start}
 
 
 def job_hopf_branch(params, bracket, Omega1_max, ds_max, max_points, max_U1):
