@@ -177,7 +177,7 @@ def test_scenario_errors_name_file_key_and_reason(tmp_path):
 def test_shipped_scenarios_validate_full_and_quick():
     for q in (False, True):
         loaded = load_paper_scenarios(SCEN, quick=q)
-        assert len(loaded) == 21                 # 20 of the paper, and the speed scale
+        assert len(loaded) == 22                 # 20 of the paper, and two speed-scale studies
         for name, sc in loaded:
             assert not isinstance(sc, ScenarioError), sc
             assert sc.kind in KINDS and sc.report["caption"] and sc.report["paper"]

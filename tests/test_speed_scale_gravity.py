@@ -217,3 +217,52 @@ def test_fig9a_inset_at_0_05_is_the_unstable_n1_orbit():
     assert h["F_max"] > 1.0
     # a stable speed keeps the transient start (the earlier insets unchanged)
     assert job_force_history(P0, 0.07)["start"] == "transient"
+
+
+# ------------------------------------------------------------------ the report's study kind
+def _finish(readings):
+    """The gravity_angle kind's section from given job results (numbers made up per case)."""
+    from gearfmu.report.common import StudyResult
+    from gearfmu.report.gravity_angle import GravityAngle
+    from gearfmu.scenario.study import load_paper_scenarios
+    sc = load_paper_scenarios(only=["speed_scale_gravity"])[0][1]
+    jobs = {"theta": {"theta": 0.7055, "onset": 0.195, "curve": [(0, 0.0729), (40, 0.193)],
+                      "onset_minus": 0.18}}
+    for n1 in sc.study["n1"]:
+        d = readings[n1]
+        jobs[(n1, "hopf")] = {k: d[k] for k in ("onset", "hopf", "hopf_z005", "stable_below_hopf",
+                                                "stable_below_hopf_z005")}
+        jobs[(n1, "cascade")] = {k: d[k] for k in ("flip1_z005", "flip2_z005")}
+    res = StudyResult(sc.name, sc.title)
+    import tempfile
+    from pathlib import Path
+    with tempfile.TemporaryDirectory() as d:
+        GravityAngle().finish(sc, jobs, {}, Path(d), res)
+    return res
+
+
+def _reading(flip1, stable=True, hopf=0.197):
+    return {"onset": 0.195, "hopf": hopf, "hopf_z005": 0.195, "stable_below_hopf": stable,
+            "stable_below_hopf_z005": stable, "flip1_z005": flip1, "flip2_z005": 1.12 * flip1}
+
+
+def test_gravity_study_verdict_needs_every_printed_speed_and_the_stable_orbit():
+    # n1 fit: the candidate nearest (log ratio) to the middle 0.09 of 0.08-0.1 is chosen
+    rs = {32: _reading(0.0266), 11: _reading(0.0797), 10: _reading(0.0878), 9: _reading(0.0977)}
+    res = _finish(rs)
+    assert res.numbers["n1_fit"] == 10
+    assert res.numbers["n1_relation"] == pytest.approx(32 * 0.0266 / 0.09)
+    assert res.numbers["consistent"] == [10]
+    text = "\n".join(res.findings)
+    assert "0.0878 (ratio 0.976; fitted)" in text           # 0.0878 / 0.09
+    # the same numbers with the n = 1 orbit unstable below the Hopf point: not consistent
+    rs = {32: _reading(0.0266), 11: _reading(0.0797, stable=False),
+          10: _reading(0.0878, stable=False), 9: _reading(0.0977, stable=False)}
+    res = _finish(rs)
+    assert res.numbers["consistent"] == []
+    assert "no second parameter set is shipped" in res.findings[-1]
+    assert "stable n = 1 window before the Hopf point" in res.findings[-1]
+    # a Hopf point 4 % off the paper's 0.198 is a miss (SHIP_TOL 3 %)
+    rs = {32: _reading(0.0266), 11: _reading(0.0797, hopf=0.21),
+          10: _reading(0.0878, hopf=0.198 * 1.04), 9: _reading(0.0977, hopf=0.21)}
+    assert _finish(rs).numbers["consistent"] == []

@@ -126,29 +126,38 @@ def parameter_set(name: str) -> GearPairParams:
     raise KeyError(name)
 
 
+def hopf_window(P: GearPairParams, on: float, zeta: float) -> dict:
+    """The n = 1 branch at mesh damping ``zeta`` over [0.9, 1.3] x the onset ``on``: its first
+    Hopf point, its bifurcations there, and whether the orbit is stable just below the Hopf
+    point (the stable n = 1 motion that the Hopf point ends in Fig. 4(c), and the periodic
+    orbit at 0.19 of Fig. 12(a); None without a Hopf point or rows below it)."""
+    from gearfmu.analysis.diagram import job_branches
+    d = job_branches(P.replace(zeta_g=zeta), (0.9 * on, 1.3 * on), [0.9 * on], 1)
+    bifs = [{k: b[k] for k in ("kind", "Omega1", "period_multiple")} for b in d["bifurcations"]]
+    h = [b["Omega1"] for b in bifs if b["kind"] == "hopf" and b["period_multiple"] == 1]
+    hopf = min(h) if h else None
+    below = None
+    if hopf is not None:
+        rows = [(float(om), bool(st)) for br in d["branches"] if br["period_multiple"] == 1
+                for om, st in zip(br["rows"]["Omega1"], br["rows"]["stable"]) if om < hopf]
+        below = max(rows)[1] if rows else None
+    return {"hopf": hopf, "bifurcations": bifs, "stable_below_hopf": below}
+
+
 def hopf_points(P: GearPairParams) -> tuple:
     """(onset, Hopf at zeta_g = 0.05, Hopf at zeta_g = 0.005) of a set."""
     on = onset(P)
-    out = [on]
-    for zeta in (0.05, 0.005):
-        h = [b["Omega1"] for b in _bifurcations(P, on, zeta, False)
-             if b["kind"] == "hopf" and b["period_multiple"] == 1]
-        out.append(min(h) if h else None)
-    return tuple(out)
+    return (on,) + tuple(hopf_window(P, on, zeta)["hopf"] for zeta in (0.05, 0.005))
 
 
-def _bifurcations(P, on, zeta, full, period_multiple=2):
-    """``full``: bifurcations of the n = 1 branch over [0.015, 1.08 onset] (started also at
-    half the onset and at 0.92 of it: at low mesh damping the low-speed resonance is a
-    separate folded branch), with the n = 2 branches born at its flips when
-    ``period_multiple`` is 2. Otherwise the n = 1 branch over [0.9, 1.3] x onset only (the
-    Hopf point)."""
+def _bifurcations(P, on, zeta, period_multiple=2):
+    """Bifurcations of the n = 1 branch over [0.015, 1.08 onset] (started also at half the
+    onset and at 0.92 of it: at low mesh damping the low-speed resonance is a separate folded
+    branch), with the n = 2 branches born at its flips when ``period_multiple`` is 2 (the
+    Hopf point: :func:`hopf_window`)."""
     from gearfmu.analysis.diagram import job_branches
-    Q = P.replace(zeta_g=zeta)
-    if full:
-        d = job_branches(Q, (0.015, 1.08 * on), [0.015, 0.5 * on, 0.92 * on], period_multiple)
-    else:
-        d = job_branches(Q, (0.9 * on, 1.3 * on), [0.9 * on], 1)
+    d = job_branches(P.replace(zeta_g=zeta), (0.015, 1.08 * on), [0.015, 0.5 * on, 0.92 * on],
+                     period_multiple)
     return [{k: b[k] for k in ("kind", "Omega1", "period_multiple")} for b in d["bifurcations"]]
 
 
@@ -195,12 +204,10 @@ def measure(name: str, full: bool = True) -> dict:
            "e_c1": P.e_cos[0], "backlash": P.backlash, "onset": on,
            "onset_rad_s": on * P.omega0 if on else None}
     for zeta, tag in ((0.05, ""), (0.005, "_z005")):
-        h = [b["Omega1"] for b in _bifurcations(P, on, zeta, False)
-             if b["kind"] == "hopf" and b["period_multiple"] == 1]
-        out["hopf" + tag] = min(h) if h else None
+        out["hopf" + tag] = hopf_window(P, on, zeta)["hopf"]
     if full:
         for zeta, tag, n in ((0.05, "", 1), (0.005, "_z005", 2)):
-            for k, v in _summary(_bifurcations(P, on, zeta, True, n)).items():
+            for k, v in _summary(_bifurcations(P, on, zeta, n)).items():
                 out[k + tag] = v
         derived(out)
     out["seconds"] = time.perf_counter() - t0
@@ -250,14 +257,20 @@ def cascade_window(P: GearPairParams, window=CASCADE_WINDOW, zeta: float = 0.005
 
 def gravity_measure(theta: float, n1: int, part: str) -> dict:
     """One part of the gravity-angle study for reading G (x_c = Cr, gravity at ``theta`` [rad],
-    k0 = m1 g cos theta / (0.0163 Cr)) with ``n1`` teeth: ``"hopf"``: the linearised onset and
-    the Hopf points at zeta_g = 0.05 and 0.005 (:func:`hopf_points`); ``"cascade"``: the first
+    k0 = m1 g cos theta / (0.0163 Cr)) with ``n1`` teeth: ``"hopf"``: the linearised onset,
+    the Hopf points at zeta_g = 0.05 and 0.005 and the stability of the n = 1 orbit below them
+    (:func:`hopf_window`); ``"cascade"``: the first
     two doublings at zeta_g = 0.005 (:func:`cascade_window`)."""
     t0 = time.perf_counter()
     P = mapping_G(theta, n1).params()
     if part == "hopf":
-        on, h, hz = hopf_points(P)
-        out = {"onset": on, "hopf": h, "hopf_z005": hz}
+        on = onset(P)
+        out = {"onset": on}
+        for zeta, tag in ((0.05, ""), (0.005, "_z005")):
+            w = hopf_window(P, on, zeta)
+            out["hopf" + tag] = w["hopf"]
+            out["stable_below_hopf" + tag] = w["stable_below_hopf"]
+            out["hopf_window_bifurcations" + tag] = w["bifurcations"]
     elif part == "cascade":
         c = cascade_window(P)
         out = {"flip1_z005": c["flip1"], "flip2_z005": c["flip2"], "cascade_window": c["window"],

@@ -13,6 +13,7 @@ from gearfmu.report.campbell import Campbell
 from gearfmu.report.common import Headline, StudyResult, fmt
 from gearfmu.report.compare import paper_table, rows_from_cells, table_lines
 from gearfmu.report.execute import execute_plans, say
+from gearfmu.report.gravity_angle import GravityAngle
 from gearfmu.report.merge import Parts, strip_blank_tail, cells, merge, parse, render
 from gearfmu.report.orbits import Orbits
 from gearfmu.report.sixfive import SixVsFive
@@ -23,7 +24,7 @@ from gearfmu.scenario.types import ScenarioError
 
 KINDS = {"branches": Branches(), "campbell": Campbell(), "orbits": Orbits(),
          "six_vs_five": SixVsFive(), "train_modes": TrainModes(), "train_response": TrainResponse(),
-         "speed_scale": SpeedScale()}
+         "speed_scale": SpeedScale(), "gravity_angle": GravityAngle()}
 
 
 # ==========================================================================================
@@ -163,9 +164,9 @@ below the paper's, and not by one factor. {scales} docs/calibration.md studies r
 paper's data: the characteristic length x_c fitted to the onset moves the onset and the Hopf
 point onto the paper's but leaves the cascade where it is; the inertia split moves both, by
 different factors; no reading with one fitted parameter reproduces all of the paper's speeds
-(section "Speed scale" below). A further reading, gravity acting at an angle to the line of
-action, is not studied in this report. The numbers are therefore this set's, not tuned to the
-paper. The table "Every number the paper prints, against ours" gives each number's ratio and
+(section "Speed scale" below). Gravity at an angle to the line of action, fitted to the onset
+with the tooth count fitted to the cascade, is studied in the section after it (docs/calibration.md
+section 5). The numbers are therefore this set's, not tuned to the paper. The table "Every number the paper prints, against ours" gives each number's ratio and
 verdict; the figures compare relations and shapes (onset near where Omega1/2 meets the lowest
 natural frequency, Hopf frequency near Omega1/2, period doubling at low speed, large whirl above
 the Hopf point, mesh force above its static value, reduced train against the complete one),

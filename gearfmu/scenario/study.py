@@ -192,6 +192,13 @@ STUDY_KINDS = {
         options={"readings": Opt("strs", REQUIRED, "readings (gearfmu.analysis.calibration)"),
                  "full": Opt("bool", True, "low-speed branches too (False: onset and Hopf only)")},
         paper_keys=()),
+    "gravity_angle": StudyKind(
+        options={"n1": Opt("pints", REQUIRED, "tooth counts measured, the nominal first; the "
+                            "others are the candidates of the second fit (to the first doubling)"),
+                 "parts": Opt("strs", ("hopf", "cascade"), "measurements: onset and Hopf points, "
+                              "cascade start (gearfmu.analysis.calibration.gravity_measure)",
+                              choices=("hopf", "cascade"))},
+        paper_keys=()),
 }
 
 
