@@ -168,6 +168,8 @@ class GravityAngle(Kind):
         lines = ["| printed speed (paper) | paper | " + " | ".join(head) + " |",
                  "| --- | --- | " + " | ".join("---" for _ in names) + " |"]
         misses = {n: [] for n in names}
+        unmeasured = {n: {k for k in KEYS + tuple(STRUCTURE) if readings[n].get(k) is None}
+                      for n in names}
         for k in KEYS:
             src, pv = PAPER[k]
             cells = []
@@ -190,7 +192,7 @@ class GravityAngle(Kind):
                     misses[n].append(key)
                 cells.append("—" if v is None else "yes" if v else "**no**")
             lines.append(f"| {src} | yes | " + " | ".join(cells) + " |")
-        for key, lab in (("hopf_window_bifurcations", "n = 1 bifurcations over [0.9, 1.3] x onset, zeta_g 0.05"),
+        for key, lab in (("hopf_window_bifurcations", "n = 1 bifurcations, [0.9, 1.3] x onset, zeta_g 0.05"),
                          ("hopf_window_bifurcations_z005", "the same at zeta_g 0.005"),
                          ("k0", "k0 [N/m]"), ("omega0", "omega0 [rad/s]"),
                          ("flips_z005", "flips of the n = 1 branch in the window, zeta_g 0.005"),
@@ -228,10 +230,12 @@ class GravityAngle(Kind):
             verdict = (f"**Verdict: consistent.** theta = {math.degrees(theta):.3f} deg with n1 = "
                        f"{consistent[0]} reproduces every printed speed within {SHIP_TOL:.0%}.")
         else:
+            def missed(n):
+                return ", ".join(short.get(k, k) + (" (not measured)" if k in unmeasured[n] else "")
+                                 for k in misses[n])
             parts = "; ".join(f"n1 = {n}" + (" (theta only, one free number)" if n == nominal
                                             else " (theta and n1, two free numbers)" if n == best else "")
-                              + " misses " + (", ".join(short.get(k, k) for k in misses[n])
-                                              or "nothing measured") for n in names)
+                              + " misses " + missed(n) for n in names)
             verdict = ("**Verdict: no second parameter set is shipped.** No reading tried "
                        f"reproduces what the paper prints (its speeds within {SHIP_TOL:.0%}, and "
                        f"the stable n = 1 motion that its Hopf point ends): {parts}.")
