@@ -28,8 +28,8 @@ section 4; tests check the residual of the matrix form).
 Bearing restoring forces f_i (the f_x1... of eqs. 1-6) are minus the film force on the
 journal; journal spins are +Omega1 (gear 1) and -Omega2 (gear 2 turns the other way).
 Gravity acts along +y (the line of action) by default: Fy_i includes mu_i g_hat cos(theta)
-and Fx_i mu_i g_hat sin(theta), theta = ``GearPairParams.gravity_angle`` (0 nominal). Unbalance: force
-mu_i (e_u/Cr) Omega_i^2 along the rotating mass offset (angle phi1, and -phi2 for gear 2).
+and Fx_i mu_i g_hat sin(theta), theta = ``GearPairParams.gravity_angle`` (0 nominal).
+Unbalance: force mu_i (e_u/Cr) Omega_i^2 along the rotating mass offset (angle phi1, and -phi2 for gear 2).
 
 Each rhs returns 0, or 1 / 2 when the journal of bearing 1 / 2 reaches eps >= eps_contact
 (``GearPairParams.eps_contact``, at most 1: the film model ends there; the integrator
