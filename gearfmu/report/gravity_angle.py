@@ -34,9 +34,6 @@ STRUCTURE = {
     "stable_below_hopf_z005": "Fig. 12(a), zeta_g = 0.005: the periodic orbit at 0.19 that the "
                               "Hopf point replaces by a quasi-periodic one (n = 1 stable just below it)",
 }
-#: the right flip of the nominal set's cascade in mesh frequency, n1 Omega1 = 32 x 0.0647
-#: (zeta_g = 0.005, docs/calibration.md section 2)
-RIGHT_FLIP_MESH = 32 * 0.0647
 #: the two fitted numbers
 FITTED = {"onset": "theta", "flip1_z005": "n1"}
 
@@ -240,22 +237,31 @@ class GravityAngle(Kind):
                        f"reproduces what the paper prints (its speeds within {SHIP_TOL:.0%}, and "
                        f"the stable n = 1 motion that its Hopf point ends): {parts}.")
             for n in numbers_ok:
-                if n == nominal:
-                    continue
-                up = [b for key in ("hopf_window_bifurcations", "hopf_window_bifurcations_z005")
-                      for b in readings[n].get(key) or () if b["kind"] == "flip"]
+                if n != nominal:
+                    verdict += (f" n1 = {n} puts every printed speed within {SHIP_TOL:.0%}, but its "
+                                f"n = 1 orbit is flip-unstable from the first doubling "
+                                f"({fmt(readings[n].get('flip1_z005'))}) through the Hopf point.")
+            q2, band = [], []
+            for n in names:
+                d = readings[n]
+                f1, f2 = d.get("flip1_z005"), d.get("flip2_z005")
+                right = [b["Omega1"] for b in d.get("hopf_window_bifurcations_z005") or ()
+                         if b["kind"] == "flip" and b["period_multiple"] == 1]
+                if n != nominal and f1 and f2 and right:
+                    q2.append(f2 / f1)
+                    band.append(right[0] / f1)
+            if q2:
+                lo2 = PAPER["flip2_z005"][1][0]
+                need = max(band) * lo2 / min(q2)
                 verdict += (
-                    f" n1 = {n} puts every printed speed within {SHIP_TOL:.0%}, but the n = 1 "
-                    f"orbit is unstable just below its Hopf points (flip-unstable from the first "
-                    f"doubling {fmt(readings[n].get('flip1_z005'))} on at zeta_g = 0.005"
-                    + (f"; flips of the n = 1 branch at {', '.join(fmt(b['Omega1']) for b in up)} "
-                       "near the Hopf point" if up else "")
-                    + "): the tooth count that moves the cascade onto the paper's speeds moves the "
-                    "mesh's principal parametric resonance, the right flip that ends the cascade "
-                    f"(n1 Omega1 = {RIGHT_FLIP_MESH:.2f} in the nominal set, zeta_g = 0.005: "
-                    f"Omega1 = {RIGHT_FLIP_MESH / n:.3f} at n1 = {n}), up to the bearing's whirl, "
-                    "so the Hopf point is no longer the end of a stable periodic motion as in "
-                    "Figs. 4(c) and 12(a).")
+                    f" Why: for every tooth count measured ({', '.join(str(n) for n in others)}) the "
+                    f"second doubling sits at {min(q2):.3f}-{max(q2):.3f} times the first, and the "
+                    f"right flip that ends the cascade (the mesh's principal parametric resonance, "
+                    f"zeta_g = 0.005) at {min(band):.3f}-{max(band):.3f} times the first: mesh-side ratios "
+                    f"that n1 does not change (theta is fixed by the onset). A second doubling at the "
+                    f"paper's {fmt(lo2)} or above then puts the right flip at {fmt(need)} or above, "
+                    f"beyond the Hopf point near 0.196: the cascade of Fig. 11 and the stable n = 1 "
+                    f"motion before the Hopf point (Figs. 4(c), 12(a)) exclude each other here.")
         res.findings.append(verdict)
         res.numbers["consistent"] = consistent
         for n in names:
