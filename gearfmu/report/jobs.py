@@ -2,6 +2,7 @@
 (the branches job, which the speed-scale study runs too, is :mod:`gearfmu.analysis.diagram`)."""
 from __future__ import annotations
 
+import math
 import warnings
 
 import numpy as np
@@ -40,7 +41,7 @@ def job_campbell(params, Omega1_range, n_points, decoupled):
         out["eccentricities_at_onset"] = tuple(e / params.clearance for e in eq.eccentricities)
     eq = static_equilibrium(params, 0.5 * (lo + hi))
     g = params.g if params.gravity else 0.0
-    out["pinion_load_fraction"] = abs(eq.loads[0][1]) / (params.m1 * g) if g else float("nan")
+    out["pinion_load_fraction"] = math.hypot(*eq.loads[0]) / (params.m1 * g) if g else float("nan")
     out["omega0"] = params.omega0
     if decoupled:
         dec = campbell(params, Om, decoupled=True)
@@ -121,14 +122,23 @@ def convergence(base: dict, refined: dict) -> dict:
 
 def job_force_history(params, Omega1):
     """The mesh force over one period of the n = 1 orbit at Omega1 (Fig. 9's insets): Newton
-    shooting from a 300-period transient; t / T_M, f_g / (M10/R1), stability."""
+    shooting from a 300-period transient; where the n = 1 orbit is unstable the transient
+    leaves it (at 0.05, inside the flip range of Fig. 9(a), it settles on the n = 2 motion and
+    Newton fails with a singular M - I), and shooting starts from the static state instead.
+    Returns t / T_M, f_g / (M10/R1), stability and the start used."""
     from gearfmu.analysis import ParameterFamily, orbit_measures, shoot
+    from gearfmu.analysis.shooting import ShootingError
     fam = ParameterFamily(params, "Omega1")
-    orb = shoot(fam, float(Omega1), transient=300)
+    start = "transient"
+    try:
+        orb = shoot(fam, float(Omega1), transient=300)
+    except ShootingError:
+        start = "static"
+        orb = shoot(fam, float(Omega1))
     meas, tau, Y, fg = orbit_measures(fam, orb)
     Fs = fam.static_tooth_force(float(Omega1))
     return {"t": tau / fam.mesh_period(float(Omega1)), "F": fg / Fs, "stable": bool(orb.stable),
-            "F_max": meas.F_mesh_max, "Omega1": float(Omega1)}
+            "F_max": meas.F_mesh_max, "Omega1": float(Omega1), "start": start}
 
 
 def job_hopf_branch(params, bracket, Omega1_max, ds_max, max_points, max_U1):
