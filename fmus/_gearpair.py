@@ -12,35 +12,23 @@ from __future__ import annotations
 import dataclasses
 
 from gearfmu.physics.params import GearPairParams
-from gearfmu.fmi.variables import input_, output, parameter
+from gearfmu.fmi.variables import TableError, input_, output, parameter
 
 #: harmonics of k_g and e exposed as FMU parameters (k_cos1..k_cos3, ...)
 N_HARMONICS = 3
 
-# field -> (kind, min, max, min_open, max_open); kinds are gearfmu.fmi.units quantities
+# field -> FMI kind (a gearfmu.fmi.units quantity); the range is the field's Bound, the
+# rule the Python checks use (gearfmu.physics.params: one table of parameter rules)
 _SPEC = {
-    "n1": ("Integer", 1, 1000, False, False),
-    "R1": ("Length", 0.0, 10.0, True, False),
-    "R2": ("Length", 0.0, 10.0, True, False),
-    "m1": ("Mass", 0.0, 1e5, True, False),
-    "m2": ("Mass", 0.0, 1e5, True, False),
-    "I1": ("MomentOfInertia", 0.0, 1e4, True, False),
-    "I2": ("MomentOfInertia", 0.0, 1e4, True, False),
-    "length": ("Length", 0.0, 10.0, True, False),
-    "diameter": ("Length", 0.0, 10.0, True, False),
-    "clearance": ("Length", 0.0, 1e-2, True, False),
-    "viscosity": ("DynamicViscosity", 0.0, 100.0, True, False),
-    "eps_contact": ("Ratio", 0.0, 1.0, True, False),
-    "k0": ("TranslationalSpringConstant", 0.0, 1e13, True, False),
-    "e0": ("Displacement", -1e-2, 1e-2, False, False),
-    "zeta_g": ("Ratio", 0.0, 1.0, False, True),
-    "backlash": ("Displacement", 0.0, 1e-2, False, False),
-    "g": ("Acceleration", 0.0, 100.0, False, False),
-    "unbalance1": ("Displacement", 0.0, 1e-2, False, False),
-    "unbalance2": ("Displacement", 0.0, 1e-2, False, False),
+    "n1": "Integer", "R1": "Length", "R2": "Length", "m1": "Mass", "m2": "Mass",
+    "I1": "MomentOfInertia", "I2": "MomentOfInertia", "length": "Length",
+    "diameter": "Length", "clearance": "Length", "viscosity": "DynamicViscosity",
+    "eps_contact": "Ratio", "k0": "TranslationalSpringConstant", "e0": "Displacement",
+    "zeta_g": "Ratio", "backlash": "Displacement", "g": "Acceleration",
+    "unbalance1": "Displacement", "unbalance2": "Displacement",
 }
-_HARMONIC_SPEC = {"k_cos": ("Ratio", -1.0, 1.0), "k_sin": ("Ratio", -1.0, 1.0),
-                  "e_cos": ("Displacement", -1e-2, 1e-2), "e_sin": ("Displacement", -1e-2, 1e-2)}
+_HARMONIC_SPEC = {"k_cos": "Ratio", "k_sin": "Ratio", "e_cos": "Displacement",
+                  "e_sin": "Displacement"}
 #: enumerations as Integer parameters (FMI has no enumerated Real)
 BEARING_MODELS = {1: "finite", 2: "short"}
 MESH_DAMPING = {1: "linear", 2: "contact"}
@@ -48,6 +36,19 @@ MESH_DAMPING = {1: "linear", 2: "contact"}
 
 def _field(name):
     return next(f for f in dataclasses.fields(GearPairParams) if f.name == name)
+
+
+def _ranged(f, name, kind, start, description):
+    """The FMU parameter of field `f` (or one of its harmonics) with the field's Bound as
+    its range; its unit must be the field's, so that the FMU's range message is the Python
+    ParameterError's text."""
+    b = f.metadata["bound"]
+    v = parameter(name, kind, start=start, min=b.lo, max=b.hi, min_open=b.lo_open,
+                  max_open=b.hi_open, description=description)
+    if (v.unit or "1") != f.metadata["unit"]:
+        raise TableError(f"variable {name!r}: unit {v.unit!r} of {kind} is not the unit "
+                         f"{f.metadata['unit']!r} of GearPairParams.{f.name}")
+    return v
 
 
 def parameter_table(defaults: GearPairParams | None = None) -> tuple:
@@ -59,16 +60,13 @@ def parameter_table(defaults: GearPairParams | None = None) -> tuple:
         desc = f"{meta['description']} [{meta['source']}]"
         v = getattr(P, f.name)
         if f.name in _SPEC:
-            kind, lo, hi, lo_open, hi_open = _SPEC[f.name]
-            out.append(parameter(f.name, kind, start=v, min=lo, max=hi, min_open=lo_open,
-                                 max_open=hi_open, description=desc))
+            out.append(_ranged(f, f.name, _SPEC[f.name], v, desc))
         elif f.name in _HARMONIC_SPEC:
-            kind, lo, hi = _HARMONIC_SPEC[f.name]
             for k in range(N_HARMONICS):
                 start = v[k] if k < len(v) else 0.0
-                out.append(parameter(f"{f.name}{k + 1}", kind, start=start, min=lo, max=hi,
-                                     description=f"{meta['description']}, harmonic {k + 1} "
-                                                 f"[{meta['source']}]"))
+                out.append(_ranged(f, f"{f.name}{k + 1}", _HARMONIC_SPEC[f.name], start,
+                                   f"{meta['description']}, harmonic {k + 1} "
+                                   f"[{meta['source']}]"))
         elif f.name == "bearing_model":
             start = {v: k for k, v in BEARING_MODELS.items()}[v]
             out.append(parameter("bearing_model", "Integer", start=start, min=1, max=2,

@@ -38,6 +38,8 @@ from gearfmu.physics.bearing import kernels as BK
 from gearfmu.physics.bearing.journal import COEF_STEP, EPS_MAX, EQUILIBRIUM_RTOL
 from gearfmu.integrate import dop853
 from gearfmu.physics.mesh import DAMPING_CONTACT, DAMPING_LINEAR
+from gearfmu.physics.params import (CLEARANCE, STIFFNESS_SUM, UNBALANCE, clearance_fits,
+                                    stiffness_sum_fits, unbalance_fits)
 from gearfmu.physics.gearpair import kernels as K
 from gearfmu.models.gearpair import PORTS, STATE5, STATE6, mesh_force_series, port_outputs
 from gearfmu.physics.rhs import GEARPAIR5, GEARPAIR6
@@ -45,14 +47,16 @@ from gearfmu.fmus._gearpair import N_HARMONICS, SECTION_STATES
 from gearfmu.fmi.native.spec import DISCARD, ERROR, OK, Layout, NativeSpec
 
 __all__ = ["gearpair6_adapter", "gearpair5_adapter", "MESSAGES", "MAX_SAMPLES_PER_STEP",
-           "MAX_SECTIONS_PER_STEP", "check_derived_values", "check_work_values"]
+           "MAX_SECTIONS_PER_STEP", "check_derived_values", "check_work_values",
+           "stiffness_sum"]
 
 W_TAU, W_H, W_RESET, W_OMEGA0, W_CR, W_FORCE, W_DM1, W_DM2 = range(8)
 W_Y = 8
 
 # message numbers (info[0]) and templates (see gearfmu.fmi.native.spec.NativeSpec)
-(M_INTERNAL, M_CLEARANCE, M_KSUM, M_UNBALANCE, M_OVERLOAD, M_UNBALANCED, M_NOSPIN,
- M_INIT_CONTACT, M_STEP_CONTACT_OUT, M_CONTACT, M_SECTIONS, M_TORQUE, M_STOPPED) = range(13)
+(M_INTERNAL, M_CLEARANCE, M_KSUM, M_UNBALANCE1, M_UNBALANCE2, M_OVERLOAD, M_UNBALANCED,
+ M_NOSPIN, M_INIT_CONTACT, M_STEP_CONTACT_OUT, M_CONTACT, M_SECTIONS, M_TORQUE,
+ M_STOPPED) = range(14)
 STOP_MESSAGES = {st: M_STOPPED + k for k, st in enumerate(
     (dop853.STEP_TOO_SMALL, dop853.MAX_STEPS, dop853.NONFINITE, dop853.EVENT_STOP))}
 M_STOPPED_OTHER = M_STOPPED + len(STOP_MESSAGES)
@@ -71,10 +75,11 @@ MAX_SECTIONS_PER_STEP = 1 << 17
 TAU_RTOL = 1e-9
 MESSAGES = (
     "internal error",
-    "parameter 'clearance' = {0} m is invalid; valid range: 0 < Cr < D/2 = {1:g}",
-    "parameter 'k_cos/k_sin' = sum |k| = {0} is invalid; valid range: relative amplitudes "
-    "with sum |k| < 1 (k_g must stay > 0)",
-    "parameter 'unbalance{0:d}' = {1} m is invalid; valid range: >= 0, < Cr = {2:g}",
+    # the cross-parameter rules of GearPairParams, from its rule table
+    CLEARANCE.template,
+    STIFFNESS_SUM.template,
+    UNBALANCE[0].template,
+    UNBALANCE[1].template,
     "parameter 'load' = ({0}, {1}) N is invalid; valid range: |load| < {2:.6g} N at spin = "
     "{3:.6g} rad/s (eccentricity ratio < " + str(EPS_MAX) + ")",
     "initialisation failed: JournalBearing.static_equilibrium(load=({0}, {1}), spin={2}) did "
@@ -123,6 +128,17 @@ MESSAGES = (
     "work value p[{0:d}] (the frozen backlash branch) = {1} is invalid; valid range: -1 (from "
     "the state), 0, 1 or 2 (-1 without backlash)",
 )
+
+
+def stiffness_sum(r, kc, ks):
+    """sum |k_cp| + |k_sp| of the values r[kc], r[ks] (value references), in the order of
+    GearPairParams' check (the k_cos, then the k_sin): the value STIFFNESS_SUM names."""
+    s = 0.0
+    for k in range(len(kc)):
+        s += abs(r[kc[k]])
+    for k in range(len(ks)):
+        s += abs(r[ks[k]])
+    return s
 
 
 def check_derived_values(saved, w, info, w_p, ps, nh, mode, t1, t2, ntl, w_rtol, n, b):
@@ -283,6 +299,10 @@ def _gearpair_adapter(cls, six: bool) -> NativeSpec:
 
         check_derived = njit(check_derived_values)
         check_work = njit(check_work_values)
+        clearance_ok = njit(clearance_fits)
+        ksum_ok = njit(stiffness_sum_fits)
+        unbalance_ok = njit(unbalance_fits)
+        ksum = njit(stiffness_sum)
 
         @njit
         def message(info, code, a0=0.0, a1=0.0, a2=0.0, a3=0.0, a4=0.0, a5=0.0):
@@ -305,24 +325,21 @@ def _gearpair_adapter(cls, six: bool) -> NativeSpec:
 
         @njit
         def check_rules(r, info):
-            """GearPairParams.__post_init__'s cross-parameter rules (the table's ranges are
-            checked by the C layer). Returns 0 or ERROR (message in info)."""
-            if not r[CR] < r[DIAM] / 2:
+            """GearPairParams' cross-parameter rules: its predicates and message templates
+            (gearfmu.physics.params; the ranges, the fields' Bounds, are checked by the C
+            layer). Returns 0 or ERROR (message in info)."""
+            if not clearance_ok(r[CR], r[DIAM]):
                 message(info, M_CLEARANCE, r[CR], r[DIAM] / 2)
                 return ERROR
-            s = 0.0
-            for k in range(len(KC)):
-                s += abs(r[KC[k]])
-            for k in range(len(KS)):
-                s += abs(r[KS[k]])
-            if s >= 1:
+            s = ksum(r, KC, KS)
+            if not ksum_ok(s):
                 message(info, M_KSUM, s)
                 return ERROR
-            if r[EU1] >= r[CR]:
-                message(info, M_UNBALANCE, 1.0, r[EU1], r[CR])
+            if not unbalance_ok(r[EU1], r[CR]):
+                message(info, M_UNBALANCE1, r[EU1], r[CR])
                 return ERROR
-            if r[EU2] >= r[CR]:
-                message(info, M_UNBALANCE, 2.0, r[EU2], r[CR])
+            if not unbalance_ok(r[EU2], r[CR]):
+                message(info, M_UNBALANCE2, r[EU2], r[CR])
                 return ERROR
             return OK
 

@@ -36,7 +36,8 @@ from gearfmu.fmus._native_gearpair import (M_BOUND_SAMPLES, M_BOUND_SECTIONS, M_
                                            MAX_SAMPLES_PER_STEP, MAX_SECTIONS_PER_STEP,
                                            W_CR, W_FORCE, W_H, W_OMEGA0, W_RESET, W_TAU,
                                            W_Y, STOP_MESSAGES, check_derived_values,
-                                           check_work_values)
+                                           check_work_values, stiffness_sum)
+from gearfmu.physics.params import stiffness_sum_fits
 from gearfmu.fmi.native.spec import DISCARD, ERROR, OK, NativeSpec, Layout
 
 __all__ = ["train_adapter", "TRAIN_TUNABLE"]
@@ -181,6 +182,8 @@ def train_adapter(cls) -> NativeSpec:
 
         check_derived = njit(check_derived_values)
         check_work = njit(check_work_values)
+        ksum = njit(stiffness_sum)
+        ksum_ok = njit(stiffness_sum_fits)
 
         @njit
         def message(info, code, a0=0.0, a1=0.0, a2=0.0, a3=0.0):
@@ -297,10 +300,8 @@ def train_adapter(cls) -> NativeSpec:
         def derived(r, iv, w, info):
             """The rule of init and the work values it derives from the parameters and
             inputs: p, omega0, Cr, k0 Cr, rtol, atol (init and restore); OK or ERROR."""
-            s = 0.0
-            for k in range(len(KC)):
-                s += abs(r[KC[k]]) + abs(r[KS[k]])
-            if s >= 1:
+            s = ksum(r, KC, KS)
+            if not ksum_ok(s):
                 message(info, M_KSUM, s)
                 return ERROR
             p = w[W_P:W_P + PS]

@@ -29,8 +29,42 @@ class ParameterError(GearfmuError, ValueError):
         self.value = value
         self.valid = valid
         self.unit = unit
-        u = f" {unit}" if unit else ""
-        super().__init__(f"parameter {name!r} = {value!r}{u} is invalid; valid range: {valid}")
+        super().__init__(parameter_message(name, repr(value), valid, unit))
+
+
+def parameter_message(name: str, value_text: str, valid: str, unit: str = "") -> str:
+    """The text of a :class:`ParameterError` (and of an FMU's fmi2Error log message about a
+    parameter): ``parameter 'name' = value unit is invalid; valid range: valid``. With
+    ``value_text = "{0}"`` it is the message template of an FMU kernel (the value written
+    like Python's repr)."""
+    u = f" {unit}" if unit and unit != "1" else ""
+    return f"parameter {name!r} = {value_text}{u} is invalid; valid range: {valid}"
+
+
+def number_text(x) -> str:
+    """Shortest text that reads back as the same number (``10.57``, ``1e-06``, ``3``)."""
+    if isinstance(x, bool):
+        return str(x).lower()
+    if isinstance(x, int):
+        return str(x)
+    return repr(float(x)) if abs(x) >= 1e16 or x != int(x) else str(int(x))
+
+
+def range_text(name: str, lo=None, hi=None, lo_open=False, hi_open=False, unit="") -> str:
+    """A valid range as text, e.g. ``"0 < omega_sync <= 10000 rad/s"`` (no unit for "1")."""
+    left = "" if lo is None else f"{number_text(lo)} {'<' if lo_open else '<='} "
+    right = "" if hi is None else f" {'<' if hi_open else '<='} {number_text(hi)}"
+    u = f" {unit}" if unit and unit != "1" else ""
+    return f"{left}{name}{right}{u}"
+
+
+def within(x, lo=None, hi=None, lo_open=False, hi_open=False) -> bool:
+    """x in the range of :func:`range_text` (a NaN is in none)."""
+    if lo is not None and not (x > lo if lo_open else x >= lo):
+        return False
+    if hi is not None and not (x < hi if hi_open else x <= hi):
+        return False
+    return x == x
 
 
 class BearingContactError(GearfmuError):

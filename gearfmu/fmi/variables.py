@@ -33,7 +33,7 @@ import re
 from dataclasses import dataclass, field
 from collections.abc import Iterable, Sequence
 
-from gearfmu.errors import ParameterError
+from gearfmu.errors import ParameterError, range_text, within
 from gearfmu.fmi.units import QUANTITIES, quantity_of, unit_of
 
 __all__ = ["Variable", "VariableTable", "Mode", "settable", "parameter", "input_", "output", "local",
@@ -70,15 +70,6 @@ _PLACEHOLDER = {"Real": 0.0, "Integer": 0, "Boolean": False, "String": ""}
 
 class TableError(ValueError):
     """A variable table is inconsistent (raised when an FMU class is defined)."""
-
-
-def _num(x) -> str:
-    """Shortest text that reads back as the same number (``10.57``, ``1e-06``, ``3``)."""
-    if isinstance(x, bool):
-        return str(x).lower()
-    if isinstance(x, int):
-        return str(x)
-    return repr(float(x)) if abs(x) >= 1e16 or x != int(x) else str(int(x))
 
 
 @dataclass(frozen=True)
@@ -224,12 +215,10 @@ class Variable:
     @property
     def valid_range(self) -> str:
         """Human-readable valid range with unit, e.g. ``"0 < omega_sync <= 10000 rad/s"``."""
-        lo = "" if self.min is None else f"{_num(self.min)} {'<' if self.min_open else '<='} "
-        hi = "" if self.max is None else f" {'<' if self.max_open else '<='} {_num(self.max)}"
-        if not lo and not hi:
+        if self.min is None and self.max is None:
             return "any finite value" if self.type == "Real" else ""
-        unit = f" {self.unit}" if self.unit and self.unit != "1" else ""
-        return f"{lo}{self.name}{hi}{unit}"
+        return range_text(self.name, self.min, self.max, self.min_open, self.max_open,
+                          self.unit or "")
 
     def coerce(self, value):
         """Convert a value received through FMI to the variable's Python type."""
@@ -247,11 +236,7 @@ class Variable:
             ok = isinstance(value, int) and not isinstance(value, bool)
         else:
             return None
-        if ok and self.min is not None:
-            ok = value > self.min if self.min_open else value >= self.min
-        if ok and self.max is not None:
-            ok = value < self.max if self.max_open else value <= self.max
-        if ok:
+        if ok and within(value, self.min, self.max, self.min_open, self.max_open):
             return None
         unit = self.unit if self.unit and self.unit != "1" else ""
         if self.causality == "parameter":

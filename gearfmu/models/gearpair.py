@@ -78,9 +78,7 @@ def pack(params: GearPairParams, *, omega1: float = 0.0, linear_bearings=None) -
     p[K.P_EU1] = P.unbalance1 / Cr
     p[K.P_EU2] = P.unbalance2 / Cr
     p[K.P_OMEGA1] = omega1 / w0
-    nh = max(len(P.k_cos), len(P.k_sin), len(P.e_cos), len(P.e_sin))
-    if nh > K.NH_MAX:
-        raise ParameterError("harmonics", nh, f"at most {K.NH_MAX} harmonics of k_g and e")
+    nh = P.harmonic_count(K.NH_MAX)
     p[K.P_NH] = nh
     p[K.P_E0] = P.e0 / Cr
     p[K.P_T1:K.P_T1 + K.NTL] = n.torque_law(P.M1, 1)

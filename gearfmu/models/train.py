@@ -286,9 +286,7 @@ class TrainModel:
         p[TK.TP_DAMP] = DAMPING_CONTACT if P.mesh_damping == "contact" else DAMPING_LINEAR
         p[TK.TP_GYRO] = 1.0 if self.params.gyroscopic else 0.0
         p[TK.TP_MODE] = K.MODE_FREE_W
-        nh = max(len(P.k_cos), len(P.k_sin), len(P.e_cos), len(P.e_sin))
-        if nh > K.NH_MAX:
-            raise ParameterError("harmonics", nh, f"at most {K.NH_MAX} harmonics of k_g and e")
+        nh = P.harmonic_count(K.NH_MAX)
         p[TK.TP_NH] = nh
         p[TK.TP_E0] = P.e0 / Cr
         for arr, off, scale in ((P.k_cos, TK.TP_KC, 1.0), (P.k_sin, TK.TP_KS, 1.0),

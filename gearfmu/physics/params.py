@@ -17,7 +17,7 @@ import math
 import numbers
 from dataclasses import dataclass, field
 
-from gearfmu.errors import ParameterError
+from gearfmu.errors import ParameterError, parameter_message, range_text, within
 from gearfmu.physics.geometry import (N_PER_MM_UM, STEEL_DENSITY, STEEL_E,
                                       STEEL_NU, GearGeometry, MeshStiffness, StiffnessSeries,
                                       blank, checked_number, gear_geometry, mesh_stiffness,
@@ -34,25 +34,100 @@ _M20_NOMINAL = 0.0185          # normalised resisting torque (paper, nominal cas
 _BALANCE_M20 = 0.0163          # paper: tooth load on gear 1 balances its weight at this M20
 
 
-def _info(unit, valid, source, description, check):
+# ==========================================================================================
+# the parameter rules, written once: the Python checks below raise ParameterError from them,
+# the FMU variable tables take their ranges from them (fmus/_gearpair.py) and the FMU kernels
+# their message templates and predicates (fmus/_native_gearpair.py, fmus/_native_train.py)
+# ==========================================================================================
+@dataclass(frozen=True)
+class Bound:
+    """The valid range ``lo (<|<=) x (<|<=) hi`` of one parameter (finite ends: the FMU
+    variable's min and max); `integer`: whole numbers only."""
+
+    lo: float
+    hi: float
+    lo_open: bool = False
+    hi_open: bool = False
+    integer: bool = False
+
+    def ok(self, x) -> bool:
+        """x is a number in the range (a bool is not a number here)."""
+        if isinstance(x, bool) or not isinstance(x, numbers.Real):
+            return False
+        if self.integer and int(x) != x:
+            return False
+        return within(x, self.lo, self.hi, self.lo_open, self.hi_open)
+
+    def text(self, name: str, unit: str) -> str:
+        """``"0 < clearance <= 0.01 m"``: the text of the FMU variable's valid range."""
+        return range_text(name, self.lo, self.hi, self.lo_open, self.hi_open, unit)
+
+    def error(self, name: str, value, unit: str) -> ParameterError:
+        return ParameterError(name, value, self.text(name, unit), unit)
+
+
+@dataclass(frozen=True)
+class Relation:
+    """A rule between parameters: the parameter it names, its unit and the valid range as a
+    template (``{0}`` the value, ``{1}``, ``{2:g}``, ... the quantities it is compared with,
+    formats that printf writes the same way). :meth:`error` is the Python exception,
+    :attr:`template` the FMU kernels' message (the same text once formatted)."""
+
+    name: str
+    unit: str
+    valid: str
+
+    def error(self, value, *args) -> ParameterError:
+        return ParameterError(self.name, value, self.valid.format(value, *args), self.unit)
+
+    @property
+    def template(self) -> str:
+        return parameter_message(self.name, "{0}", self.valid, self.unit)
+
+
+#: the cross-parameter rules (checked after every field is in its range)
+CLEARANCE = Relation("clearance", "m", "0 < Cr < D/2 = {1:g}")
+STIFFNESS_SUM = Relation("k_cos/k_sin", "1", "sum |k| < 1 over k_cos and k_sin (relative "
+                         "amplitudes: k_g must stay > 0)")
+UNBALANCE = (Relation("unbalance1", "m", ">= 0, < Cr = {1:g}"),
+             Relation("unbalance2", "m", ">= 0, < Cr = {1:g}"))
+HARMONICS = Relation("harmonics", "1", "at most {1:d} harmonics of k_g and e (the kernels' "
+                     "NH_MAX)")
+
+
+# the relations' predicates: plain functions of floats, compiled into the FMU kernels
+def clearance_fits(Cr, D):
+    """Cr < D/2 (CLEARANCE)."""
+    return Cr < D / 2
+
+
+def stiffness_sum_fits(s):
+    """s = sum |k_cp| + |k_sp| < 1 (STIFFNESS_SUM)."""
+    return s < 1
+
+
+def unbalance_fits(e, Cr):
+    """e < Cr (UNBALANCE)."""
+    return e < Cr
+
+
+def _info(unit, source, description, bound=None, valid=None, check=None):
+    """A field's metadata: its unit, source, description and its rule: a :class:`Bound`
+    (numbers; for a harmonics tuple the bound of each amplitude) or a `check` with its
+    `valid` text (choices)."""
+    if bound is not None:
+        check = bound.ok
     return {"unit": unit, "valid": valid, "source": source, "description": description,
-            "check": check}
+            "check": check, "bound": bound}
+
+
+def _f(default, unit, source, description, bound=None, valid=None, check=None):
+    return field(default=default, metadata=_info(unit, source, description, bound, valid,
+                                                 check))
 
 
 def _pos(x):
     return math.isfinite(x) and x > 0
-
-
-def _nonneg(x):
-    return math.isfinite(x) and x >= 0
-
-
-def _finite(x):
-    return math.isfinite(x)
-
-
-def _f(default, unit, valid, source, description, check):
-    return field(default=default, metadata=_info(unit, valid, source, description, check))
 
 
 @dataclass(frozen=True)
@@ -97,94 +172,116 @@ class GearPairParams:
     """
 
     # gears (choice: module 5 mm, 20 deg, solid steel discs, face width 80 mm)
-    n1: int = _f(32, "1", "integer >= 1", "choice", "teeth of the driving gear (mesh harmonics in n1 phi1)",
-                 lambda x: int(x) == x and x >= 1)
-    R1: float = _f(_MODULE * 32 * math.cos(_PRESSURE_ANGLE) / 2, "m", "> 0", "choice",
-                   "base radius of the driving gear", _pos)
-    R2: float = _f(_MODULE * 64 * math.cos(_PRESSURE_ANGLE) / 2, "m", "> 0", "paper (R2 = 2 R1)",
-                   "base radius of the driven gear", _pos)
-    m1: float = _f(_M1, "kg", "> 0", "choice", "mass of the driving gear", _pos)
-    m2: float = _f(50.5, "kg", "> 0", "choice", "mass of the driven gear", _pos)
-    I1: float = _f(0.0404, "kg m2", "> 0", "choice", "polar inertia of the driving gear", _pos)
-    I2: float = _f(0.6465, "kg m2", "> 0", "choice", "polar inertia of the driven gear", _pos)
+    n1: int = _f(32, "1", "choice", "teeth of the driving gear (mesh harmonics in n1 phi1)",
+                 Bound(1, 1000, integer=True))
+    R1: float = _f(_MODULE * 32 * math.cos(_PRESSURE_ANGLE) / 2, "m", "choice",
+                   "base radius of the driving gear", Bound(0.0, 10.0, lo_open=True))
+    R2: float = _f(_MODULE * 64 * math.cos(_PRESSURE_ANGLE) / 2, "m", "paper (R2 = 2 R1)",
+                   "base radius of the driven gear", Bound(0.0, 10.0, lo_open=True))
+    m1: float = _f(_M1, "kg", "choice", "mass of the driving gear", Bound(0.0, 1e5, lo_open=True))
+    m2: float = _f(50.5, "kg", "choice", "mass of the driven gear", Bound(0.0, 1e5, lo_open=True))
+    I1: float = _f(0.0404, "kg.m2", "choice", "polar inertia of the driving gear",
+                   Bound(0.0, 1e4, lo_open=True))
+    I2: float = _f(0.6465, "kg.m2", "choice", "polar inertia of the driven gear",
+                   Bound(0.0, 1e4, lo_open=True))
     # journal bearings (paper, section 5)
-    length: float = _f(17.145e-3, "m", "> 0", "paper", "bearing length L", _pos)
-    diameter: float = _f(35.56e-3, "m", "> 0", "paper", "bearing diameter D = 2R", _pos)
-    clearance: float = _f(_CR, "m", "0 < Cr < D/2", "paper", "radial clearance Cr (also x_c)", _pos)
-    viscosity: float = _f(68.95e-4, "Pa s", "> 0", "paper", "oil viscosity mu", _pos)
-    eps_contact: float = _f(0.995, "1", "0 < eps_contact <= 1", "choice",
+    length: float = _f(17.145e-3, "m", "paper", "bearing length L", Bound(0.0, 10.0, lo_open=True))
+    diameter: float = _f(35.56e-3, "m", "paper", "bearing diameter D = 2R",
+                         Bound(0.0, 10.0, lo_open=True))
+    clearance: float = _f(_CR, "m", "paper", "radial clearance Cr (also x_c)",
+                          Bound(0.0, 1e-2, lo_open=True))
+    viscosity: float = _f(68.95e-4, "Pa.s", "paper", "oil viscosity mu",
+                          Bound(0.0, 100.0, lo_open=True))
+    eps_contact: float = _f(0.995, "1", "choice",
                             "eccentricity ratio taken as journal contact (minimum film thickness "
                             "(1 - eps_contact) Cr, 0.38 um nominal); the film model ends there",
-                            lambda x: 0 < x <= 1)
-    bearing_model: str = _f("finite", "", "'finite' or 'short'", "paper",
+                            Bound(0.0, 1.0, lo_open=True))
+    bearing_model: str = _f("finite", "", "paper",
                             "film-force theory: finite-length impedance or short (Ocvirk)",
-                            lambda x: x in ("finite", "short"))
+                            valid="'finite' or 'short'", check=lambda x: x in ("finite", "short"))
     # mesh
-    k0: float = _f(_M1 * G_STANDARD / (_BALANCE_M20 * _CR), "N/m", "> 0", "choice",
-                   "mean mesh stiffness (fixed by the weight-balance remark: m1 g / (0.0163 Cr))", _pos)
-    k_cos: tuple = _f((0.2,), "1", "finite, sum |k| < 1", "choice",
-                      "mesh-stiffness cosine harmonics k_cp / k0, eq. (10)", None)
-    k_sin: tuple = _f((), "1", "finite, sum |k| < 1", "choice",
-                      "mesh-stiffness sine harmonics k_sp / k0, eq. (10)", None)
-    e0: float = _f(0.0, "m", "finite", "choice", "mean static transmission error e0, eq. (8)", _finite)
-    e_cos: tuple = _f((0.05 * _CR,), "m", "finite", "paper (e_c1 = 0.05 Cr)",
-                      "static transmission error cosine harmonics e_cp, eq. (8)", None)
-    e_sin: tuple = _f((), "m", "finite", "choice", "static transmission error sine harmonics e_sp, eq. (8)", None)
-    zeta_g: float = _f(0.05, "1", "0 <= zeta_g < 1", "paper",
-                       "mesh damping ratio, c_g = 2 zeta_g sqrt(m k0)", lambda x: 0 <= x < 1)
-    backlash: float = _f(1.312 * _CR, "m", ">= 0", "paper (b/Cr = 1.312)",
-                         "half backlash b (total 2b)", _nonneg)
-    mesh_damping: str = _f("linear", "", "'linear' or 'contact'", "paper (Fig. 9)",
+    k0: float = _f(_M1 * G_STANDARD / (_BALANCE_M20 * _CR), "N/m", "choice",
+                   "mean mesh stiffness (fixed by the weight-balance remark: m1 g / (0.0163 Cr))",
+                   Bound(0.0, 1e13, lo_open=True))
+    k_cos: tuple = _f((0.2,), "1", "choice", "mesh-stiffness cosine harmonics k_cp / k0, eq. (10)",
+                      Bound(-1.0, 1.0))
+    k_sin: tuple = _f((), "1", "choice", "mesh-stiffness sine harmonics k_sp / k0, eq. (10)",
+                      Bound(-1.0, 1.0))
+    e0: float = _f(0.0, "m", "choice", "mean static transmission error e0, eq. (8)",
+                   Bound(-1e-2, 1e-2))
+    e_cos: tuple = _f((0.05 * _CR,), "m", "paper (e_c1 = 0.05 Cr)",
+                      "static transmission error cosine harmonics e_cp, eq. (8)", Bound(-1e-2, 1e-2))
+    e_sin: tuple = _f((), "m", "choice", "static transmission error sine harmonics e_sp, eq. (8)",
+                      Bound(-1e-2, 1e-2))
+    zeta_g: float = _f(0.05, "1", "paper", "mesh damping ratio, c_g = 2 zeta_g sqrt(m k0)",
+                       Bound(0.0, 1.0, hi_open=True))
+    backlash: float = _f(1.312 * _CR, "m", "paper (b/Cr = 1.312)", "half backlash b (total 2b)",
+                         Bound(0.0, 1e-2))
+    mesh_damping: str = _f("linear", "", "paper (Fig. 9)",
                            "'contact': no mesh damping while the teeth are apart (Fig. 9(b))",
-                           lambda x: x in ("linear", "contact"))
+                           valid="'linear' or 'contact'",
+                           check=lambda x: x in ("linear", "contact"))
     # external forces
-    gravity: bool = _f(True, "", "True or False", "choice (along the line of action, +y)",
-                       "include the gear weights m_i g along +y", lambda x: isinstance(x, bool))
-    g: float = _f(G_STANDARD, "m/s2", ">= 0", "choice", "gravitational acceleration", _nonneg)
-    unbalance1: float = _f(0.0, "m", ">= 0, < Cr", "paper Fig. 6(a) uses 10e-6",
-                           "mass eccentricity of the driving gear", _nonneg)
-    unbalance2: float = _f(0.0, "m", ">= 0, < Cr", "choice", "mass eccentricity of the driven gear", _nonneg)
+    gravity: bool = _f(True, "", "choice (along the line of action, +y)",
+                       "include the gear weights m_i g along +y", valid="True or False",
+                       check=lambda x: isinstance(x, bool))
+    g: float = _f(G_STANDARD, "m/s2", "choice", "gravitational acceleration", Bound(0.0, 100.0))
+    unbalance1: float = _f(0.0, "m", "paper Fig. 6(a) uses 10e-6",
+                           "mass eccentricity of the driving gear", Bound(0.0, 1e-2))
+    unbalance2: float = _f(0.0, "m", "choice", "mass eccentricity of the driven gear",
+                           Bound(0.0, 1e-2))
     # loading (eq. 27 and a general torque law)
     M1: TorqueLaw = _f(TorqueLaw(M0=_M20_NOMINAL * _M1 * G_STANDARD / (_BALANCE_M20 * _CR) * _CR
                                  * _MODULE * 32 * math.cos(_PRESSURE_ANGLE) / 2),
-                       "N m", "TorqueLaw", "paper (M10 = M20 = 0.0185)", "driving torque on gear 1", None)
+                       "N m", "paper (M10 = M20 = 0.0185)", "driving torque on gear 1",
+                       valid="a TorqueLaw", check=lambda x: isinstance(x, TorqueLaw))
     M2: TorqueLaw = _f(TorqueLaw(M0=_M20_NOMINAL * _M1 * G_STANDARD / (_BALANCE_M20 * _CR) * _CR
                                  * _MODULE * 64 * math.cos(_PRESSURE_ANGLE) / 2),
-                       "N m", "TorqueLaw", "paper (M20 = 0.0185, alpha = 0)", "resisting torque on gear 2", None)
+                       "N m", "paper (M20 = 0.0185, alpha = 0)", "resisting torque on gear 2",
+                       valid="a TorqueLaw", check=lambda x: isinstance(x, TorqueLaw))
 
     def __post_init__(self):
         for f in dataclasses.fields(self):
             v = getattr(self, f.name)
-            chk = f.metadata.get("check")
-            if chk is None:
+            meta = f.metadata
+            if meta["bound"] is not None and isinstance(f.default, tuple):
+                try:
+                    vals = tuple(v)
+                except TypeError:
+                    raise ParameterError(f.name, v, "a sequence of numbers") from None
+                for k, x in enumerate(vals):        # named like the FMU's k_cos1, k_cos2, ...
+                    if not meta["bound"].ok(x):
+                        raise meta["bound"].error(f"{f.name}{k + 1}", x, meta["unit"])
+                object.__setattr__(self, f.name, tuple(float(x) for x in vals))
                 continue
             ok = False
             try:
-                ok = bool(chk(v))
+                ok = bool(meta["check"](v))
             except (TypeError, ValueError):
                 ok = False
             if not ok:
-                raise ParameterError(f.name, v, f.metadata["valid"], f.metadata["unit"])
-        if not self.clearance < self.diameter / 2:
-            raise ParameterError("clearance", self.clearance, f"0 < Cr < D/2 = {self.diameter / 2:g}", "m")
-        for name in ("k_cos", "k_sin", "e_cos", "e_sin"):
-            v = getattr(self, name)
-            try:
-                vals = tuple(float(x) for x in v)
-            except (TypeError, ValueError):
-                raise ParameterError(name, v, "sequence of finite numbers") from None
-            if not all(math.isfinite(x) for x in vals):
-                raise ParameterError(name, v, "sequence of finite numbers")
-            object.__setattr__(self, name, vals)
-        if sum(abs(x) for x in self.k_cos + self.k_sin) >= 1:
-            raise ParameterError("k_cos/k_sin", (self.k_cos, self.k_sin),
-                                 "relative amplitudes with sum |k| < 1 (k_g must stay > 0)")
-        for name in ("unbalance1", "unbalance2"):
-            if getattr(self, name) >= self.clearance:
-                raise ParameterError(name, getattr(self, name), f">= 0, < Cr = {self.clearance:g}", "m")
-        for name in ("M1", "M2"):
-            if not isinstance(getattr(self, name), TorqueLaw):
-                raise ParameterError(name, getattr(self, name), "a TorqueLaw")
+                if meta["bound"] is not None:
+                    raise meta["bound"].error(f.name, v, meta["unit"])
+                raise ParameterError(f.name, v, meta["valid"], meta["unit"])
+        # the relations (in the order of the FMU kernels' check_rules)
+        if not clearance_fits(self.clearance, self.diameter):
+            raise CLEARANCE.error(self.clearance, self.diameter / 2)
+        s = 0.0
+        for x in self.k_cos + self.k_sin:
+            s += abs(x)
+        if not stiffness_sum_fits(s):
+            raise STIFFNESS_SUM.error(s)
+        for rule, e in zip(UNBALANCE, (self.unbalance1, self.unbalance2)):
+            if not unbalance_fits(e, self.clearance):
+                raise rule.error(e, self.clearance)
+
+    def harmonic_count(self, nh_max: int) -> int:
+        """The number of harmonics of k_g and e the kernels evaluate (the longest of the
+        four tuples); ParameterError (HARMONICS) above `nh_max`, the kernels' NH_MAX."""
+        nh = max(len(self.k_cos), len(self.k_sin), len(self.e_cos), len(self.e_sin))
+        if nh > nh_max:
+            raise HARMONICS.error(nh, nh_max)
+        return nh
 
     # derived quantities -------------------------------------------------------------------
     @property
