@@ -68,18 +68,26 @@ _API = {
     "BearingContactError": "gearfmu.errors",
     "IntegrationError": "gearfmu.errors",
 }
-__all__ = ["__version__", *_API]
+__all__ = ["__version__", *_API]   # lazy_api: for subpackages (gearfmu.fmi)
 
 
-def __getattr__(name):
-    mod = _API.get(name)
-    if mod is None:
-        raise AttributeError(f"module 'gearfmu' has no attribute {name!r}")
-    import importlib
-    value = getattr(importlib.import_module(mod), name)
-    globals()[name] = value
-    return value
+def lazy_api(module: str, api: dict, namespace: dict):
+    """The module ``__getattr__`` and ``__dir__`` of a curated API imported on first use
+    (PEP 562): ``api`` maps a public name to the module that defines it; a name is imported
+    when first read and then kept in ``namespace`` (the package's globals)."""
+    def __getattr__(name):
+        mod = api.get(name)
+        if mod is None:
+            raise AttributeError(f"module {module!r} has no attribute {name!r}")
+        import importlib
+        value = getattr(importlib.import_module(mod), name)
+        namespace[name] = value
+        return value
+
+    def __dir__():
+        return sorted(set(namespace) | set(api))
+
+    return __getattr__, __dir__
 
 
-def __dir__():
-    return sorted(set(globals()) | set(_API))
+__getattr__, __dir__ = lazy_api(__name__, _API, globals())

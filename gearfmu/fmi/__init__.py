@@ -46,6 +46,8 @@ process
     :func:`~gearfmu.fmi.process.exit_now` and friends: end a process that loaded FMUs
     without the interpreter-exit abort.
 """
+from gearfmu import lazy_api
+
 #: public name -> the module that defines it. Imported on first use, so that a process that
 #: only needs a submodule (``gearfmu.fmi.process`` for the command line, the model
 #: description of a native FMU) does not import pythonfmu (``slave``).
@@ -57,17 +59,5 @@ _API = {
     "output": "gearfmu.fmi.variables", "parameter": "gearfmu.fmi.variables",
 }
 __all__ = list(_API)
-
-
-def __getattr__(name):
-    mod = _API.get(name)
-    if mod is None:
-        raise AttributeError(f"module 'gearfmu.fmi' has no attribute {name!r}")
-    import importlib
-    value = getattr(importlib.import_module(mod), name)
-    globals()[name] = value
-    return value
-
-
-def __dir__():
-    return sorted(set(globals()) | set(_API))
+__getattr__, __dir__ = lazy_api(__name__, _API, globals())
+del lazy_api
