@@ -38,17 +38,22 @@ def _field(name):
     return next(f for f in dataclasses.fields(GearPairParams) if f.name == name)
 
 
-def _ranged(f, name, kind, start, description):
-    """The FMU parameter of field `f` (or one of its harmonics) with the field's Bound as
-    its range; its unit must be the field's, so that the FMU's range message is the Python
-    ParameterError's text."""
-    b = f.metadata["bound"]
-    v = parameter(name, kind, start=start, min=b.lo, max=b.hi, min_open=b.lo_open,
-                  max_open=b.hi_open, description=description)
-    if (v.unit or "1") != f.metadata["unit"]:
+def ranged_parameter(name, kind, start, bound, unit, description, owner):
+    """An FMU parameter with a Python rule's Bound (gearfmu.physics.params.Bound) as its
+    range; its unit must be the rule's `unit`, so that the FMU's range message is the text
+    of the Python ParameterError (`owner`: where the rule is, for the error)."""
+    v = parameter(name, kind, start=start, min=bound.lo, max=bound.hi,
+                  min_open=bound.lo_open, max_open=bound.hi_open, description=description)
+    if (v.unit or "1") != unit:
         raise TableError(f"variable {name!r}: unit {v.unit!r} of {kind} is not the unit "
-                         f"{f.metadata['unit']!r} of GearPairParams.{f.name}")
+                         f"{unit!r} of {owner}")
     return v
+
+
+def _ranged(f, name, kind, start, description):
+    """The FMU parameter of GearPairParams field `f` (or one of its harmonics)."""
+    return ranged_parameter(name, kind, start, f.metadata["bound"], f.metadata["unit"],
+                            description, f"GearPairParams.{f.name}")
 
 
 def parameter_table(defaults: GearPairParams | None = None) -> tuple:

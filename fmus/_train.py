@@ -22,21 +22,18 @@ from __future__ import annotations
 
 import dataclasses
 
-from gearfmu.fmus._gearpair import params_from_values, parameter_table
+from gearfmu.fmus._gearpair import params_from_values, parameter_table, ranged_parameter
 from gearfmu.fmi.variables import output, parameter
 
-#: TrainGeometry fields exposed as FMU parameters: (quantity, min, max)
+#: TrainGeometry fields exposed as FMU parameters: their quantity (the ranges are the
+#: fields' rules, gearfmu.physics.train.shaft.GEOMETRY_BOUNDS)
 GEOMETRY = {
-    "d_A": ("Length", 1e-3, 1.0), "span_A": ("Length", 1e-3, 10.0),
-    "overhang_A": ("Length", 1e-3, 1.0), "d_C": ("Length", 1e-3, 1.0),
-    "span_C": ("Length", 1e-3, 10.0), "overhang_C": ("Length", 1e-3, 1.0),
-    "d_journal": ("Length", 1e-3, 1.0),
-    "motor_mass": ("Mass", 1e-3, 1e5), "motor_Ip": ("MomentOfInertia", 1e-6, 1e4),
-    "motor_Id": ("MomentOfInertia", 1e-6, 1e4), "load_mass": ("Mass", 1e-3, 1e5),
-    "load_Ip": ("MomentOfInertia", 1e-6, 1e4), "load_Id": ("MomentOfInertia", 1e-6, 1e4),
-    "k_motor": ("TranslationalSpringConstant", 1.0, 1e13),
-    "k_load": ("TranslationalSpringConstant", 1.0, 1e13),
-    "face_width": ("Length", 1e-3, 1.0),
+    "d_A": "Length", "span_A": "Length", "overhang_A": "Length", "d_C": "Length",
+    "span_C": "Length", "overhang_C": "Length", "d_journal": "Length", "motor_mass": "Mass",
+    "motor_Ip": "MomentOfInertia", "motor_Id": "MomentOfInertia", "load_mass": "Mass",
+    "load_Ip": "MomentOfInertia", "load_Id": "MomentOfInertia",
+    "k_motor": "TranslationalSpringConstant", "k_load": "TranslationalSpringConstant",
+    "face_width": "Length",
 }
 _GEOM_DESC = {
     "d_A": "driving-shaft diameter, motor to pinion", "span_A": "driving-shaft span, motor to pinion",
@@ -62,12 +59,15 @@ SECTION_AUX = {"u1": 0, "v1": 1, "u2": 2, "v2": 3}
 
 
 def train_parameter_table():
-    from gearfmu.physics.train.shaft import TrainGeometry
+    from gearfmu.physics.train.shaft import GEOMETRY_BOUNDS, TrainGeometry
     g = TrainGeometry()
     out = list(parameter_table())
-    for name, (kind, lo, hi) in GEOMETRY.items():
-        out.append(parameter(name, kind, start=getattr(g, name), min=lo, max=hi,
-                             description=f"{_GEOM_DESC[name]} [choice, gearfmu.physics.train.shaft.TrainGeometry]"))
+    for name, kind in GEOMETRY.items():
+        unit, bound = GEOMETRY_BOUNDS[name]
+        out.append(ranged_parameter(
+            name, kind, getattr(g, name), bound, unit,
+            f"{_GEOM_DESC[name]} [choice, gearfmu.physics.train.shaft.TrainGeometry]",
+            f"TrainGeometry.{name}"))
     out += [
         parameter("zeta_s", "Ratio", start=0.02, min=0.0, max=1.0, max_open=True,
                   description="modal damping ratio of the elastic shaft modes [choice]"),

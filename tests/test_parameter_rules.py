@@ -86,3 +86,40 @@ def test_relations_and_predicates():
     assert str(CLEARANCE.error(0.006, 0.005)) == CLEARANCE.template.format(0.006, 0.005)
     assert str(STIFFNESS_SUM.error(1.1)) == STIFFNESS_SUM.template.format(1.1)
     assert str(UNBALANCE[1].error(8e-5, 7.62e-5)) == UNBALANCE[1].template.format(8e-5, 7.62e-5)
+
+
+def _outside(v):
+    """Values just outside the variable's range at each finite end (and at an open end, the
+    end itself)."""
+    out = []
+    for end, is_open, sign in ((v.min, v.min_open, -1), (v.max, v.max_open, 1)):
+        out.append(end if is_open else end + sign * max(abs(end), 1.0) * 1e-3)
+    return [int(x) if v.type == "Integer" else float(x) for x in out]
+
+
+def test_every_gearpair_range_is_the_python_rule():
+    """Every ranged GearPair6 parameter, just outside each end: the variable table's check
+    (the text the C layer and the pythonfmu slave print) is the Python ParameterError."""
+    from gearfmu.fmus.GearPair6 import GearPair6
+    names = [v.name for v in GearPair6.table if v.causality == "parameter"
+             and v.min is not None and v.name not in ("rtol", "atol", "max_steps",
+                                                      "mesh_samples", "bearing_model",
+                                                      "mesh_damping", "omega1_start",
+                                                      "phi1_start")]
+    assert len(names) == 31                 # 19 fields + 4 harmonics tuples x 3
+    for name in names:
+        v = GearPair6.table[name]
+        for bad in _outside(v):
+            assert _python_message({name: bad}) == v.problem(bad), (name, bad)
+
+
+def test_train_geometry_ranges_are_the_python_rule():
+    """FlexibleTrain's geometry parameters: TrainGeometry's ParameterError is the table's."""
+    from gearfmu.fmus.FlexibleTrain import FlexibleTrain
+    from gearfmu.physics.train.shaft import GEOMETRY_BOUNDS, TrainGeometry
+    for name in GEOMETRY_BOUNDS:
+        v = FlexibleTrain.table[name]
+        for bad in _outside(v):
+            with pytest.raises(ParameterError) as e:
+                TrainGeometry(**{name: bad})
+            assert str(e.value) == v.problem(bad), (name, bad)

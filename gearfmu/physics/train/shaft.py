@@ -49,6 +49,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from gearfmu.errors import ParameterError
+from gearfmu.physics.params import Bound
 
 __all__ = ["Material", "STEEL", "shear_coefficient", "beam_element", "torsion_element",
            "Segment", "Disk", "PointSpring", "ShaftModel", "TrainGeometry", "NODE_DOFS"]
@@ -348,6 +349,21 @@ class ShaftModel:
         return np.sqrt(np.clip(lam, 0.0, None)), V
 
 
+#: the valid ranges of the TrainGeometry fields, (unit, Bound): the rule the Python check
+#: raises ParameterError from and the FlexibleTrain FMU's variable ranges (fmus/_train.py)
+GEOMETRY_BOUNDS = {
+    "d_A": ("m", Bound(1e-3, 1.0)), "span_A": ("m", Bound(1e-3, 10.0)),
+    "overhang_A": ("m", Bound(1e-3, 1.0)), "d_C": ("m", Bound(1e-3, 1.0)),
+    "span_C": ("m", Bound(1e-3, 10.0)), "overhang_C": ("m", Bound(1e-3, 1.0)),
+    "d_journal": ("m", Bound(1e-3, 1.0)),
+    "motor_mass": ("kg", Bound(1e-3, 1e5)), "motor_Ip": ("kg.m2", Bound(1e-6, 1e4)),
+    "motor_Id": ("kg.m2", Bound(1e-6, 1e4)), "load_mass": ("kg", Bound(1e-3, 1e5)),
+    "load_Ip": ("kg.m2", Bound(1e-6, 1e4)), "load_Id": ("kg.m2", Bound(1e-6, 1e4)),
+    "k_motor": ("N/m", Bound(1.0, 1e13)), "k_load": ("N/m", Bound(1.0, 1e13)),
+    "face_width": ("m", Bound(1e-3, 1.0)),
+}
+
+
 @dataclass(frozen=True)
 class TrainGeometry:
     r"""Geometry and material of the default geared train (paper Fig. 2), SI.
@@ -408,13 +424,12 @@ class TrainGeometry:
     rotary_inertia: bool = True     #: rotary inertia of the shaft elements
 
     def __post_init__(self):
-        for name in ("d_A", "span_A", "overhang_A", "d_C", "span_C", "overhang_C", "d_journal",
-                     "motor_mass",
-                     "motor_Ip", "motor_Id", "load_mass", "load_Ip", "load_Id", "k_motor",
-                     "k_load", "face_width", "element_length"):
-            v = getattr(self, name)
-            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
-                raise ParameterError(name, v, "> 0 (SI)")
+        for name, (unit, bound) in GEOMETRY_BOUNDS.items():
+            if not bound.ok(getattr(self, name)):
+                raise bound.error(name, getattr(self, name), unit)
+        v = self.element_length
+        if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+            raise ParameterError("element_length", v, "> 0", "m")
 
     def _n(self, length):
         return max(1, int(math.ceil(length / self.element_length - 1e-9)))
