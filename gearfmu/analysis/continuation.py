@@ -56,6 +56,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from gearfmu.errors import GearfmuError
+from gearfmu.integrate.core import illinois_point, illinois_update
 from gearfmu.physics.rhs import rhs
 from gearfmu.analysis.shooting import (FlowMap, PeriodicOrbit, ShootingError, ShootingOptions,
                                        check_monodromy, sort_multipliers)
@@ -353,23 +354,12 @@ def _illinois(at, sb: float, fa: float, end: tuple, tol: float, max_iter: int = 
     best, sig = end, sb
     side = 0
     for _ in range(max_iter):
-        sig = (sa * fb - sb * fa) / (fb - fa) if fb != fa else 0.5 * (sa + sb)
-        if not (sa < sig < sb):
-            sig = 0.5 * (sa + sb)
+        sig = illinois_point(sa, fa, sb, fb)
         best = at(sig)
         f = best[-1]
         if f == 0.0:
             break
-        if (f > 0) == (fb > 0):
-            sb, fb = sig, f
-            if side == -1:
-                fa *= 0.5
-            side = -1
-        else:
-            sa, fa = sig, f
-            if side == 1:
-                fb *= 0.5
-            side = 1
+        sa, fa, sb, fb, side = illinois_update(sig, f, sa, fa, sb, fb, side)
         if sb - sa < tol:
             break
     return best, sig

@@ -209,9 +209,7 @@ def illinois(kind, F, y0, xa, fa, xb, fb, surface, a, level, model, p, t, h, ytm
     x = xb
     fx = fb
     for _ in range(MAX_ITER):
-        x = (xa * fb - xb * fa) / (fb - fa) if fb != fa else 0.5 * (xa + xb)
-        if not (xa < x < xb):
-            x = 0.5 * (xa + xb)
+        x = illinois_point(xa, fa, xb, fb)
         if surface:
             dense_eval(kind, F, y0, x, ytmp, n)
             fx = switch_value(model, t + x * h, ytmp, p)
@@ -219,17 +217,36 @@ def illinois(kind, F, y0, xa, fa, xb, fb, surface, a, level, model, p, t, h, ytm
             fx = dense_dot(kind, F, y0, x, a, n) - level
         if fx == 0.0 or (xb - xa) < X_TOL:
             break
-        if (fx > 0) == (fb > 0):
-            xb, fb = x, fx
-            if side == -1:
-                fa *= 0.5
-            side = -1
-        else:
-            xa, fa = x, fx
-            if side == 1:
-                fb *= 0.5
-            side = 1
+        xa, fa, xb, fb, side = illinois_update(x, fx, xa, fa, xb, fb, side)
     return x, fx, xb
+
+
+@jit
+def illinois_point(xa, fa, xb, fb):
+    """The next iterate of the Illinois method on the bracket ``(xa, xb)`` with end values
+    ``fa``, ``fb``: the secant point, or the midpoint when that is not inside."""
+    x = (xa * fb - xb * fa) / (fb - fa) if fb != fa else 0.5 * (xa + xb)
+    if not (xa < x < xb):
+        x = 0.5 * (xa + xb)
+    return x
+
+
+@jit
+def illinois_update(x, fx, xa, fa, xb, fb, side):
+    """The bracket after the iterate ``x`` with value ``fx``: x replaces the end of the same
+    sign; the end kept twice in a row has its value halved (``side``: the end replaced
+    last, -1 for b, 1 for a, 0 none). Returns ``(xa, fa, xb, fb, side)``."""
+    if (fx > 0) == (fb > 0):
+        xb, fb = x, fx
+        if side == -1:
+            fa *= 0.5
+        side = -1
+    else:
+        xa, fa = x, fx
+        if side == 1:
+            fb *= 0.5
+        side = 1
+    return xa, fa, xb, fb, side
 
 
 @jit
