@@ -108,8 +108,8 @@ def _docstrings(cls, definition=None) -> list[str]:
         head = module.__doc__ or ""
     else:       # a definition loaded from a file is not kept in sys.modules
         import ast
-        head = ast.get_docstring(ast.parse(open(definition, encoding="utf-8").read())) \
-            if definition else ""
+        head = (ast.get_docstring(ast.parse(open(definition, encoding="utf-8").read()))
+                if definition else None) or ""     # a definition file without a docstring
     docs = [head, cls.__doc__ or ""]
     adapter = getattr(cls, "native_adapter", None)
     if adapter:
