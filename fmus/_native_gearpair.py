@@ -45,10 +45,12 @@ from gearfmu.models.gearpair import PORTS, STATE5, STATE6, mesh_force_series, po
 from gearfmu.physics.rhs import GEARPAIR5, GEARPAIR6
 from gearfmu.fmus._gearpair import N_HARMONICS, SECTION_STATES
 from gearfmu.fmi.native.spec import DISCARD, ERROR, OK, Layout, NativeSpec
+from gearfmu.fmus._native_helpers import (harmonic_length, sample_times, set_message,
+                                          step_statistics, stiffness_sum)
 
 __all__ = ["gearpair6_adapter", "gearpair5_adapter", "MESSAGES", "MAX_SAMPLES_PER_STEP",
            "MAX_SECTIONS_PER_STEP", "check_derived_values", "check_work_values",
-           "stiffness_sum"]
+           "compiled_helpers", "work_of_step"]
 
 W_TAU, W_H, W_RESET, W_OMEGA0, W_CR, W_FORCE, W_DM1, W_DM2 = range(8)
 W_Y = 8
@@ -130,15 +132,44 @@ MESSAGES = (
 )
 
 
-def stiffness_sum(r, kc, ks):
-    """sum |k_cp| + |k_sp| of the values r[kc], r[ks] (value references), in the order of
-    GearPairParams' check (the k_cos, then the k_sin): the value STIFFNESS_SUM names."""
-    s = 0.0
-    for k in range(len(kc)):
-        s += abs(r[kc[k]])
-    for k in range(len(ks)):
-        s += abs(r[ks[k]])
-    return s
+def compiled_helpers():
+    """The helpers the gear-pair and the train kernels share, compiled by numba (in the
+    compile step): check_derived_values, check_work_values, set_message, harmonic_length,
+    stiffness_sum, the STIFFNESS_SUM predicate, step_statistics, work_of_step and
+    sample_times."""
+    from numba import njit
+    return tuple(njit(f) for f in (check_derived_values, check_work_values, set_message,
+                                   harmonic_length, stiffness_sum, stiffness_sum_fits,
+                                   step_statistics, work_of_step, sample_times))
+
+
+def work_of_step(msamp, h, omega1, n1, stats, section, info):
+    """The work of one step of h [s] at the speed omega1 [rad/s] (T_M = 2 pi/(n1 |omega1|),
+    h when omega1 = 0): `stats`: mesh-force samples round(msamp h / T_M) (0 when fewer than
+    2); `section`: room for ceil(1.5 h / T_M) + 2 section crossings. (samples, room, OK), or
+    (0, 0, DISCARD) with the message naming the bound in info when one exceeds its bound
+    (MAX_SAMPLES_PER_STEP, MAX_SECTIONS_PER_STEP)."""
+    if not (stats or section):
+        return 0, 0, OK
+    om = abs(omega1)
+    T_M = 2 * math.pi / (n1 * om) if om > 0 else h
+    n_s = 0
+    cap = 0
+    if stats:
+        kf = np.rint(msamp * h / T_M)
+        if not kf <= MAX_SAMPLES_PER_STEP:
+            info[0], info[1], info[2], info[3] = M_BOUND_SAMPLES, kf, h, MAX_SAMPLES_PER_STEP
+            return 0, 0, DISCARD
+        kk = int(kf)
+        if kk > 1:
+            n_s = kk
+    if section:
+        cf = math.ceil(1.5 * h / T_M) + 2
+        if not cf <= MAX_SECTIONS_PER_STEP:
+            info[0], info[1], info[2], info[3] = M_BOUND_SECTIONS, cf, h, MAX_SECTIONS_PER_STEP
+            return 0, 0, DISCARD
+        cap = int(cf)
+    return n_s, cap, OK
 
 
 def check_derived_values(saved, w, info, w_p, ps, nh, mode, t1, t2, ntl, w_rtol, n, b):
@@ -297,31 +328,10 @@ def _gearpair_adapter(cls, six: bool) -> NativeSpec:
 
         from gearfmu.physics.rhs import rhs
 
-        check_derived = njit(check_derived_values)
-        check_work = njit(check_work_values)
+        (check_derived, check_work, message, harmonics_last, ksum, ksum_ok, step_stats,
+         work_of_step, sample_times) = compiled_helpers()
         clearance_ok = njit(clearance_fits)
-        ksum_ok = njit(stiffness_sum_fits)
         unbalance_ok = njit(unbalance_fits)
-        ksum = njit(stiffness_sum)
-
-        @njit
-        def message(info, code, a0=0.0, a1=0.0, a2=0.0, a3=0.0, a4=0.0, a5=0.0):
-            info[0] = code
-            info[1] = a0
-            info[2] = a1
-            info[3] = a2
-            info[4] = a3
-            info[5] = a4
-            info[6] = a5
-
-        @njit
-        def harmonics_last(r, vrs):
-            """len() of the harmonics tuple with trailing zeros stripped (params_from_values)."""
-            m = 0
-            for k in range(len(vrs)):
-                if r[vrs[k]] != 0.0:
-                    m = k + 1
-            return m
 
         @njit
         def check_rules(r, info):
@@ -627,30 +637,12 @@ def _gearpair_adapter(cls, six: bool) -> NativeSpec:
                 p[K.P_T2 + DM + 1] = w[W_TAU]
             tau = w[W_TAU]
             tau1 = (t + h) * w[W_OMEGA0]
-            n_s = 0
-            cap = 0
-            if STATS or SECTION:
-                om = abs(r[OM1_OUT] if MODEL == GEARPAIR6 else r[OMEGA1_PAR])
-                T_M = TWO_PI / (iv[N1] * om) if om > 0 else h
-                if STATS:
-                    kf = np.rint(iv[MSAMP] * h / T_M)
-                    if not kf <= MAX_SAMPLES_PER_STEP:
-                        message(info, M_BOUND_SAMPLES, kf, h, MAX_SAMPLES_PER_STEP)
-                        return DISCARD
-                    kk = int(kf)
-                    if kk > 1:
-                        n_s = kk
-                if SECTION:
-                    cf = math.ceil(1.5 * h / T_M) + 2
-                    if not cf <= MAX_SECTIONS_PER_STEP:
-                        message(info, M_BOUND_SECTIONS, cf, h, MAX_SECTIONS_PER_STEP)
-                        return DISCARD
-                    cap = int(cf)
-            tau_s = np.empty(n_s)
-            for j in range(n_s):
-                tau_s[j] = tau + (tau1 - tau) * (j + 1) / n_s
-            if n_s > 0:
-                tau_s[n_s - 1] = tau1
+            n_s, cap, st = work_of_step(iv[MSAMP], h,
+                                        r[OM1_OUT] if MODEL == GEARPAIR6 else r[OMEGA1_PAR],
+                                        iv[N1], STATS, SECTION, info)
+            if st != OK:
+                return st
+            tau_s = sample_times(tau, tau1, n_s)
             y = w[W_Y:W_Y + n].copy()
             y_out = np.empty((n_s, n))
             t_ev = np.empty(cap)
@@ -698,26 +690,10 @@ def _gearpair_adapter(cls, six: bool) -> NativeSpec:
                 return st
             if STATS:
                 nout = res[6]
+                fg = np.empty(nout)
                 if nout > 1:
-                    fg = np.empty(nout)
                     mesh_force_series(MODEL == GEARPAIR6, tau_s[:nout], y_out[:nout], p, fg)
-                    fmax = F_start
-                    fmin = F_start
-                    nz = 1 if F_start <= 0.0 else 0
-                    for j in range(nout):
-                        f = fg[j] * w[W_FORCE]
-                        fmax = max(fmax, f)
-                        fmin = min(fmin, f)
-                        if f <= 0.0:
-                            nz += 1
-                    r[FMAX] = fmax
-                    r[FMIN] = fmin
-                    r[CLOSS] = nz / (nout + 1)
-                else:
-                    Fe = r[F_VR]
-                    r[FMAX] = max(F_start, Fe)
-                    r[FMIN] = min(F_start, Fe)
-                    r[CLOSS] = ((1 if F_start <= 0.0 else 0) + (1 if Fe <= 0.0 else 0)) / 2
+                step_stats(r, F_start, fg * w[W_FORCE], FMAX, FMIN, CLOSS, F_VR)
             if SECTION:
                 n_ev = res[7]
                 if n_ev > 0:

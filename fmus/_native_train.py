@@ -30,14 +30,10 @@ from gearfmu.physics.mesh import DAMPING_CONTACT, DAMPING_LINEAR
 from gearfmu.physics.gearpair import kernels as K
 from gearfmu.physics.rhs import TRAIN as TK_MODEL
 from gearfmu.fmus._gearpair import N_HARMONICS, SECTION_STATES
-from gearfmu.fmus._native_gearpair import (M_BOUND_SAMPLES, M_BOUND_SECTIONS, M_KSUM,
-                                           M_OVERLOAD, M_SECTIONS, M_STEP_CONTACT_OUT,
-                                           M_STOPPED_OTHER, M_TORQUE, M_UNBALANCED, MESSAGES,
-                                           MAX_SAMPLES_PER_STEP, MAX_SECTIONS_PER_STEP,
-                                           W_CR, W_FORCE, W_H, W_OMEGA0, W_RESET, W_TAU,
-                                           W_Y, STOP_MESSAGES, check_derived_values,
-                                           check_work_values, stiffness_sum)
-from gearfmu.physics.params import stiffness_sum_fits
+from gearfmu.fmus._native_gearpair import (M_KSUM, M_OVERLOAD, M_SECTIONS,
+                                           M_STEP_CONTACT_OUT, M_STOPPED_OTHER, M_TORQUE,
+                                           M_UNBALANCED, MESSAGES, W_CR, W_FORCE, W_H, W_OMEGA0, W_RESET, W_TAU,
+                                           W_Y, STOP_MESSAGES, compiled_helpers)
 from gearfmu.fmi.native.spec import DISCARD, ERROR, OK, NativeSpec, Layout
 
 __all__ = ["train_adapter", "TRAIN_TUNABLE"]
@@ -83,21 +79,10 @@ def _static_parts(m):
     the journal load (the reaction, fixed: statically determinate supports)."""
     from gearfmu.models.train import static_solve
 
-    P = m.params.gear
     omega1 = 1.0                                     # the torques do not depend on the speed
-    M1, F = m._torques_at(omega1)
+    _, F, loads = m.static_loads(omega1)
     parts = []
-    for comp, sgn in ((m.A, -1.0), (m.C, +1.0)):
-        fe = comp.fe
-        fext = fe.gravity(P.g if P.gravity else 0.0)
-        fext[fe.dof("gear", "y")] += sgn * F
-        fext[fe.dof("gear", "tz")] += sgn * comp.R * F
-        if comp is m.A:
-            fext[fe.dof("motor", "tz")] += M1
-        else:
-            fext[fe.dof("load", "tz")] -= P.R2 * F
-        f = comp.T.T @ fext
-        S = [comp.b("bx"), comp.b("by"), comp.b("gt")]
+    for comp, f, S in loads:
         q0, R = static_solve(comp.K, f, S, np.zeros(3))
         qx = static_solve(comp.K, f, S, np.array([1.0, 0.0, 0.0]))[0] - q0
         qy = static_solve(comp.K, f, S, np.array([0.0, 1.0, 0.0]))[0] - q0
@@ -180,26 +165,8 @@ def train_adapter(cls) -> NativeSpec:
     def kernels():
         from numba import carray, njit
 
-        check_derived = njit(check_derived_values)
-        check_work = njit(check_work_values)
-        ksum = njit(stiffness_sum)
-        ksum_ok = njit(stiffness_sum_fits)
-
-        @njit
-        def message(info, code, a0=0.0, a1=0.0, a2=0.0, a3=0.0):
-            info[0] = code
-            info[1] = a0
-            info[2] = a1
-            info[3] = a2
-            info[4] = a3
-
-        @njit
-        def harmonics_last(r, vrs):
-            mm = 0
-            for k in range(len(vrs)):
-                if r[vrs[k]] != 0.0:
-                    mm = k + 1
-            return mm
+        (check_derived, check_work, message, harmonics_last, ksum, ksum_ok, step_stats,
+         work_of_step, sample_times) = compiled_helpers()
 
         @njit
         def header(r, iv, p):
@@ -261,23 +228,6 @@ def train_adapter(cls) -> NativeSpec:
                     vals[k] = out[0, SEC_AUX[k]] * CR
                 else:
                     vals[k] = Y[row, JD] * W0
-
-        @njit
-        def sample_count(msamp, h, omega1, info):
-            """gearfmu.fmus._train.sample_count, within the bounds of one step's work:
-            (samples, room for section crossings, OK or DISCARD)."""
-            om = abs(omega1)
-            T_M = TWO_PI / (N1 * om) if om > 0 else h
-            kf = np.rint(msamp * h / T_M)
-            cf = math.ceil(1.5 * h / T_M) + 2
-            if not kf <= MAX_SAMPLES_PER_STEP:
-                message(info, M_BOUND_SAMPLES, kf, h, MAX_SAMPLES_PER_STEP)
-                return 0, 0, DISCARD
-            if not cf <= MAX_SECTIONS_PER_STEP:
-                message(info, M_BOUND_SECTIONS, cf, h, MAX_SECTIONS_PER_STEP)
-                return 0, 0, DISCARD
-            kk = int(kf)
-            return (kk if kk > 1 else 0), int(cf), OK
 
         @njit
         def equilibrium(r, iv, lx, ly, spin, info):
@@ -413,14 +363,10 @@ def train_adapter(cls) -> NativeSpec:
             set_torques(p, M1, M2)
             tau = w[W_TAU]
             tau1 = (t + h) * W0
-            n_s, cap, st = sample_count(iv[MSAMP], h, r[OM1_VR], info)
+            n_s, cap, st = work_of_step(iv[MSAMP], h, r[OM1_VR], N1, True, True, info)
             if st != OK:
                 return st
-            tau_s = np.empty(n_s)
-            for j in range(n_s):
-                tau_s[j] = tau + (tau1 - tau) * (j + 1) / n_s
-            if n_s > 0:
-                tau_s[n_s - 1] = tau1
+            tau_s = sample_times(tau, tau1, n_s)
             y = w[W_Y:W_Y + n].copy()
             y_out = np.empty((n_s, n))
             t_ev = np.empty(cap)
@@ -456,26 +402,10 @@ def train_adapter(cls) -> NativeSpec:
                 return st
             # the mesh-force extremes over the step: its start, the samples (or its end)
             nout = res[6]
+            out = np.empty((nout, TK.NAUX))
             if nout > 1:
-                out = np.empty((nout, TK.NAUX))
                 TK.aux_series(tau_s[:nout], y_out[:nout], p, out)
-                fmax = F_start
-                fmin = F_start
-                nz = 1 if F_start <= 0.0 else 0
-                for j in range(nout):
-                    f = out[j, 7] * FORCE
-                    fmax = max(fmax, f)
-                    fmin = min(fmin, f)
-                    if f <= 0.0:
-                        nz += 1
-                r[FMAX] = fmax
-                r[FMIN] = fmin
-                r[CLOSS] = nz / (nout + 1)
-            else:
-                Fe = r[F_VR]
-                r[FMAX] = max(F_start, Fe)
-                r[FMIN] = min(F_start, Fe)
-                r[CLOSS] = ((1 if F_start <= 0.0 else 0) + (1 if Fe <= 0.0 else 0)) / 2
+            step_stats(r, F_start, out[:, 7] * FORCE, FMAX, FMIN, CLOSS, F_VR)
             # the last two section crossings (the last one before the step if it has one)
             if n_ev > 0:
                 iv[NSEC] += n_ev

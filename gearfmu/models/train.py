@@ -429,10 +429,28 @@ class TrainModel:
         return Event(a, c=phase / n1, period=2 * math.pi / n1, direction=1, capacity=capacity)
 
     # ------------------------------------------------------------------ statics
-    def _torques_at(self, omega1):
+    def static_loads(self, omega1: float):
+        """The static loading of steady rotation at ``omega1`` [rad/s] (SI): the steady part
+        ``M1`` of the motor torque, the tooth load ``F = M1/R1``, and per component (A, C)
+        its reduced load vector ``f = T^T f_ext`` (gravity, the tooth load on the gear, the
+        motor torque on A, the load torque ``R2 F`` on C) with the indices ``S`` of the
+        journal x, y and the gear rotation: ``(M1, F, ((A, f_A, S_A), (C, f_C, S_C)))``,
+        what :meth:`static_state` solves (and the native train FMU at build time)."""
         P = self.params.gear
         M1 = P.M1.M0 + P.M1.c1 * omega1 + P.M1.c2 * omega1 ** 2
-        return M1, M1 / P.R1
+        F = M1 / P.R1
+        loads = []
+        for comp, sgn in ((self.A, -1.0), (self.C, +1.0)):
+            fe = comp.fe
+            fext = fe.gravity(P.g if P.gravity else 0.0)
+            fext[fe.dof("gear", "y")] += sgn * F
+            fext[fe.dof("gear", "tz")] += sgn * comp.R * F
+            if comp is self.A:
+                fext[fe.dof("motor", "tz")] += M1
+            else:
+                fext[fe.dof("load", "tz")] -= P.R2 * F
+            loads.append((comp, comp.T.T @ fext, [comp.b("bx"), comp.b("by"), comp.b("gt")]))
+        return M1, F, tuple(loads)
 
     def static_state(self, omega1: float, phi1: float = 0.0) -> np.ndarray:
         r"""SI state of steady rotation at ``omega1`` [rad/s]: every component in static
@@ -449,20 +467,10 @@ class TrainModel:
         P = self.params.gear
         if not (math.isfinite(omega1) and omega1 > 0):
             raise ParameterError("omega1", omega1, "> 0", "rad/s")
-        M1, F = self._torques_at(omega1)
+        _, F, loads = self.static_loads(omega1)
         omega2 = omega1 * P.R1 / P.R2
         qs = []
-        for comp, sgn, spin, lb in ((self.A, -1.0, omega1, 0), (self.C, +1.0, -omega2, 1)):
-            fe = comp.fe
-            fext = fe.gravity(P.g if P.gravity else 0.0)
-            fext[fe.dof("gear", "y")] += sgn * F
-            fext[fe.dof("gear", "tz")] += sgn * comp.R * F
-            if comp is self.A:
-                fext[fe.dof("motor", "tz")] += M1
-            else:
-                fext[fe.dof("load", "tz")] -= P.R2 * F
-            f = comp.T.T @ fext
-            S = [comp.b("bx"), comp.b("by"), comp.b("gt")]
+        for (comp, f, S), spin, lb in zip(loads, (omega1, -omega2), (0, 1)):
             q0, R = static_solve(comp.K, f, S, np.zeros(3))
             if self.linear_bearings is not None:
                 xb, yb = self.linear_bearings[lb].x0
