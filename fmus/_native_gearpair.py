@@ -38,21 +38,27 @@ from gearfmu.physics.bearing import kernels as BK
 from gearfmu.physics.bearing.journal import COEF_STEP, EPS_MAX, EQUILIBRIUM_RTOL
 from gearfmu.integrate import dop853
 from gearfmu.physics.mesh import DAMPING_CONTACT, DAMPING_LINEAR
+from gearfmu.physics.params import (CLEARANCE, STIFFNESS_SUM, UNBALANCE, clearance_fits,
+                                    stiffness_sum_fits, unbalance_fits)
 from gearfmu.physics.gearpair import kernels as K
 from gearfmu.models.gearpair import PORTS, STATE5, STATE6, mesh_force_series, port_outputs
 from gearfmu.physics.rhs import GEARPAIR5, GEARPAIR6
 from gearfmu.fmus._gearpair import N_HARMONICS, SECTION_STATES
 from gearfmu.fmi.native.spec import DISCARD, ERROR, OK, Layout, NativeSpec
+from gearfmu.fmus._native_helpers import (harmonic_length, sample_times, set_message,
+                                          step_statistics, stiffness_sum)
 
 __all__ = ["gearpair6_adapter", "gearpair5_adapter", "MESSAGES", "MAX_SAMPLES_PER_STEP",
-           "MAX_SECTIONS_PER_STEP", "check_derived_values", "check_work_values"]
+           "MAX_SECTIONS_PER_STEP", "check_derived_values", "check_work_values",
+           "compiled_helpers", "work_of_step"]
 
 W_TAU, W_H, W_RESET, W_OMEGA0, W_CR, W_FORCE, W_DM1, W_DM2 = range(8)
 W_Y = 8
 
 # message numbers (info[0]) and templates (see gearfmu.fmi.native.spec.NativeSpec)
-(M_INTERNAL, M_CLEARANCE, M_KSUM, M_UNBALANCE, M_OVERLOAD, M_UNBALANCED, M_NOSPIN,
- M_INIT_CONTACT, M_STEP_CONTACT_OUT, M_CONTACT, M_SECTIONS, M_TORQUE, M_STOPPED) = range(13)
+(M_INTERNAL, M_CLEARANCE, M_KSUM, M_UNBALANCE1, M_UNBALANCE2, M_OVERLOAD, M_UNBALANCED,
+ M_NOSPIN, M_INIT_CONTACT, M_STEP_CONTACT_OUT, M_CONTACT, M_SECTIONS, M_TORQUE,
+ M_STOPPED) = range(14)
 STOP_MESSAGES = {st: M_STOPPED + k for k, st in enumerate(
     (dop853.STEP_TOO_SMALL, dop853.MAX_STEPS, dop853.NONFINITE, dop853.EVENT_STOP))}
 M_STOPPED_OTHER = M_STOPPED + len(STOP_MESSAGES)
@@ -71,10 +77,11 @@ MAX_SECTIONS_PER_STEP = 1 << 17
 TAU_RTOL = 1e-9
 MESSAGES = (
     "internal error",
-    "parameter 'clearance' = {0} m is invalid; valid range: 0 < Cr < D/2 = {1:g}",
-    "parameter 'k_cos/k_sin' = sum |k| = {0} is invalid; valid range: relative amplitudes "
-    "with sum |k| < 1 (k_g must stay > 0)",
-    "parameter 'unbalance{0:d}' = {1} m is invalid; valid range: >= 0, < Cr = {2:g}",
+    # the cross-parameter rules of GearPairParams, from its rule table
+    CLEARANCE.template,
+    STIFFNESS_SUM.template,
+    UNBALANCE[0].template,
+    UNBALANCE[1].template,
     "parameter 'load' = ({0}, {1}) N is invalid; valid range: |load| < {2:.6g} N at spin = "
     "{3:.6g} rad/s (eccentricity ratio < " + str(EPS_MAX) + ")",
     "initialisation failed: JournalBearing.static_equilibrium(load=({0}, {1}), spin={2}) did "
@@ -123,6 +130,46 @@ MESSAGES = (
     "work value p[{0:d}] (the frozen backlash branch) = {1} is invalid; valid range: -1 (from "
     "the state), 0, 1 or 2 (-1 without backlash)",
 )
+
+
+def compiled_helpers():
+    """The helpers the gear-pair and the train kernels share, compiled by numba (in the
+    compile step): check_derived_values, check_work_values, set_message, harmonic_length,
+    stiffness_sum, the STIFFNESS_SUM predicate, step_statistics, work_of_step and
+    sample_times."""
+    from numba import njit
+    return tuple(njit(f) for f in (check_derived_values, check_work_values, set_message,
+                                   harmonic_length, stiffness_sum, stiffness_sum_fits,
+                                   step_statistics, work_of_step, sample_times))
+
+
+def work_of_step(msamp, h, omega1, n1, stats, section, info):
+    """The work of one step of h [s] at the speed omega1 [rad/s] (T_M = 2 pi/(n1 |omega1|),
+    h when omega1 = 0): `stats`: mesh-force samples round(msamp h / T_M) (0 when fewer than
+    2); `section`: room for ceil(1.5 h / T_M) + 2 section crossings. (samples, room, OK), or
+    (0, 0, DISCARD) with the message naming the bound in info when one exceeds its bound
+    (MAX_SAMPLES_PER_STEP, MAX_SECTIONS_PER_STEP)."""
+    if not (stats or section):
+        return 0, 0, OK
+    om = abs(omega1)
+    T_M = 2 * math.pi / (n1 * om) if om > 0 else h
+    n_s = 0
+    cap = 0
+    if stats:
+        kf = np.rint(msamp * h / T_M)
+        if not kf <= MAX_SAMPLES_PER_STEP:
+            info[0], info[1], info[2], info[3] = M_BOUND_SAMPLES, kf, h, MAX_SAMPLES_PER_STEP
+            return 0, 0, DISCARD
+        kk = int(kf)
+        if kk > 1:
+            n_s = kk
+    if section:
+        cf = math.ceil(1.5 * h / T_M) + 2
+        if not cf <= MAX_SECTIONS_PER_STEP:
+            info[0], info[1], info[2], info[3] = M_BOUND_SECTIONS, cf, h, MAX_SECTIONS_PER_STEP
+            return 0, 0, DISCARD
+        cap = int(cf)
+    return n_s, cap, OK
 
 
 def check_derived_values(saved, w, info, w_p, ps, nh, mode, t1, t2, ntl, w_rtol, n, b):
@@ -281,48 +328,28 @@ def _gearpair_adapter(cls, six: bool) -> NativeSpec:
 
         from gearfmu.physics.rhs import rhs
 
-        check_derived = njit(check_derived_values)
-        check_work = njit(check_work_values)
-
-        @njit
-        def message(info, code, a0=0.0, a1=0.0, a2=0.0, a3=0.0, a4=0.0, a5=0.0):
-            info[0] = code
-            info[1] = a0
-            info[2] = a1
-            info[3] = a2
-            info[4] = a3
-            info[5] = a4
-            info[6] = a5
-
-        @njit
-        def harmonics_last(r, vrs):
-            """len() of the harmonics tuple with trailing zeros stripped (params_from_values)."""
-            m = 0
-            for k in range(len(vrs)):
-                if r[vrs[k]] != 0.0:
-                    m = k + 1
-            return m
+        (check_derived, check_work, message, harmonics_last, ksum, ksum_ok, step_stats,
+         work_of_step, sample_times) = compiled_helpers()
+        clearance_ok = njit(clearance_fits)
+        unbalance_ok = njit(unbalance_fits)
 
         @njit
         def check_rules(r, info):
-            """GearPairParams.__post_init__'s cross-parameter rules (the table's ranges are
-            checked by the C layer). Returns 0 or ERROR (message in info)."""
-            if not r[CR] < r[DIAM] / 2:
+            """GearPairParams' cross-parameter rules: its predicates and message templates
+            (gearfmu.physics.params; the ranges, the fields' Bounds, are checked by the C
+            layer). Returns 0 or ERROR (message in info)."""
+            if not clearance_ok(r[CR], r[DIAM]):
                 message(info, M_CLEARANCE, r[CR], r[DIAM] / 2)
                 return ERROR
-            s = 0.0
-            for k in range(len(KC)):
-                s += abs(r[KC[k]])
-            for k in range(len(KS)):
-                s += abs(r[KS[k]])
-            if s >= 1:
+            s = ksum(r, KC, KS)
+            if not ksum_ok(s):
                 message(info, M_KSUM, s)
                 return ERROR
-            if r[EU1] >= r[CR]:
-                message(info, M_UNBALANCE, 1.0, r[EU1], r[CR])
+            if not unbalance_ok(r[EU1], r[CR]):
+                message(info, M_UNBALANCE1, r[EU1], r[CR])
                 return ERROR
-            if r[EU2] >= r[CR]:
-                message(info, M_UNBALANCE, 2.0, r[EU2], r[CR])
+            if not unbalance_ok(r[EU2], r[CR]):
+                message(info, M_UNBALANCE2, r[EU2], r[CR])
                 return ERROR
             return OK
 
@@ -610,30 +637,12 @@ def _gearpair_adapter(cls, six: bool) -> NativeSpec:
                 p[K.P_T2 + DM + 1] = w[W_TAU]
             tau = w[W_TAU]
             tau1 = (t + h) * w[W_OMEGA0]
-            n_s = 0
-            cap = 0
-            if STATS or SECTION:
-                om = abs(r[OM1_OUT] if MODEL == GEARPAIR6 else r[OMEGA1_PAR])
-                T_M = TWO_PI / (iv[N1] * om) if om > 0 else h
-                if STATS:
-                    kf = np.rint(iv[MSAMP] * h / T_M)
-                    if not kf <= MAX_SAMPLES_PER_STEP:
-                        message(info, M_BOUND_SAMPLES, kf, h, MAX_SAMPLES_PER_STEP)
-                        return DISCARD
-                    kk = int(kf)
-                    if kk > 1:
-                        n_s = kk
-                if SECTION:
-                    cf = math.ceil(1.5 * h / T_M) + 2
-                    if not cf <= MAX_SECTIONS_PER_STEP:
-                        message(info, M_BOUND_SECTIONS, cf, h, MAX_SECTIONS_PER_STEP)
-                        return DISCARD
-                    cap = int(cf)
-            tau_s = np.empty(n_s)
-            for j in range(n_s):
-                tau_s[j] = tau + (tau1 - tau) * (j + 1) / n_s
-            if n_s > 0:
-                tau_s[n_s - 1] = tau1
+            n_s, cap, st = work_of_step(iv[MSAMP], h,
+                                        r[OM1_OUT] if MODEL == GEARPAIR6 else r[OMEGA1_PAR],
+                                        iv[N1], STATS, SECTION, info)
+            if st != OK:
+                return st
+            tau_s = sample_times(tau, tau1, n_s)
             y = w[W_Y:W_Y + n].copy()
             y_out = np.empty((n_s, n))
             t_ev = np.empty(cap)
@@ -681,26 +690,10 @@ def _gearpair_adapter(cls, six: bool) -> NativeSpec:
                 return st
             if STATS:
                 nout = res[6]
+                fg = np.empty(nout)
                 if nout > 1:
-                    fg = np.empty(nout)
                     mesh_force_series(MODEL == GEARPAIR6, tau_s[:nout], y_out[:nout], p, fg)
-                    fmax = F_start
-                    fmin = F_start
-                    nz = 1 if F_start <= 0.0 else 0
-                    for j in range(nout):
-                        f = fg[j] * w[W_FORCE]
-                        fmax = max(fmax, f)
-                        fmin = min(fmin, f)
-                        if f <= 0.0:
-                            nz += 1
-                    r[FMAX] = fmax
-                    r[FMIN] = fmin
-                    r[CLOSS] = nz / (nout + 1)
-                else:
-                    Fe = r[F_VR]
-                    r[FMAX] = max(F_start, Fe)
-                    r[FMIN] = min(F_start, Fe)
-                    r[CLOSS] = ((1 if F_start <= 0.0 else 0) + (1 if Fe <= 0.0 else 0)) / 2
+                step_stats(r, F_start, fg * w[W_FORCE], FMAX, FMIN, CLOSS, F_VR)
             if SECTION:
                 n_ev = res[7]
                 if n_ev > 0:
