@@ -132,6 +132,9 @@ class Binary:
         self.model = self.md.coSimulation.modelIdentifier
         self.guid = self.md.guid
         self.lib = ctypes.CDLL(str(d / "binaries" / "linux64" / f"{self.model}.so"))
+        #: the resource location (the native FMUs need none; a pythonfmu FMU's binary finds
+        #: its Python slave there)
+        self.resources = (d / "resources").resolve().as_uri()
         self.vars = {v.name: v for v in self.md.modelVariables}
         self.reals = [v.valueReference for v in self.md.modelVariables if v.type == "Real"]
         self.real_outputs = [v.valueReference for v in self.md.modelVariables
@@ -179,7 +182,8 @@ class Instance:
 
         self._cb = _Callbacks(_LOGGER(logger), _ALLOC(lambda n, s: _libc.calloc(n, s)),
                               _FREE(lambda p: _libc.free(p)), _STEP_FINISHED(0), None)
-        self.c = binary.lib.fmi2Instantiate(name.encode(), 1, binary.guid.encode(), b"",
+        self.c = binary.lib.fmi2Instantiate(name.encode(), 1, binary.guid.encode(),
+                                            binary.resources.encode(),
                                             ctypes.byref(self._cb), 0, 0)
         if not self.c:
             raise RuntimeError(f"fmi2Instantiate failed: {self.log}")
@@ -244,28 +248,29 @@ class Instance:
         return st
 
 
-def native_binary_fixture():
-    """The pytest fixture ``native_binary(name) -> Binary`` of the session's native FMU
-    `name` (the ``fmu_path`` fixture), extracted once per test module."""
+def binary_fixture():
+    """The pytest fixture ``binary(name, backend="native") -> Binary`` of the session's FMU
+    `name` of that backend (the ``fmu_path`` fixture; ``"pythonfmu"``: the kernel shell
+    behind the C shim, loaded in this process), extracted once per test module."""
     import zipfile
 
     import pytest
 
     @pytest.fixture(scope="module")
-    def native_binary(fmu_path, tmp_path_factory):
+    def binary(fmu_path, tmp_path_factory):
         loaded = {}
 
-        def get(name):
-            if name not in loaded:
-                d = tmp_path_factory.mktemp(f"unz_{name}")
-                with zipfile.ZipFile(fmu_path(name)) as z:
+        def get(name, backend="native"):
+            if (name, backend) not in loaded:
+                d = tmp_path_factory.mktemp(f"unz_{name}_{backend}")
+                with zipfile.ZipFile(fmu_path(name, backend)) as z:
                     z.extractall(d)
-                loaded[name] = Binary(d)
-            return loaded[name]
+                loaded[name, backend] = Binary(d)
+            return loaded[name, backend]
 
         return get
 
-    return native_binary
+    return binary
 
 
 # ---------------------------------------------------------------- forged states
@@ -346,11 +351,17 @@ def base_state(binary: Binary, h: float):
 
 
 def fuzz(unzipdir, count: int, seed: int, h: float = 1e-3) -> dict:
-    """`count` forged states into one instance, each after a reset to the base state."""
+    """`count` forged states into one instance, each after a reset to the base state; after
+    each refused state the instance must still be the base state (the same state bytes) and
+    step on as an untouched twin stepped from it (the same status and state bytes)."""
     import faulthandler
 
     binary = Binary(unzipdir)
     inst, base, t = base_state(binary, h)
+    twin = Instance(binary, "twin")         # never sees a forged state
+    assert twin.set_state(base) == OK, twin.log
+    ahead = (twin.do_step(t, h), twin.get_state())
+    twin.free()
     L = layout_of(base)
     rng = np.random.default_rng(seed)
     cases = list(field_cases(L))
@@ -372,7 +383,12 @@ def fuzz(unzipdir, count: int, seed: int, h: float = 1e-3) -> dict:
             outcome["refused"] += 1
             if st != ERROR or len(inst.log) == n_log:
                 failures.append(f"{what}: status {st}, messages {inst.log[n_log:]}")
+            if inst.get_state() != base:
+                failures.append(f"{what}: refused, but the instance changed")
+            elif (inst.do_step(t, h), inst.get_state()) != ahead:
+                failures.append(f"{what}: refused, but the next step differs from the twin's")
             faulthandler.cancel_dump_traceback_later()
+            del inst.log[:]
             continue
         outcome["restored"] += 1
         st = inst.do_step(t, h)

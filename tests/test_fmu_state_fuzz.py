@@ -30,13 +30,16 @@ HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 import fmu_ctypes_host as H  # noqa: E402
 
-NATIVE = ("Motor", "Load", "GearPair6", "GearPair5", "FlexibleTrain")
+FMUS = ("Motor", "Load", "GearPair6", "GearPair5", "FlexibleTrain")
+#: both backends run the same kernels and read the same state bytes (docs/fmu-state.md); the
+#: pythonfmu FMU's binary is the C shim in front of the kernel shell gearfmu.fmi.shell
+BACKENDS = ("native", "pythonfmu")
 DEFAULT_COUNT = 500
 SLOW_COUNT = 10_000
 H_STEP = 1e-3
 
 
-binary = H.native_binary_fixture()
+binary = H.binary_fixture()
 
 
 def _fuzz_child(unzipdir, count, seed, env=None, timeout=1800):
@@ -59,16 +62,18 @@ def _check(result, count):
     assert o["refused"] > count // 10 and o["restored"] > 0, o
 
 
-@pytest.mark.parametrize("name", NATIVE)
-def test_forged_states_fuzz(binary, name):
-    result, _ = _fuzz_child(binary(name).dir, DEFAULT_COUNT, seed=22)
+@pytest.mark.parametrize("backend", BACKENDS)
+@pytest.mark.parametrize("name", FMUS)
+def test_forged_states_fuzz(binary, name, backend):
+    result, _ = _fuzz_child(binary(name, backend).dir, DEFAULT_COUNT, seed=22)
     _check(result, DEFAULT_COUNT)
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name", NATIVE)
-def test_forged_states_fuzz_slow_tier(binary, name):
-    result, _ = _fuzz_child(binary(name).dir, SLOW_COUNT, seed=2022)
+@pytest.mark.parametrize("backend", BACKENDS)
+@pytest.mark.parametrize("name", FMUS)
+def test_forged_states_fuzz_slow_tier(binary, name, backend):
+    result, _ = _fuzz_child(binary(name, backend).dir, SLOW_COUNT, seed=2022)
     _check(result, SLOW_COUNT)
 
 
@@ -117,16 +122,19 @@ def _same_bits(a, b):
     ("y0", math.nan, "state value y[0] (kernel units) = nan is invalid; valid range: finite"),
     ("y0", 1.5, "state of bearing 1: eccentricity ratio hypot(u, v) / Cr = "),
 ])
+@pytest.mark.parametrize("backend", BACKENDS)
 def test_forged_work_values_are_refused_and_the_instance_goes_on(binary, name, field,
-                                                                  value, text):
-    b = binary(name)
+                                                                  value, text, backend):
+    b = binary(name, backend)
     inst, base, t = H.base_state(b, H_STEP)
     L = H.layout_of(base)
     forged = _set(base, L.w + 8 * _work_index(name)[field], "<d", value)
     # the instance somewhere else than the base: one more step
     assert inst.do_step(t, H_STEP) == H.OK
     before = inst.get_state()
-    for call in ("deserialize", "set"):
+    # the pythonfmu FMU's in-memory state is pythonfmu's Python object, not bytes a host
+    # can overwrite: there the forged bytes arrive through fmi2DeSerializeFMUstate only
+    for call in ("deserialize", "set") if backend == "native" else ("deserialize",):
         inst.log.clear()
         if call == "deserialize":
             st = inst.set_state(forged)
@@ -137,7 +145,7 @@ def test_forged_work_values_are_refused_and_the_instance_goes_on(binary, name, f
         assert len(msgs) == 1 and text in msgs[0], inst.log
     # exactly as before the refused calls: same state bytes, same continuation
     assert inst.get_state() == before
-    ref = H.Instance(b, "ref")
+    ref = H.Instance(b, "ref")        # an untouched twin
     assert ref.set_state(before) == H.OK
     assert all(_same_bits(x, y) for x, y in zip(_continue(inst, t + H_STEP),
                                                  _continue(ref, t + H_STEP)))
@@ -161,8 +169,9 @@ def _set_live_forged(inst, forged):
 
 
 @pytest.mark.parametrize("name", ["GearPair6", "FlexibleTrain"])
-def test_forged_parameters_are_refused_with_the_set_real_message(binary, name):
-    b = binary(name)
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_forged_parameters_are_refused_with_the_set_real_message(binary, name, backend):
+    b = binary(name, backend)
     inst, base, t = H.base_state(b, H_STEP)
     L = H.layout_of(base)
     vr = b.vars["clearance"].valueReference
@@ -177,12 +186,56 @@ def test_forged_parameters_are_refused_with_the_set_real_message(binary, name):
     expected = expected.split(": ", 1)[1]       # without the model name prefix
     assert msg.endswith(expected), (msg, expected)
     assert "clearance" in msg and "nan" in msg
+    # refused, not fatal (the pythonfmu FlexibleTrain compiled its kernels for the forged
+    # value before it checked it, which raised: fmi2Fatal, the instance dead): unchanged
+    assert inst.get_state() == base
     inst.free()
 
 
-@pytest.mark.parametrize("name", NATIVE)
-def test_a_real_state_restores_and_continues_bit_for_bit(binary, name):
-    b = binary(name)
+#: a clearance in its range (0 < clearance <= 0.01 m) other than FlexibleTrain's start value
+OTHER_CLEARANCE = 1.7e-4
+
+
+def test_pythonfmu_train_refuses_fixed_values_it_has_no_kernels_for(binary):
+    """The pythonfmu FlexibleTrain runs kernels compiled for the values of the parameters the
+    native build fixes (the shafts' reduction); fmi2SetFMUstate does not compile them (a
+    minute or more per forged value): a state with values whose kernels this process has
+    not compiled is refused with a message naming the parameter, the instance unchanged."""
+    b = binary("FlexibleTrain", "pythonfmu")
+    inst, base, t = H.base_state(b, H_STEP)
+    L = H.layout_of(base)
+    vr = b.vars["clearance"].valueReference
+    inst.log.clear()
+    assert inst.set_state(_set(base, L.r + 8 * vr, "<d", OTHER_CLEARANCE)) == H.ERROR
+    (msg,) = [m for s, m in inst.log if s == H.ERROR]
+    assert msg.startswith(f"fmi2SetFMUstate: parameter 'clearance' = {OTHER_CLEARANCE!r} "
+                          f"differs from its start value "), msg
+    assert "fmi2SetFMUstate does not compile" in msg, msg
+    assert inst.get_state() == base
+    inst.free()
+
+
+@pytest.mark.slow
+def test_pythonfmu_train_restores_fixed_values_of_an_instance_of_this_process(binary):
+    """... and restores (bit for bit) a state with such values once an instance of this
+    process was initialised with them (their kernels compiled): one more compilation."""
+    b = binary("FlexibleTrain", "pythonfmu")
+    a = H.Instance(b, "a")
+    assert a.initialise(0.0, 1.0, reals={"clearance": OTHER_CLEARANCE}) == H.OK, a.log
+    assert a.do_step(0.0, H_STEP) == H.OK, a.log
+    state = a.get_state()
+    c, _, _ = H.base_state(b, H_STEP)            # an instance on the start values' kernels
+    assert c.set_state(state) == H.OK, c.log
+    assert c.get_state() == state
+    assert all(_same_bits(x, y) for x, y in zip(_continue(c, H_STEP), _continue(a, H_STEP)))
+    a.free()
+    c.free()
+
+
+@pytest.mark.parametrize("name", FMUS)
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_a_real_state_restores_and_continues_bit_for_bit(binary, name, backend):
+    b = binary(name, backend)
     inst, base, t = H.base_state(b, H_STEP)
     ahead = _continue(inst, t)
     other = H.Instance(b, "other")
@@ -198,8 +251,9 @@ def test_a_real_state_restores_and_continues_bit_for_bit(binary, name):
         "(step mode), 3 (terminated): a state taken in the error state cannot be restored"),
     (7, "mode = 7 is invalid"),
 ])
-def test_forged_mode_is_refused(binary, mode, text):
-    b = binary("Motor")
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_forged_mode_is_refused(binary, mode, text, backend):
+    b = binary("Motor", backend)
     inst, base, t = H.base_state(b, H_STEP)
     L = H.layout_of(base)
     assert inst.set_state(_set(base, L.mode, "<i", mode)) == H.ERROR
@@ -216,8 +270,9 @@ def test_forged_mode_is_refused(binary, mode, text):
                    "stop_time = 0.0001 s"),
     ("start", math.inf, "start_time = inf s is invalid; valid range: finite"),
 ])
-def test_forged_times_are_refused(binary, field, value, text):
-    b = binary("Load")
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_forged_times_are_refused(binary, field, value, text, backend):
+    b = binary("Load", backend)
     inst, base, t = H.base_state(b, H_STEP)
     L = H.layout_of(base)
     off = {"time": L.time, "start": L.start, "stop": L.stop}[field]

@@ -24,7 +24,7 @@ INPUTS = {"Motor": ("omega", (100.0, 150.0)), "Load": ("omega", (100.0, 150.0)),
           "FlexibleTrain": ("M1", (80.0, 120.0))}
 
 
-binary = H.native_binary_fixture()
+binary = H.binary_fixture()
 
 
 def mesh_period(b: H.Binary) -> float:

@@ -271,19 +271,25 @@ class KernelSlave(FmuSlave):
         if k is not self._k:
             self._use(k)
 
-    def _kernels_for(self, r, iv) -> _Kernels:
+    def _kernels_for(self, r, iv, compile: bool = True) -> _Kernels | None:
+        """The kernels for the values in `r`, `iv` of the parameters the native build fixes;
+        with ``compile=False`` None unless they are compiled in this process already."""
         frozen = self._k.spec.frozen
         if not frozen:
             return self._k
-        values = []
-        for name in frozen:
-            vr = self.table.index(name)
-            t = self._vtype[vr]
-            values.append((name, float(r[vr]) if t == "Real" else
-                           int(iv[vr]) if t == "Integer" else bool(iv[vr])))
+        values = tuple(self._frozen_values(r, iv))
         if all(val == self.table[n].start for n, val in values):
             return _kernels(type(self))
-        return _kernels(type(self), tuple(values))
+        if not compile and (type(self), values) not in _COMPILED:
+            return None
+        return _kernels(type(self), values)
+
+    def _frozen_values(self, r, iv):
+        for name in self._k.spec.frozen:
+            vr = self.table.index(name)
+            t = self._vtype[vr]
+            yield name, (float(r[vr]) if t == "Real" else
+                         int(iv[vr]) if t == "Integer" else bool(iv[vr]))
 
     def _value(self, vr: int):
         t = self._vtype[vr]
@@ -495,12 +501,35 @@ class KernelSlave(FmuSlave):
         if why:
             return why, None, None
         s = kernel_state.unpack(data)
-        k = self._kernels_for(s.r, s.i)
+        # the values first: kernels are looked up for checked values only (a forged
+        # out-of-range value of a parameter the kernels are compiled for raised in the
+        # compilation, an fmi2Fatal that killed the instance)
+        why = _check_times(s) or self._check_values(s)
+        if why:
+            return why, None, None
+        if s.mode in (0, 1):
+            # nothing derived yet (the work array is 0): the instance keeps its kernels;
+            # fmi2ExitInitializationMode chooses them for the values it then has
+            s.w = np.zeros(self._k.n_work)
+            return "", s, self._k
+        # fmi2SetFMUstate never compiles (minutes, and any forged value would add a kernel
+        # set): kernels for other values of the fixed parameters must exist in this process
+        k = self._kernels_for(s.r, s.i, compile=False)
+        if k is None:
+            return self._not_compiled(s), None, None
         if k.n_work != nw:
             return (f"inconsistent sizes in the header ({len(self._vtype)} variables, {nw} "
                     f"work values, {len(data) - kernel_state.HEADER_SIZE} bytes)"), None, None
-        why = _check_times(s) or self._check_values(s) or self._restore_work(s, k)
-        return why, s, k
+        return self._restore_work(s, k), s, k
+
+    def _not_compiled(self, s) -> str:
+        name, x = next((n, x) for n, x in self._frozen_values(s.r, s.i)
+                       if x != self.table[n].start)
+        return (f"parameter '{name}' = {x!r} differs from its start value "
+                f"{self.table[name].start!r}, and no kernels for the state's values of the "
+                f"parameters compiled into them ({', '.join(self._k.spec.frozen[:3])}, ...) "
+                f"exist in this process: fmi2SetFMUstate does not compile; initialise an "
+                f"instance with these values first (fmi2ExitInitializationMode compiles them)")
 
     def _check_values(self, s) -> str:
         """Every variable as fmi2Set* checks it (the C layer's check_values)."""
@@ -517,11 +546,8 @@ class KernelSlave(FmuSlave):
         return ""
 
     def _restore_work(self, s, k: _Kernels) -> str:
-        """The work array: zero before initialisation; after, the ``restore`` kernel checks
-        it and recomputes what derives from the parameters; then the outputs (calc)."""
-        if s.mode in (0, 1):
-            s.w[:] = 0.0
-            return ""
+        """The work array after initialisation: the ``restore`` kernel checks it and
+        recomputes what derives from the parameters; then the outputs (calc)."""
         for name, j in k.du_slots:          # the input derivatives set since the last step
             if not math.isfinite(s.w[j]):
                 return (f"derivative of input '{name}' = {float(s.w[j])!r} is invalid; valid "
