@@ -1,14 +1,18 @@
-"""Forged FMU states cannot break a native FMU instance (issue: "FMU states: validated on
-restore, never trusted"; the checks are listed in docs/fmu-state.md).
+"""Forged FMU states cannot break an FMU instance of either backend (issue: "FMU states:
+validated on restore, never trusted"; the checks are listed in docs/fmu-state.md). The
+pythonfmu FMU's binary (the C shim in front of the kernel shell gearfmu.fmi.shell) loads
+through the same ctypes host as the native one, in process.
 
-* Fuzz, every native FMU: forged states (random payload bytes; each field of the header
+* Fuzz, every FMU and backend: forged states (random payload bytes; each field of the header
   fields, time, mode, r, i, w set to NaN, +-inf, 0, -1, huge, tiny, INT_MIN, INT_MAX; runs
   of random values; truncated and extended buffers), each re-sealed with a valid checksum,
   restored (fmi2DeSerializeFMUstate + fmi2SetFMUstate) into an instance reset to a real
   state, then fmi2DoStep and fmi2GetReal: no crash (the loop runs in a child process), no
   forged state's calls over a bound (faulthandler ends the child), no fmi2OK with a
-  non-finite output, no refusal without a message. 500 states per FMU; 10,000 in the slow
-  tier.
+  non-finite output, no refusal without a message; after each refusal the instance has
+  the base state's bytes and steps on exactly as an untouched twin. 500 states per FMU and
+  backend (the pythonfmu child's cost is mostly the kernels' compilation: the loop is a few
+  ms per state); 10,000 in the slow tier.
 * The forged values of the issue's report (a harmonic count of 1e6, a step size, a scale
   value, a NaN clearance) are refused with a message naming the field and its value, and
   the instance goes on bit for bit as if the call had not been made; a real state restores
