@@ -316,10 +316,13 @@ def _nominal_api(nominal, **kw):
                 connections=[str(c) for c in nominal.connections], read=list(STATES), **kw)
 
 
-_SHELL_EXIT = ("the pythonfmu kernel shell (numba cfuncs in the FMU's embedded interpreter) "
-               "ends an Ecos process that runs it out of process or from the ecos program with "
-               "SIGSEGV at exit, after the run completed and its results were written (found "
-               "when the shell landed; the in-process Ecos and libcosim tests pass)")
+_SHELL_EXIT = ("a C/C++ process that loaded pythonfmu kernel-shell FMUs (the ecos program, "
+               "proxyfmu's servers; also the plain C host with GearPair6 alone) ends with "
+               "SIGSEGV at exit, after the run completed and its results were written: glibc "
+               "finds its heap damaged while Py_FinalizeEx (run by pythonfmu's interpreter "
+               "thread) frees the kernels' code objects; cause not found (docs/other-tools.md, "
+               "Ecos). Not strict: the damage depends on the heap layout (with "
+               "PYTHONMALLOC=malloc_debug the same runs exit 0), so a run can pass")
 
 
 def _shell_exit_known(request, fmus):
