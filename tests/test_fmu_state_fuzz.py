@@ -292,7 +292,7 @@ def test_a_work_array_without_restore_kernel_is_a_build_error():
 
     cls = load_definition(DEFINITIONS_DIR / "GearPair6.py")
     spec = adapter_for(cls)
-    symbols = {"enter": "e", "init": "i", "step": "s"}      # no restore
+    symbols = {"enter": "e", "init": "i", "step": "s", "deriv": "d"}     # no restore
     with pytest.raises(ValueError, match="needs a restore kernel"):
         model_header(cls, spec, symbols, GUID_PLACEHOLDER)
     assert "#define HAS_RESTORE 1" in model_header(cls, spec, {**symbols, "restore": "r"},
