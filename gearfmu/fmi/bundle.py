@@ -8,6 +8,13 @@ Python keeps one module per name per process. When a process has already importe
 ``gearfmu`` (a test run, a master written in Python), an FMU loaded into it runs *that*
 copy, not the bundled one. :func:`imported_package_mismatch` detects when the two differ, so
 the slave can say so in the log instead of silently running other code.
+
+No compiled code is bundled: the kernels of a kernel FMU (:mod:`gearfmu.fmi.shell`) are
+compiled on the machine that runs it, once, into the user's cache (``~/.cache/gearfmu/native``,
+or ``$GEARFMU_CACHE_DIR``; :mod:`gearfmu.fmi.native.kernel_library`), keyed by the content of
+the gearfmu the process imported (this bundled copy in another tool): the first load of the
+FMU compiles (a minute or more), later loads, also from other extractions or other tools,
+take the library from there.
 """
 from __future__ import annotations
 

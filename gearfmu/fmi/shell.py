@@ -3,9 +3,13 @@
 An FMU definition that subclasses :class:`KernelSlave` names its kernels
 (``native_adapter = "module:function"``, a :class:`gearfmu.fmi.native.NativeSpec`); the
 native binary compiles them ahead of time and runs them under the C layer
-``gearfmu/fmi/native/fmi2_layer.c``. This shell compiles the *same* kernel functions in
-process (``numba.cfunc``, called through their ctypes entry points) and does what that
-C layer does, in Python, so that both backends are one implementation of the FMU:
+``gearfmu/fmi/native/fmi2_layer.c``. This shell loads the *same* compiled kernels from a
+shared library of the kernels only (:mod:`gearfmu.fmi.native.kernel_library`: the native
+build's object, linked once and cached by content, bound with ctypes), or, where that
+library cannot be built (no C compiler: said once in the FMU log), compiles the kernel
+functions in process (``numba.cfunc``, called through their ctypes entry points); and it
+does what that C layer does, in Python, so that both backends are one implementation of
+the FMU:
 
 * the values: ``r`` (Real) and ``i`` (Integer, Boolean) arrays indexed by value reference,
   start values from the variable table, the work array ``w`` of the kernels;
@@ -29,12 +33,13 @@ The messages are the C layer's, word for word. What pythonfmu needs besides (reg
 of the variables, logging through the C shim :mod:`gearfmu.fmi.cbridge`) comes from
 :class:`gearfmu.fmi.slave.FmuSlave`. Parameters that the native build fixes at their start
 values (``NativeSpec.frozen``: FlexibleTrain's shaft reduction) stay settable here: the
-kernels are compiled again for other values at fmi2ExitInitializationMode.
+kernels for other values are loaded (their library compiled and cached first) at
+fmi2ExitInitializationMode.
 """
 from __future__ import annotations
 
 import ctypes
-import dataclasses
+import logging
 import math
 import re
 import sys
@@ -44,7 +49,7 @@ import numpy as np
 
 from gearfmu.fmi import kernel_state
 from gearfmu.fmi.slave import FmuSlave
-from gearfmu.fmi.variables import Mode, VariableTable, settable
+from gearfmu.fmi.variables import Mode, settable
 
 __all__ = ["KernelSlave", "format_template", "DERIV_TAG"]
 
@@ -90,44 +95,52 @@ def _value_property(vr: int, type_: str):
 
 
 class _Kernels:
-    """The compiled kernels of one adapter (one per process and parameter set)."""
+    """The compiled kernels of one adapter (one per process and parameter set): ``fn``,
+    ``{kernel: ctypes function}`` from the kernel library, else compiled here by numba
+    (``in_process``: why the library could not be used)."""
 
-    def __init__(self, spec):
-        from numba import cfunc, types
+    def __init__(self, cls, frozen_values: tuple):
+        from gearfmu.fmi.native import kernel_library
+        from gearfmu.fmi.native.spec import adapter_for
 
-        from gearfmu.fmi.native.compile import kernel_signatures
-
-        sigs = kernel_signatures()
-        f64p, i32p = types.CPointer(types.float64), types.CPointer(types.int32)
-        sigs.setdefault("restore", types.int32(f64p, i32p, f64p, f64p))
+        spec = adapter_for(cls, frozen_values)
         self.spec = spec
         self.du_slots = tuple(spec.input_derivatives)    # ((input name, w index), ...)
         self.n_work = int(spec.n_work)
         self.messages = tuple(spec.messages) or ("internal error",)
-        self._cfuncs = {name: cfunc(sigs[name], cache=False)(fn)
-                        for name, fn in spec.kernels().items()}
-        self.fn = {name: c.ctypes for name, c in self._cfuncs.items()}
+        self.in_process = ""
+        try:
+            self.fn = kernel_library.load(cls, frozen_values)
+        except kernel_library.Unavailable as e:
+            self.in_process = str(e)
+            self.fn = _numba_kernels(spec)
+
+
+def _numba_kernels(spec) -> dict:
+    """``{kernel: ctypes function}`` of `spec`, compiled in this process by numba."""
+    from numba import cfunc
+
+    from gearfmu.fmi.native.compile import kernel_signatures
+
+    sigs = kernel_signatures()
+    cfuncs = {name: cfunc(sigs[name], cache=False)(fn) for name, fn in spec.kernels().items()}
+    _CFUNCS.append(cfuncs)                      # the ctypes functions need them alive
+    return {name: c.ctypes for name, c in cfuncs.items()}
 
 
 _COMPILED: dict = {}
+_CFUNCS: list = []
+_SAID: set = set()          # the reasons for compiling in process already logged
+_LOG = logging.getLogger(__name__)
 
 
 def _kernels(cls, frozen_values: tuple = ()) -> _Kernels:
-    """The kernels of `cls` (compiled once per process): for the start values, or for the
+    """The kernels of `cls` (loaded once per process): for the start values, or for the
     values `frozen_values` of the parameters the native build fixes (``spec.frozen``)."""
     key = (cls, frozen_values)
     k = _COMPILED.get(key)
     if k is None:
-        from gearfmu.fmi.native.spec import adapter_for
-
-        target = cls
-        if frozen_values:
-            values = dict(frozen_values)
-            table = VariableTable(dataclasses.replace(v, start=values[v.name])
-                                  if v.name in values else v for v in cls.table)
-            target = type(cls.__name__, (), {"table": table,
-                                             "native_adapter": cls.native_adapter})
-        k = _COMPILED[key] = _Kernels(adapter_for(target))
+        k = _COMPILED[key] = _Kernels(cls, frozen_values)
     return k
 
 
@@ -169,6 +182,17 @@ class KernelSlave(FmuSlave):
         self._use(_kernels(cls))
         super().__init__(**kwargs)      # FmuSlave: the start values (into r, i), registration
         self.stop_defined = 0
+        self._say_in_process()
+
+    def _say_in_process(self) -> None:
+        """Once per process and reason: the kernels were compiled here, not loaded."""
+        why = self._k.in_process
+        if why and why not in _SAID:
+            _SAID.add(why)
+            msg = (f"{type(self).__name__}: the kernels are compiled in this process (numba, "
+                   f"each process again), not loaded from a compiled library: {why}")
+            _LOG.info(msg)
+            self.log(msg, _status("ok"))
 
     def _use(self, k: _Kernels) -> None:
         self._k = k
@@ -270,6 +294,7 @@ class KernelSlave(FmuSlave):
         k = self._kernels_for(self._r, self._iv)
         if k is not self._k:
             self._use(k)
+            self._say_in_process()
 
     def _kernels_for(self, r, iv) -> _Kernels:
         frozen = self._k.spec.frozen

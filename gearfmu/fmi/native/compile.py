@@ -38,9 +38,16 @@ versions, the machine, the target CPU and the platform) in ``$GEARFMU_CACHE_DIR`
 a rebuild from the same sources, also from another environment, takes seconds instead of a
 minute. ``GEARFMU_CACHE_DIR=""`` turns the cache off.
 
+The child imports the ``gearfmu`` this process imported (the one :func:`cache_key` hashed:
+its folder first on ``PYTHONPATH``, then this process's ``sys.path``) and runs in
+:func:`python_executable`, also when this process is a Python embedded in another program
+(a pythonfmu FMU in a C host). ``frozen``: the values of the parameters the native build
+fixes (``NativeSpec.frozen``) when they are not their start values; the kernel shell
+(:mod:`gearfmu.fmi.shell`) compiles its kernels for other values this way.
+
 Command line (what the child runs)::
 
-    python -m gearfmu.fmi.native.compile DEFINITION OUT.json PLATFORM=OUT.o...
+    python -m gearfmu.fmi.native.compile [--frozen=JSON] DEFINITION OUT.json PLATFORM=OUT.o...
 """
 from __future__ import annotations
 
@@ -52,7 +59,7 @@ import sys
 from pathlib import Path
 
 __all__ = ["compile_kernels", "compile_in_child", "kernel_signatures", "TARGET_CPU", "TRIPLES",
-           "retarget", "strict_fp"]
+           "retarget", "strict_fp", "cache_dir", "cache_key", "python_executable"]
 
 TARGET_CPU = {"x86_64": "x86-64", "aarch64": "generic"}
 """Baseline CPU of each architecture the objects are compiled for."""
@@ -207,9 +214,10 @@ _LINK_ONLY = ("fmi/native/build.py", "fmi/native/codegen.py", "fmi/documentation
 the FMU's documentation)."""
 
 
-def cache_key(definition: Path, plat: str = "linux64") -> str:
+def cache_key(definition: Path, plat: str = "linux64", frozen: tuple = ()) -> str:
     """SHA-256 of everything that determines the object of `definition` for platform
-    `plat` (its target triple is part of the key)."""
+    `plat` (its target triple is part of the key), with the frozen parameters at the values
+    `frozen` (``((name, value), ...)``; none: their start values)."""
     import hashlib
     import platform
 
@@ -233,19 +241,24 @@ def cache_key(definition: Path, plat: str = "linux64") -> str:
                  # the BLAS threading the compile child rounds the frozen matrices with
                  sorted((k, v) for k, v in gearfmu.BLAS_ENV_AT_IMPORT.items() if v is not None)):
         h.update(str(part).encode() + b"\0")
+    if frozen:
+        h.update(b"frozen\0" + json.dumps([list(f) for f in frozen]).encode())
     return h.hexdigest()[:32]
 
 
-def compile_in_child(definition: Path, objects: dict, timeout: float = 900.0) -> dict:
-    """The objects ``{platform: path}`` of `definition`: taken from the cache, the missing
-    ones compiled by :func:`main` in one fresh interpreter; returns ``{kernel: symbol}``."""
+def compile_in_child(definition: Path, objects: dict, timeout: float = 900.0,
+                     frozen: tuple = ()) -> dict:
+    """The objects ``{platform: path}`` of `definition` (with the frozen parameters at the
+    values `frozen`, see :func:`cache_key`): taken from the cache, the missing ones compiled
+    by :func:`main` in one fresh interpreter; returns ``{kernel: symbol}``."""
     import shutil
 
     cache = cache_dir()
     symbols, missing, keys = None, {}, {}
+    extra = (tuple(frozen),) if frozen else ()
     for plat, obj_path in objects.items():
         if cache is not None:
-            key = keys[plat] = cache_key(definition, plat)
+            key = keys[plat] = cache_key(definition, plat, *extra)
             try:
                 symbols = json.loads((cache / f"{key}.json").read_text())
                 shutil.copyfile(cache / f"{key}.o", obj_path)
@@ -255,14 +268,14 @@ def compile_in_child(definition: Path, objects: dict, timeout: float = 900.0) ->
         missing[plat] = obj_path
     if not missing:
         return symbols
-    symbols = _compile_in_child(definition, missing, timeout)
+    symbols = _compile_in_child(definition, missing, timeout, *extra)
     if cache is not None:
         for plat, obj_path in missing.items():
             # stored under the key of the sources the child compiled, and only if they did not
             # change meanwhile (a key computed after the compile from edited sources would
             # file an object of the old sources under the new key: a stale build later)
             key = keys[plat]
-            if cache_key(definition, plat) != key:
+            if cache_key(definition, plat, *extra) != key:
                 continue
             obj_c, json_c = cache / f"{key}.o", cache / f"{key}.json"
             try:
@@ -278,20 +291,49 @@ def compile_in_child(definition: Path, objects: dict, timeout: float = 900.0) ->
     return symbols
 
 
-def _compile_in_child(definition: Path, objects: dict, timeout: float) -> dict:
+def python_executable() -> str:
+    """The Python interpreter to run the compile child in: ``sys.executable``, unless this
+    is a Python embedded in another program (a C host loading a pythonfmu FMU: there it
+    names the host), then the interpreter of this installation (``sys.prefix``) or
+    ``pythonX.Y`` on PATH; BuildError if none is found."""
+    import shutil
+
     from gearfmu.errors import BuildError
+
+    version = f"{sys.version_info[0]}.{sys.version_info[1]}"
+    candidates = [sys.executable, getattr(sys, "_base_executable", ""),
+                  os.path.join(sys.prefix, "bin", f"python{version}"),
+                  os.path.join(sys.base_prefix, "bin", f"python{version}"),
+                  shutil.which(f"python{version}") or ""]
+    for exe in candidates:
+        if exe and re.fullmatch(r"python(\d+(\.\d+)?)?", Path(exe).name) and \
+                os.access(exe, os.X_OK):
+            return exe
+    raise BuildError(f"no Python {version} interpreter found to compile the kernels in "
+                     f"(sys.executable = {sys.executable!r}, sys.prefix = {sys.prefix!r})")
+
+
+def _compile_in_child(definition: Path, objects: dict, timeout: float,
+                      frozen: tuple = ()) -> dict:
+    from gearfmu.errors import BuildError
+
+    import gearfmu
 
     json_path = Path(next(iter(objects.values()))).with_suffix(".json")
     env = dict(os.environ, NUMBA_CPU_NAME=os.environ.get("GEARFMU_NATIVE_CPU") or "generic",
                GEARFMU_NUMBA_CACHE="0")
     env.pop("NUMBA_CPU_FEATURES", None)
-    import gearfmu
+    # the gearfmu whose sources the key hashed, then what this process imports from
+    path = [str(Path(gearfmu.__file__).resolve().parent.parent)] + [p for p in sys.path if p]
+    env["PYTHONPATH"] = os.pathsep.join(dict.fromkeys(path))
     for k, v in gearfmu.BLAS_ENV_AT_IMPORT.items():     # this process's BLAS threading, not
         if v is None:                                  # what was set in os.environ since
             env.pop(k, None)
         else:
             env[k] = v
-    proc = subprocess.run([sys.executable, "-m", "gearfmu.fmi.native.compile",
+    proc = subprocess.run([python_executable(), "-m", "gearfmu.fmi.native.compile",
+                           *([f"--frozen={json.dumps([list(f) for f in frozen])}"] if frozen
+                             else []),
                            str(definition), str(json_path),
                            *(f"{plat}={path}" for plat, path in objects.items())],
                           env=env, capture_output=True, text=True, timeout=timeout)
@@ -305,10 +347,14 @@ def main(argv=None) -> int:
     from ..registry import load_definition
     from .spec import adapter_for
 
-    definition, out, *targets = argv or sys.argv[1:]
+    args = list(argv or sys.argv[1:])
+    frozen = ()
+    if args and args[0].startswith("--frozen="):
+        frozen = tuple(tuple(f) for f in json.loads(args.pop(0).partition("=")[2]))
+    definition, out, *targets = args
     objects = dict(t.split("=", 1) for t in targets)
     cls = load_definition(definition)
-    spec = adapter_for(cls)
+    spec = adapter_for(cls, frozen)
     symbols = compile_kernels(spec.kernels(), {k: Path(v) for k, v in objects.items()})
     Path(out).write_text(json.dumps(symbols))
     return 0

@@ -35,7 +35,7 @@ arguments. Return 0 = OK, 1 = discard (the C layer restores r, i, w as before th
 from __future__ import annotations
 
 import importlib
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from collections.abc import Callable
 
 __all__ = ["NativeSpec", "Layout", "adapter_for", "OK", "DISCARD", "ERROR",
@@ -97,8 +97,10 @@ class Layout:
             return default
 
 
-def adapter_for(cls) -> NativeSpec:
-    """The :class:`NativeSpec` of FMU class `cls` (its ``native_adapter``)."""
+def adapter_for(cls, frozen: tuple = ()) -> NativeSpec:
+    """The :class:`NativeSpec` of FMU class `cls` (its ``native_adapter``); with `frozen`
+    (``((name, value), ...)``), for those values of its frozen parameters instead of their
+    start values (the adapter sees a table with these start values)."""
     from gearfmu.errors import BuildError
 
     key = getattr(cls, "native_adapter", None)
@@ -106,5 +108,12 @@ def adapter_for(cls) -> NativeSpec:
         raise BuildError(f"{cls.__name__}: no native adapter (native_adapter = "
                          f"'module:function' in its definition); build it with "
                          f"--backend pythonfmu")
+    if frozen:
+        from ..variables import VariableTable
+
+        values = dict(frozen)
+        table = VariableTable(replace(v, start=values[v.name])
+                              if v.name in values else v for v in cls.table)
+        cls = type(cls.__name__, (), {"table": table, "native_adapter": key})
     module, _, func = key.partition(":")
     return getattr(importlib.import_module(module), func)(cls)
