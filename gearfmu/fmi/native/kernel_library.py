@@ -84,13 +84,20 @@ def load(cls, frozen: tuple = ()) -> dict:
     if definition is None:
         raise Unavailable(f"{cls.__name__} is not defined in a definition file")
     frozen = tuple(frozen)
-    key = cache_key(definition, "linux64", frozen)
-    lib_key = hashlib.sha256(f"{key}\0".encode() + RUNTIME_SOURCE.read_bytes()).hexdigest()[:32]
+    try:
+        key = cache_key(definition, "linux64", frozen)
+        lib_key = hashlib.sha256(f"{key}\0".encode() + RUNTIME_SOURCE.read_bytes()).hexdigest()[:32]
+    except (OSError, ImportError) as e:
+        raise Unavailable(f"the sources of {cls.__name__} cannot be read: {e}") from None
     so, index = cache / f"{lib_key}.so", cache / f"{lib_key}.so.json"
     kernels = _indexed(so, index)
     if kernels is not None:
-        stats["cached"] += 1
-        return _bind(ctypes.CDLL(str(so)), kernels)
+        try:
+            fns = _bind(ctypes.CDLL(str(so)), kernels)
+            stats["cached"] += 1
+            return fns
+        except (OSError, AttributeError, KeyError):
+            pass                                  # does not load: linked again below
     try:
         cc = find_compiler()
     except BuildError:
@@ -112,7 +119,10 @@ def load(cls, frozen: tuple = ()) -> dict:
         except OSError:
             so = tmp / "kernels.so"               # not filed: loaded from here, this once
         stats["linked"] += 1
-        return _bind(ctypes.CDLL(str(so)), kernels)
+        try:
+            return _bind(ctypes.CDLL(str(so)), kernels)
+        except (OSError, AttributeError) as e:
+            raise Unavailable(f"the kernel library {so} does not load: {e}") from None
 
 
 def _indexed(so: Path, index: Path):
