@@ -152,7 +152,8 @@ machine code, no Python at run time) and ``pythonfmu`` (the steps of the module 
 def build_fmu(definition: str | os.PathLike, outdir: str | os.PathLike = "fmus", *,
               packages: Iterable[str | os.PathLike] = (),
               shim: str | os.PathLike | None = None, backend: str = "native",
-              platforms: Iterable[str] | None = None, progress: bool = True) -> Path:
+              platforms: Iterable[str] | None = None, progress: bool = True,
+              fmi: int = 2) -> Path:
     """Build one FMU.
 
     Parameters
@@ -178,6 +179,9 @@ def build_fmu(definition: str | os.PathLike, outdir: str | os.PathLike = "fmus",
     progress : bool
         One line per build stage on stderr (which FMU, which stage, elapsed); native: an
         FMU in `outdir` of the same content is kept (:func:`gearfmu.fmi.native.build.up_to_date`).
+    fmi : {2, 3}
+        The FMI version: 2 (FMI 2.0, both backends) or 3 (FMI 3.0: the native backend only,
+        the FMI 3.0 face of the same C layer; pythonfmu has no FMI 3.0).
 
     Returns
     -------
@@ -191,6 +195,7 @@ def build_fmu(definition: str | os.PathLike, outdir: str | os.PathLike = "fmus",
     """
     if backend not in BACKENDS:
         raise BuildError(f"backend {backend!r} is not one of {BACKENDS}")
+    _check_fmi(fmi, backend)
     path = definition_path(definition)
     outdir = Path(outdir)
     if outdir.exists() and not outdir.is_dir():
@@ -198,7 +203,7 @@ def build_fmu(definition: str | os.PathLike, outdir: str | os.PathLike = "fmus",
     if backend == "native":
         from .native.build import build_native_fmu
         return build_native_fmu(load_definition(path), path, outdir, platforms=platforms,
-                                progress=progress)
+                                progress=progress, fmi=fmi)
     if platforms is not None and list(platforms) != ["linux64"]:
         raise BuildError(f"the pythonfmu backend builds linux64 only, not {list(platforms)}")
     packages = [Path(p).resolve() for p in packages]
@@ -273,7 +278,7 @@ def _build(cls: type[FmuSlave], path: Path, packages: list[Path], outdir: Path, 
 def build_all(outdir: str | os.PathLike = "fmus", *,
               names: Iterable[str] | None = None, backend: str = "native",
               platforms: Iterable[str] | None = None, progress: bool = True,
-              jobs: int | None = None) -> list[Path]:
+              jobs: int | None = None, fmi: int = 2) -> list[Path]:
     """Build every registered FMU (or the given `names`) into `outdir`.
 
     Native backend: the FMUs are built in parallel, `jobs` at a time (default: one per core
@@ -294,6 +299,8 @@ def build_all(outdir: str | os.PathLike = "fmus", *,
         One line per stage and FMU on stderr.
     jobs : int or None
         Native backend: FMUs built at the same time.
+    fmi : {2, 3}
+        See :func:`build_fmu`.
 
     Returns
     -------
@@ -301,8 +308,9 @@ def build_all(outdir: str | os.PathLike = "fmus", *,
         The FMU files, in the order of `names` (registration order by default).
     """
     names = REGISTERED_FMUS if names is None else tuple(dict.fromkeys(names))
+    _check_fmi(fmi, backend)
     if backend == "native":
-        return _build_parallel(names, outdir, platforms, progress, jobs)
+        return _build_parallel(names, outdir, platforms, progress, jobs, fmi)
     if platforms is not None and list(platforms) != ["linux64"]:
         raise BuildError(f"the pythonfmu backend builds linux64 only, not {list(platforms)}")
     with tempfile.TemporaryDirectory(prefix="gearfmu_shim_") as tmp:
@@ -311,7 +319,17 @@ def build_all(outdir: str | os.PathLike = "fmus", *,
                 for name in names]
 
 
-def _build_parallel(names, outdir, platforms, progress, jobs) -> list[Path]:
+def _check_fmi(fmi, backend: str) -> None:
+    """BuildError unless `fmi` is an FMI version `backend` builds."""
+    from .native.build import FMI_VERSIONS
+    if fmi not in FMI_VERSIONS:
+        raise BuildError(f"--fmi {fmi!r}: the FMI version is 2 or 3")
+    if fmi != 2 and backend != "native":
+        raise BuildError(f"--fmi {fmi}: the {backend} backend builds FMI 2.0 only (pythonfmu "
+                         f"has no FMI 3.0); FMI 3.0 FMUs are built by --backend native")
+
+
+def _build_parallel(names, outdir, platforms, progress, jobs, fmi=2) -> list[Path]:
     from concurrent.futures import ThreadPoolExecutor
 
     if jobs is None:
@@ -327,7 +345,7 @@ def _build_parallel(names, outdir, platforms, progress, jobs) -> list[Path]:
     order = sorted(names, key=lambda n: -_kernel_source_size(n))
     with ThreadPoolExecutor(max_workers=max(1, min(jobs, len(names)))) as pool:
         futures = {n: pool.submit(build_fmu, n, outdir, backend="native", platforms=platforms,
-                                  progress=progress) for n in order}
+                                  progress=progress, fmi=fmi) for n in order}
         return [futures[n].result() for n in names]
 
 
@@ -348,8 +366,9 @@ def fmu_cache_dir() -> Path:
     return Path(base) / "gearfmu" / "fmus"
 
 
-def fmu_path(name: str, *, progress: bool = True) -> Path:
-    """The native FMU file of the shipped FMU `name` (``"GearPair6"``), for this platform.
+def fmu_path(name: str, *, progress: bool = True, fmi: int = 2) -> Path:
+    """The native FMU file of the shipped FMU `name` (``"GearPair6"``), for this platform,
+    of FMI version `fmi` (3: in the ``fmi3`` folder of :func:`fmu_cache_dir`).
 
     Built into :func:`fmu_cache_dir` on first use (one line per stage on stderr), and
     rebuilt there when the package's sources changed (the FMU's GUID is their hash);
@@ -365,5 +384,6 @@ def fmu_path(name: str, *, progress: bool = True) -> Path:
         raise BuildError(f"no shipped FMU {name!r} (the shipped FMUs are "
                          f"{', '.join(REGISTERED_FMUS)})")
     from .native.build import PLATFORM
-    return build_fmu(name, fmu_cache_dir(), backend="native", platforms=[PLATFORM],
-                     progress=progress)
+    outdir = fmu_cache_dir() / "fmi3" if fmi == 3 else fmu_cache_dir()
+    return build_fmu(name, outdir, backend="native", platforms=[PLATFORM], progress=progress,
+                     fmi=fmi)

@@ -11,6 +11,12 @@ references).
 Element order follows the FMI 2.0 schema (``fmi2ModelDescription.xsd``): CoSimulation,
 UnitDefinitions, TypeDefinitions, LogCategories, DefaultExperiment, ModelVariables,
 ModelStructure.
+
+:func:`build_model_description3` writes the FMI 3.0 description of the same table (the
+native FMI 3.0 FMUs, ``gearfmu build --fmi 3``): the same variables, value references,
+units, start values and dependencies, in FMI 3.0's elements (``Float64``, ``Int32``,
+``Boolean``; ``Float64Type``; ``Output`` / ``InitialUnknown`` by value reference) and
+the GUID as ``instantiationToken``.
 """
 from __future__ import annotations
 
@@ -22,8 +28,8 @@ from gearfmu import __version__ as _gearfmu_version
 from gearfmu.fmi.units import quantity_of, unit_of
 from gearfmu.fmi.variables import Variable
 
-__all__ = ["build_model_description", "rewrite_model_description", "kernel_fmu_guid",
-           "ModelDescriptionError"]
+__all__ = ["build_model_description", "build_model_description3", "rewrite_model_description",
+           "kernel_fmu_guid", "ModelDescriptionError"]
 
 _BASE_ORDER = ("kg", "m", "s", "A", "K", "mol", "cd", "rad")
 
@@ -239,3 +245,119 @@ def kernel_fmu_guid(cls, sources: bytes = b"") -> str:
     the GUID: docs/fmu-state.md)."""
     xml = build_model_description(cls, guid=_GUID_PLACEHOLDER, backend="native")
     return content_guid(xml, sources)
+
+
+_FMI3_TYPE = {"Real": "Float64", "Integer": "Int32", "Boolean": "Boolean", "String": "String"}
+
+
+def _variable3(v: Variable, vr: int) -> ET.Element:
+    """One FMI 3.0 variable element (``Float64``, ``Int32``, ``Boolean``, ``String``)."""
+    attrib = {"name": v.name, "valueReference": str(vr), "description": v.description,
+              "causality": v.causality, "variability": v.variability}
+    if v.causality != "input" and v.initial is not None:
+        attrib["initial"] = v.initial
+    if v.type == "Real":
+        if v.quantity:
+            attrib["declaredType"] = v.quantity
+        attrib["unit"] = v.unit
+        if v.display_unit:
+            attrib["displayUnit"] = v.display_unit
+    if v.type in ("Real", "Integer"):
+        for key, bound in (("min", v.min), ("max", v.max)):
+            if bound is not None and abs(bound) != float("inf"):
+                attrib[key] = _num(bound)
+        if v.nominal is not None and v.type == "Real":
+            attrib["nominal"] = _num(v.nominal)
+    el = ET.Element(_FMI3_TYPE[v.type], {k: x for k, x in attrib.items() if x != ""})
+    if v.start is not None:
+        if v.type == "String":
+            ET.SubElement(el, "Start", {"value": str(v.start)})
+        else:
+            el.set("start", _start_text(v))
+    return el
+
+
+def build_model_description3(cls, *, guid: str) -> bytes:
+    """The FMI 3.0 modelDescription.xml (UTF-8 bytes) of the kernel FMU class `cls`, for the
+    native backend's FMI 3.0 face (``gearfmu/fmi/native/fmi3_layer.c``): co-simulation
+    without event mode, FMU states got, set and serialized, `guid` as the
+    ``instantiationToken`` (the GUID of the FMI 2.0 FMU of the same definition and
+    sources: :func:`kernel_fmu_guid`). The independent variable ``time`` [s] has the value
+    reference after the table's."""
+    table = cls.table
+    model = cls.__name__
+    root = ET.Element("fmiModelDescription", {k: v for k, v in (
+        ("fmiVersion", "3.0"), ("modelName", model), ("instantiationToken", guid),
+        ("description", cls.description or (cls.__doc__ or "").strip().split("\n")[0]),
+        ("author", cls.author), ("version", cls.version), ("copyright", cls.copyright),
+        ("license", cls.license),
+        ("generationTool", f"gearfmu {_gearfmu_version} (native: numba kernels compiled "
+                           f"ahead of time)"),
+        ("variableNamingConvention", "structured")) if v})
+    ET.SubElement(root, "CoSimulation", {
+        "modelIdentifier": model,
+        "needsExecutionTool": "false",
+        "canBeInstantiatedOnlyOncePerProcess": "false",
+        "canGetAndSetFMUState": "true",
+        "canSerializeFMUState": "true",
+        "providesDirectionalDerivative": "false",
+        "providesAdjointDerivatives": "false",
+        "providesPerElementDependencies": "false",
+        "maxOutputDerivativeOrder": "1" if getattr(cls, "output_derivatives", ()) else "0",
+        "canHandleVariableCommunicationStepSize": "true",
+        "hasEventMode": "false",
+        "providesIntermediateUpdate": "false",
+        "mightReturnEarlyFromDoStep": "false",
+        "canReturnEarlyAfterIntermediateUpdate": "false",
+    })
+    reals = [v for v in table if v.type == "Real"]
+    root.append(_unit_definitions({v.unit for v in reals} | {"s"}))
+    quantities = sorted({v.quantity for v in reals if v.quantity})
+    if quantities:
+        defs = ET.SubElement(root, "TypeDefinitions")
+        for name in quantities:
+            q = quantity_of(name)
+            attrib = {"name": q.name, "quantity": q.name, "unit": q.unit}
+            if q.display_unit:
+                attrib["displayUnit"] = q.display_unit
+            ET.SubElement(defs, "Float64Type", attrib)
+    if cls.log_categories:
+        cats = ET.SubElement(root, "LogCategories")
+        for name, text in cls.log_categories.items():
+            ET.SubElement(cats, "Category", {"name": name,
+                                             "description": text.replace("fmi2", "fmi3")})
+    de = cls.default_experiment
+    if de is not None:
+        ET.SubElement(root, "DefaultExperiment", {k: _num(x) for k, x in (
+            ("startTime", de.start_time), ("stopTime", de.stop_time),
+            ("tolerance", de.tolerance), ("stepSize", de.step_size)) if x is not None})
+    mv = ET.SubElement(root, "ModelVariables")
+    for vr, v in enumerate(table):
+        mv.append(_variable3(v, vr))
+    # the independent variable (FMI 3.0 requires one), after the table's (fmi3_layer.c:
+    # fmi3GetFloat64 of value reference NV gives the FMU's time)
+    ET.SubElement(mv, "Float64", {"name": "time", "valueReference": str(len(table)),
+                                  "description": "Simulation time", "causality": "independent",
+                                  "variability": "continuous", "unit": "s"})
+    structure = ET.SubElement(root, "ModelStructure")
+    vref = {v.name: i for i, v in enumerate(table)}
+
+    def unknown(tag, v, deps):
+        deps = [str(i) for i in sorted(deps)]
+        attrib = {"valueReference": str(vref[v.name])}
+        if deps:
+            attrib.update(dependencies=" ".join(deps),
+                          dependenciesKind=" ".join(["dependent"] * len(deps)))
+        else:
+            attrib["dependencies"] = ""
+        ET.SubElement(structure, tag, attrib)
+
+    for v in table.of("output"):
+        unknown("Output", v, {vref[d] for d in v.depends_on})
+    params = {vref[v.name] for v in table if v.causality == "parameter"}
+    for v in table:
+        if v.causality == "calculatedParameter" or (
+                v.causality == "output" and v.initial in ("approx", "calculated")):
+            unknown("InitialUnknown", v, {vref[d] for d in v.depends_on or ()} | params)
+    ET.indent(root, space="  ")
+    return b'<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="utf-8") + b"\n"

@@ -9,18 +9,20 @@ Steps (:func:`build_native_fmu`):
    the GUID (:func:`definition_guid`) is a hash of the model description and the sources,
    the same as the pythonfmu build of the definition has (its FMU states restore in this
    one), so an FMU with other content has another GUID and the same content the same one;
-3. per platform, a C compiler compiles ``fmi2_layer.c`` and ``fmi2_state.c`` (the generic FMI
-   2.0 layer and its FMU state, sharing ``fmi2_layer.h``) and
+3. per platform, a C compiler compiles the generic layer: its core ``layer.c`` and
+   ``state.c`` (the FMU state; both share ``layer.h``), the same for both FMI versions, and
+   the face of the FMU's FMI version, ``fmi2_layer.c`` (the fmi2* functions) or
+   ``fmi3_layer.c`` (fmi3*; ``fmi=3``), and
    ``runtime.c`` (numba's allocator on malloc/free, its Python error path as a flag) and
    links them with that platform's object:
 
    * ``linux64``: ``cc -shared -fPIC -fvisibility=hidden``, a version script exporting
-     ``fmi2*`` only, ``-Bsymbolic`` (the binary's own calls never bind to a host's symbols
+     the face's ``fmi2*`` / ``fmi3*`` only, ``-Bsymbolic`` (the binary's own calls never bind to a host's symbols
      of the same names, e.g. numba's allocator in a Python host), ``-z defs`` (nothing
      left undefined but libc/libm), stripped; needs libc and libm only;
    * ``win64``: ``x86_64-w64-mingw32-gcc -shared`` (``$GEARFMU_MINGW_CC`` to choose
      another) with static libgcc, no time stamp, stripped; the DLL exports the
-     ``__declspec(dllexport)`` fmi2* functions only and imports from KERNEL32.dll and
+     ``__declspec(dllexport)`` fmi2* (fmi3*) functions only and imports from KERNEL32.dll and
      msvcrt.dll only (checked with objdump);
    * ``aarch64-linux``: ``aarch64-linux-gnu-gcc`` (``$GEARFMU_AARCH64_CC`` to choose
      another) with the flags of ``linux64`` and ``-ffp-contract=off`` (gcc's default in GNU
@@ -59,21 +61,33 @@ from pathlib import Path
 
 from gearfmu.errors import BuildError
 from ..documentation import documentation_files
-from ..model_description import build_model_description, kernel_fmu_guid
+from ..model_description import (build_model_description, build_model_description3,
+                                 kernel_fmu_guid)
+
 from .codegen import model_header
 from .compile import cache_dir, cache_key, compile_in_child
 from .spec import adapter_for
 
 __all__ = ["build_native_fmu", "definition_guid", "find_compiler", "find_mingw", "find_aarch64_cc",
            "platform_status", "report_stage", "up_to_date", "PLATFORM", "PLATFORMS",
-           "LAYER_SOURCE", "LAYER_SOURCES",
+           "LAYER_SOURCE", "LAYER_SOURCES", "FACES", "FMI_VERSIONS", "FMI3_FOLDER", "folder",
            "RUNTIME_SOURCE"]
 
 HERE = Path(__file__).resolve().parent
-LAYER_SOURCE = HERE / "fmi2_layer.c"
-LAYER_SOURCES = (HERE / "fmi2_layer.h", LAYER_SOURCE, HERE / "fmi2_state.c")
-"""The generic FMI 2.0 layer: its shared header, the FMI functions, the FMU state."""
-_C_FILES = [p.name for p in LAYER_SOURCES if p.suffix == ".c"] + ["runtime.c"]
+LAYER_SOURCE = HERE / "layer.c"
+FACES = {2: HERE / "fmi2_layer.c", 3: HERE / "fmi3_layer.c"}
+"""The face of each FMI version: its fmi2* / fmi3* functions over the core."""
+LAYER_SOURCES = (HERE / "layer.h", LAYER_SOURCE, HERE / "state.c", *FACES.values())
+"""The generic layer: its shared header, the core, the FMU state, the two faces (all enter
+the GUID: the FMUs of both versions of one definition have the same GUID, and their
+states restore into each other)."""
+FMI_VERSIONS = (2, 3)
+"""The FMI versions of the native FMUs (:func:`build_native_fmu`'s ``fmi``)."""
+
+
+def _c_files(fmi: int) -> list:
+    """The C files of a binary of FMI version `fmi`: the core, the state, the face, runtime.c."""
+    return [LAYER_SOURCE.name, "state.c", FACES[fmi].name, "runtime.c"]
 RUNTIME_SOURCE = HERE / "runtime.c"
 PLATFORM = "linux64"
 PLATFORMS = ("linux64", "win64", "aarch64-linux")
@@ -81,8 +95,13 @@ PLATFORMS = ("linux64", "win64", "aarch64-linux")
 MINGW = "x86_64-w64-mingw32-gcc"
 AARCH64_CC = "aarch64-linux-gnu-gcc"
 SUFFIX = {"linux64": ".so", "win64": ".dll", "aarch64-linux": ".so"}
-_EXPORTS = "{\n  global: fmi2*;\n  local: *;\n};\n"
-_FMI_HEADERS = ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h")
+FMI3_FOLDER = {"linux64": "x86_64-linux", "win64": "x86_64-windows",
+               "aarch64-linux": "aarch64-linux"}
+"""The ``binaries/`` folder of each platform in an FMI 3.0 FMU (the platform tuples of
+FMI 3.0 section 2.5.1.1); FMI 2.0 FMUs use the platform names themselves."""
+_EXPORTS = "{{\n  global: fmi{}*;\n  local: *;\n}};\n"
+_FMI_HEADERS = ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h",
+                "fmi3Functions.h", "fmi3FunctionTypes.h", "fmi3PlatformTypes.h")
 
 
 def find_compiler() -> str:
@@ -101,7 +120,7 @@ def _fmi_headers(dest: Path) -> None:
     src = Path(fmpy.__file__).resolve().parent / "c-code"
     for name in _FMI_HEADERS:
         if not (src / name).is_file():
-            raise BuildError(f"FMI 2.0 header {name} not found in {src} (fmpy's c-code)")
+            raise BuildError(f"FMI header {name} not found in {src} (fmpy's c-code)")
         shutil.copy(src / name, dest / name)
 
 
@@ -110,7 +129,10 @@ def definition_guid(cls, definition: Path) -> str:
     backends (:func:`gearfmu.fmi.model_description.kernel_fmu_guid`): a hash of its model
     description and of the sources its kernels and their C layer are built from (the
     package's and the definitions' Python sources, the definition, the C layer
-    ``fmi2_layer.h``, ``fmi2_layer.c``, ``fmi2_state.c`` and ``runtime.c``). Another content, another GUID; the same content, the same one."""
+    :data:`LAYER_SOURCES` and ``runtime.c``). Another content, another GUID; the same
+    content, the same one. Both FMI versions of a definition have this GUID (FMI 3.0: the
+    instantiationToken): it names the definition and the sources, and lets an FMU state of
+    one version restore in the other."""
     from .. import bundle
     from ..registry import DEFINITIONS_DIR
     import gearfmu
@@ -196,9 +218,13 @@ def _platforms(platforms) -> list:
 
 
 def build_native_fmu(cls, definition: Path, outdir: Path, platforms=None, cflags=(),
-                     progress: bool = True) -> Path:
+                     progress: bool = True, fmi: int = 2) -> Path:
     """Build the native FMU of class `cls` (defined in `definition`) into `outdir`, with a
     binary for each of `platforms` (default: every one :func:`platform_status` allows).
+
+    `fmi`: the FMI version, 2 (FMI 2.0) or 3 (FMI 3.0: the fmi3 face of the same layer,
+    the FMI 3.0 model description, binaries in the platform-tuple folders of
+    :data:`FMI3_FOLDER`); both have the same GUID and the same kernels.
 
     `cflags`: extra flags for compiling and linking the C layer of the linux64 binary, for
     instrumented test builds (``-fsanitize=address,undefined``, tests/test_fmu_sanitizers.py):
@@ -208,13 +234,16 @@ def build_native_fmu(cls, definition: Path, outdir: Path, platforms=None, cflags
     An FMU already in `outdir` built from the same content (:func:`up_to_date`) is kept
     as it is (no cflags only). `progress`: one line per stage on stderr
     (:func:`report_stage`)."""
+    if fmi not in FMI_VERSIONS:
+        raise BuildError(f"FMI version {fmi!r} is not one of {FMI_VERSIONS}")
     platforms = _platforms(platforms)
+    c_files = _c_files(fmi)
     model = cls.__name__
     outdir = Path(outdir)
     target = outdir / f"{model}.fmu"
     t0 = time.monotonic()
     guid = definition_guid(cls, definition)
-    if not cflags and up_to_date(target, guid, platforms):
+    if not cflags and up_to_date(target, guid, platforms, fmi):
         report_stage(progress, model, "up to date", t0)
         return target
     spec = adapter_for(cls)
@@ -233,10 +262,11 @@ def build_native_fmu(cls, definition: Path, outdir: Path, platforms=None, cflags
         for src in LAYER_SOURCES:
             shutil.copy(src, tmp / src.name)
         shutil.copy(RUNTIME_SOURCE, tmp / "runtime.c")
-        (tmp / "exports.map").write_text(_EXPORTS)
+        (tmp / "exports.map").write_text(_EXPORTS.format(fmi))
         (tmp / "model.h").write_text(model_header(cls, spec, symbols, guid))
         # no generation date: two builds from the same sources are the same bytes
-        xml = build_model_description(cls, guid=guid, backend="native")
+        xml = (build_model_description(cls, guid=guid, backend="native") if fmi == 2 else
+               build_model_description3(cls, guid=guid))
         binaries = {}
         for plat in platforms:
             out = f"{model}{SUFFIX[plat]}"
@@ -245,26 +275,26 @@ def build_native_fmu(cls, definition: Path, outdir: Path, platforms=None, cflags
             if plat == "linux64":
                 _run(find_compiler().split() + [
                     "-shared", "-fPIC", "-O2", "-std=gnu11", "-fvisibility=hidden", "-I.",
-                    *cflags, *_C_FILES, objects[plat].name, "-o", out,
+                    *cflags, *c_files, objects[plat].name, "-o", out,
                     "-Wl,--version-script=exports.map", "-Wl,-Bsymbolic", "-Wl,-z,defs",
                     *(() if cflags else ("-s",)), "-lm"], cwd=tmp)
                 if not cflags:
-                    _check_exports(tmp / out)
+                    _check_exports(tmp / out, fmi=fmi)
             elif plat == "aarch64-linux":
                 cc = find_aarch64_cc()
                 _run(cc.split() + [
                     "-shared", "-fPIC", "-O2", "-std=gnu11", "-ffp-contract=off",
-                    "-fvisibility=hidden", "-I.", *_C_FILES, objects[plat].name, "-o", out,
+                    "-fvisibility=hidden", "-I.", *c_files, objects[plat].name, "-o", out,
                     "-Wl,--version-script=exports.map", "-Wl,-Bsymbolic", "-Wl,-z,defs",
                     "-s", "-lm"], cwd=tmp)
-                _check_exports(tmp / out, prefix=_tool_prefix(cc))
+                _check_exports(tmp / out, prefix=_tool_prefix(cc), fmi=fmi)
             else:
                 _run(find_mingw().split() + [
-                    "-shared", "-O2", "-std=gnu11", "-I.", *_C_FILES,
+                    "-shared", "-O2", "-std=gnu11", "-I.", *c_files,
                     objects[plat].name, "-o", out, "-static-libgcc", "-Wl,--no-insert-timestamp",
                     "-s", "-lm"], cwd=tmp)
-                _check_dll(tmp / out)
-            binaries[f"binaries/{plat}/{out}"] = (tmp / out).read_bytes()
+                _check_dll(tmp / out, fmi=fmi)
+            binaries[f"binaries/{folder(plat, fmi)}/{out}"] = (tmp / out).read_bytes()
         report_stage(progress, model, "documentation and icon", t0)
         docs = documentation_files(cls, "native", definition)
         partial = outdir / f".{model}.fmu.partial"
@@ -301,22 +331,30 @@ def report_stage(progress: bool, model: str, stage: str, t0: float) -> None:
     logger.info(f"gearfmu build: {model}: {stage} ({time.monotonic() - t0:.1f} s)")
 
 
-def up_to_date(target: Path, guid: str, platforms) -> bool:
+def folder(plat: str, fmi: int = 2) -> str:
+    """The ``binaries/`` folder of platform `plat` in an FMU of FMI version `fmi`."""
+    return FMI3_FOLDER[plat] if fmi == 3 else plat
+
+
+def up_to_date(target: Path, guid: str, platforms, fmi: int = 2) -> bool:
     """Whether the FMU file `target` is the build of the content `guid` (its
-    modelDescription's GUID) with its documentation and the binaries of `platforms` (at
-    least: an FMU with more platforms serves too): then a rebuild is skipped."""
+    modelDescription's GUID, FMI 3.0: instantiationToken) for FMI version `fmi` with its
+    documentation and the binaries of `platforms` (at least: an FMU with more platforms
+    serves too): then a rebuild is skipped."""
     try:
         with zipfile.ZipFile(target) as z:
             names = set(z.namelist())
             xml = z.read("modelDescription.xml").decode("utf-8")
     except (OSError, KeyError, zipfile.BadZipFile, UnicodeDecodeError):
         return False
-    m = re.search(r'\bguid="([^"]+)"', xml)
+    m = re.search(r'\b(?:guid|instantiationToken)="([^"]+)"', xml)
+    version = re.search(r'\bfmiVersion="([^"]+)"', xml)
     binaries = {n for n in names if n.startswith("binaries/")}
     model = target.stem
-    return (m is not None and m[1] == guid and "documentation/index.html" in names
-            and "model.png" in names
-            and binaries >= {f"binaries/{p}/{model}{SUFFIX[p]}" for p in platforms})
+    return (m is not None and m[1] == guid and version is not None
+            and version[1] == ("3.0" if fmi == 3 else "2.0")
+            and "documentation/index.html" in names and "model.png" in names
+            and binaries >= {f"binaries/{folder(p, fmi)}/{model}{SUFFIX[p]}" for p in platforms})
 
 
 WIN64_IMPORTS = {"kernel32.dll", "msvcrt.dll"}
@@ -343,12 +381,12 @@ def dll_imports_exports(dll: Path) -> tuple[list, list]:
     return imports, exports
 
 
-def _check_dll(dll: Path) -> None:
-    """Only fmi2* exported; imports from KERNEL32.dll and msvcrt.dll only."""
+def _check_dll(dll: Path, fmi: int = 2) -> None:
+    """Only fmi2* (FMI 3.0: fmi3*) exported; imports from KERNEL32.dll and msvcrt.dll only."""
     imports, exports = dll_imports_exports(dll)
-    bad = [e for e in exports if not e.startswith("fmi2")]
+    bad = [e for e in exports if not e.startswith(f"fmi{fmi}")]
     if bad or not exports:
-        raise BuildError(f"{dll.name} exports {bad[:10] or 'nothing'}: fmi2* only expected")
+        raise BuildError(f"{dll.name} exports {bad[:10] or 'nothing'}: fmi{fmi}* only expected")
     extra = [i for i in imports if i.lower() not in WIN64_IMPORTS]
     if extra:
         raise BuildError(f"{dll.name} imports {extra}: only {sorted(WIN64_IMPORTS)} allowed")
@@ -360,15 +398,16 @@ def _tool_prefix(cc: str) -> str:
     return name[:name.rfind("-") + 1] if "-" in name else ""
 
 
-def _check_exports(so: Path, prefix: str = "") -> None:
-    """Only fmi2* functions exported; NEEDED only libc / libm (`prefix`: of the cross
+def _check_exports(so: Path, prefix: str = "", fmi: int = 2) -> None:
+    """Only fmi2* (FMI 3.0: fmi3*) functions exported; NEEDED only libc / libm (`prefix`: of the cross
     binutils, e.g. ``aarch64-linux-gnu-``)."""
     nm = shutil.which(prefix + "nm")
     if nm:
         out = _run([nm, "-D", "--defined-only", str(so)], cwd=so.parent).stdout.split("\n")
-        bad = [l.split()[-1] for l in out if l.strip() and not l.split()[-1].startswith("fmi2")]
+        bad = [l.split()[-1] for l in out
+               if l.strip() and not l.split()[-1].startswith(f"fmi{fmi}")]
         if bad:
-            raise BuildError(f"{so.name} exports more than fmi2*: {bad[:10]}")
+            raise BuildError(f"{so.name} exports more than fmi{fmi}*: {bad[:10]}")
     readelf = shutil.which(prefix + "readelf")
     if readelf:
         dyn = _run([readelf, "-d", str(so)], cwd=so.parent).stdout

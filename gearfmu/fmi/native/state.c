@@ -1,6 +1,8 @@
 /*
- * gearfmu native FMU: the FMU state (fmi2GetFMUstate ... fmi2DeSerializeFMUstate), and the
- * checks every state passes before an instance takes its values (docs/fmu-state.md).
+ * gearfmu native FMU: the FMU state (fmi2GetFMUstate ... fmi2DeSerializeFMUstate, and FMI
+ * 3.0's fmi3GetFMUState ... fmi3DeserializeFMUState: the faces call the gf_* functions at
+ * the end, one format for both), and the checks every state passes before an instance
+ * takes its values (docs/fmu-state.md).
  *
  * FMU state bytes (fmi2SerializeFMUstate; also the in-memory fmi2FMUstate), little-endian,
  * layout version 1:
@@ -31,7 +33,7 @@
  *      recomputed (the integrator state, the step size, counts and flags); then the outputs
  *      with direct feedthrough (calc) and no non-finite output.
  */
-#include "fmi2_layer.h"
+#include "layer.h"
 
 #define GF_LAYOUT_VERSION 1u
 #define HEADER_SIZE 96u
@@ -168,7 +170,7 @@ INTERNAL int check_times(const Instance *s, char *why, size_t nw) {
     return 0;
 }
 
-/* 3. every variable as fmi2Set* checks it (fmi2_layer.c: set_check; the range check of
+/* 3. every variable as fmi2Set* checks it (layer.c: set_check; the range check of
  * fmi2ExitInitializationMode), and every Real finite once initialised. */
 INTERNAL int check_values(const Instance *s, char *why, size_t nw) {
     int v, initialised = s->mode == M_STEP || s->mode == M_TERMINATED;
@@ -268,8 +270,8 @@ INTERNAL fmi2Status restore(Instance *c, const char *fn, const unsigned char *b,
 INTERNAL State *new_state(Instance *c) {
     State *s;
     if (c->n_states >= MAX_STATES) {
-        log_msg(c, fmi2Error, "more than %d FMU states are alive: free some with fmi2FreeFMUstate",
-                MAX_STATES);
+        log_msg(c, fmi2Error, "more than %d FMU states are alive: free some with %sFree%s",
+                MAX_STATES, c->face->fmi, c->face->state);
         return NULL;
     }
     if (c->n_states == c->cap_states) {
@@ -305,15 +307,19 @@ void free_state(Instance *c, State *s) {
     mem_free(c, s);
 }
 
-fmi2Status fmi2GetFMUstate(fmi2Component comp, fmi2FMUstate *FMUstate) {
+/* The face's names for messages: "fmi2GetFMUstate" / "fmi3GetFMUState" */
+#define FN(c, buf, verb) (snprintf(buf, sizeof buf, "%s%s%s", (c)->face->fmi, verb, \
+                                   (c)->face->state), buf)
+
+fmi2Status gf_get_state(Instance *c, void **FMUstate) {
+    char fn[64];
     State *s;
-    CHECK_INSTANCE(comp, c);
     if (!FMUstate) return fmi2Error;
     s = (State *)*FMUstate;
     if (s) {
         if (find_state(c, s) < 0) {
-            log_msg(c, fmi2Error, "fmi2GetFMUstate: *FMUstate is not a live state of this "
-                    "instance (pass NULL to get a new one)");
+            log_msg(c, fmi2Error, "%s: *%s is not a live state of this instance (pass NULL to "
+                    "get a new one)", FN(c, fn, "Get"), c->face->state);
             return fmi2Error;
         }
     } else {
@@ -325,23 +331,23 @@ fmi2Status fmi2GetFMUstate(fmi2Component comp, fmi2FMUstate *FMUstate) {
     return fmi2OK;
 }
 
-fmi2Status fmi2SetFMUstate(fmi2Component comp, fmi2FMUstate FMUstate) {
+fmi2Status gf_set_state(Instance *c, void *FMUstate) {
+    char fn[64];
     State *s = (State *)FMUstate;
-    CHECK_INSTANCE(comp, c);
     if (!s || find_state(c, s) < 0 || s->magic != STATE_MAGIC) {
-        log_msg(c, fmi2Error, "fmi2SetFMUstate: not a live FMU state of this instance (freed, "
-                "or of another instance: deserialize it into this one)");
+        log_msg(c, fmi2Error, "%s: not a live FMU state of this instance (freed, or of another "
+                "instance: deserialize it into this one)", FN(c, fn, "Set"));
         return fmi2Error;
     }
-    return restore(c, "fmi2SetFMUstate", s->data, s->size, 1);
+    return restore(c, FN(c, fn, "Set"), s->data, s->size, 1);
 }
 
-fmi2Status fmi2FreeFMUstate(fmi2Component comp, fmi2FMUstate *FMUstate) {
-    CHECK_INSTANCE(comp, c);
+fmi2Status gf_free_state(Instance *c, void **FMUstate) {
+    char fn[64];
     if (!FMUstate || !*FMUstate) return fmi2OK;
     if (find_state(c, *FMUstate) < 0) {
-        log_msg(c, fmi2Error, "fmi2FreeFMUstate: not a live FMU state of this instance "
-                "(already freed?)");
+        log_msg(c, fmi2Error, "%s: not a live FMU state of this instance (already freed?)",
+                FN(c, fn, "Free"));
         return fmi2Error;
     }
     free_state(c, (State *)*FMUstate);
@@ -349,42 +355,41 @@ fmi2Status fmi2FreeFMUstate(fmi2Component comp, fmi2FMUstate *FMUstate) {
     return fmi2OK;
 }
 
-fmi2Status fmi2SerializedFMUstateSize(fmi2Component comp, fmi2FMUstate FMUstate, size_t *size) {
-    CHECK_INSTANCE(comp, c);
+fmi2Status gf_serialized_size(Instance *c, void *FMUstate, size_t *size) {
+    char fn[64];
     if (!size || find_state(c, FMUstate) < 0) {
-        log_msg(c, fmi2Error, "fmi2SerializedFMUstateSize: not a live FMU state of this instance");
+        log_msg(c, fmi2Error, "%sSize: not a live FMU state of this instance",
+                FN(c, fn, "Serialized"));
         return fmi2Error;
     }
     *size = ((State *)FMUstate)->size;
     return fmi2OK;
 }
 
-fmi2Status fmi2SerializeFMUstate(fmi2Component comp, fmi2FMUstate FMUstate, fmi2Byte out[],
-                                 size_t size) {
+fmi2Status gf_serialize(Instance *c, void *FMUstate, unsigned char out[], size_t size) {
+    char fn[64];
     State *s = (State *)FMUstate;
-    CHECK_INSTANCE(comp, c);
     if (!out || find_state(c, s) < 0) {
-        log_msg(c, fmi2Error, "fmi2SerializeFMUstate: not a live FMU state of this instance");
+        log_msg(c, fmi2Error, "%s: not a live FMU state of this instance", FN(c, fn, "Serialize"));
         return fmi2Error;
     }
     if (size < s->size) {
-        log_msg(c, fmi2Error, "fmi2SerializeFMUstate: buffer of %zu bytes, %zu needed", size, s->size);
+        log_msg(c, fmi2Error, "%s: buffer of %zu bytes, %zu needed", FN(c, fn, "Serialize"),
+                size, s->size);
         return fmi2Error;
     }
     memcpy(out, s->data, s->size);
     return fmi2OK;
 }
 
-fmi2Status fmi2DeSerializeFMUstate(fmi2Component comp, const fmi2Byte serializedState[],
-                                   size_t size, fmi2FMUstate *FMUstate) {
+fmi2Status gf_deserialize(Instance *c, const unsigned char in[], size_t size, void **FMUstate) {
+    char fn[64];
     State *s;
-    CHECK_INSTANCE(comp, c);
-    if (!FMUstate || (!serializedState && size)) return fmi2Error;
-    if (restore(c, "fmi2DeSerializeFMUstate", (const unsigned char *)serializedState, size, 0))
-        return fmi2Error;
+    if (!FMUstate || (!in && size)) return fmi2Error;
+    if (restore(c, FN(c, fn, c->face->deserialize), in, size, 0)) return fmi2Error;
     s = new_state(c);
     if (!s) return fmi2Error;
-    memcpy(s->data, serializedState, size);
+    memcpy(s->data, in, size);
     *FMUstate = s;
     return fmi2OK;
 }
