@@ -72,6 +72,9 @@ def _parser():
                    help="native backend: comma-separated FMU platforms to build binaries for "
                         "(linux64, win64, aarch64-linux); default: every one this machine "
                         "can build")
+    b.add_argument("--fmi", type=int, choices=(2, 3), default=2,
+                   help="FMI version: 2 (default, FMI 2.0) or 3 (FMI 3.0 co-simulation, "
+                        "native backend only: the FMI 3.0 face of the same C layer)")
     sub.add_parser("scenarios", help="list the shipped scenarios (run them by name)")
     r = sub.add_parser("run", help="run a scenario and write results/<name>/")
     r.add_argument("scenario", nargs="?", default=DEFAULT_SCENARIO,
@@ -334,8 +337,8 @@ def main(argv=None) -> int:
                       f"{', '.join(REGISTERED_FMUS)})", file=sys.stderr)
                 return 2
             for path in build_all(a.out, names=a.names or None, backend=a.backend,
-                                  platforms=platforms, jobs=a.jobs):
-                print(f"built {path} ({a.backend})")
+                                  platforms=platforms, jobs=a.jobs, fmi=a.fmi):
+                print(f"built {path} ({a.backend}, FMI {a.fmi}.0)")
             return 0
         if a.cmd == "scenarios":
             return _scenarios()

@@ -95,7 +95,7 @@ def test_message_templates_read_like_the_c_layer(template, args, text):
 
 def test_a_forged_state_is_refused_and_the_instance_kept():
     """A state with a valid header and checksum is still checked as the C layer checks it
-    (fmi2_state.c: the FMI state, the times, every value): refused, the instance unchanged."""
+    (state.c: the FMI state, the times, every value): refused, the instance unchanged."""
     from gearfmu.fmi import kernel_state
 
     s = _initialised(2)

@@ -1,4 +1,7 @@
-"""One FMU instance inside a co-simulated system: an adapter over :class:`fmpy.fmi2.FMU2Slave`.
+"""One FMU instance inside a co-simulated system: an adapter over :class:`fmpy.fmi2.FMU2Slave`
+(FMI 2.0) or :class:`fmpy.fmi3.FMU3Slave` (FMI 3.0: the same calls by their FMI 3.0 names;
+``fmi3EnterInitializationMode`` takes the experiment that FMI 2.0 sets with
+``fmi2SetupExperiment``).
 
 It owns the instance, captures the FMU's log messages (logger callback with fmpy's native
 proxy that formats the variadic message), turns every failing FMI call into an
@@ -62,6 +65,12 @@ _CTYPES = {
     "Real": (ctypes.c_double, np.float64, "fmi2GetReal", "fmi2SetReal"),
     "Integer": (ctypes.c_int, np.int32, "fmi2GetInteger", "fmi2SetInteger"),
     "Boolean": (ctypes.c_int, np.int32, "fmi2GetBoolean", "fmi2SetBoolean"),
+}
+#: FMI 3.0: the C type of the values, the getter, the setter (which take nValues too)
+_CTYPES3 = {
+    "Real": (ctypes.c_double, "fmi3GetFloat64", "fmi3SetFloat64"),
+    "Integer": (ctypes.c_int32, "fmi3GetInt32", "fmi3SetInt32"),
+    "Boolean": (ctypes.c_bool, "fmi3GetBoolean", "fmi3SetBoolean"),
 }
 
 
@@ -218,7 +227,10 @@ class Component:
     # ------------------------------------------------------------------ lifecycle
     def instantiate(self, unzip_dir: str, *, t0: float, stop: float | None,
                     tolerance: float | None, logging_on: bool) -> None:
-        """Load the library, instantiate, ``setupExperiment`` and apply the parameters."""
+        """Load the library, instantiate, ``setupExperiment`` and apply the parameters (FMI
+        3.0: the experiment is kept for ``fmi3EnterInitializationMode``)."""
+        if self.info.fmi_version == 3:
+            return self._instantiate3(unzip_dir, t0, stop, tolerance, logging_on)
         from fmpy import calloc, free
         from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE,
                                fmi2CallbackFreeMemoryTYPE, fmi2CallbackFunctions)
@@ -255,6 +267,39 @@ class Component:
                   tolerance=tolerance, startTime=t0, stopTime=stop)
         self.set_values(self.parameters, t0)
 
+    def _instantiate3(self, unzip_dir, t0, stop, tolerance, logging_on) -> None:
+        from fmpy.fmi3 import FMU3Slave
+
+        info = self.info
+        try:
+            self.fmu = FMU3Slave(guid=info.guid, unzipDirectory=os.path.abspath(unzip_dir),
+                                 modelIdentifier=info.model_identifier, instanceName=self.name)
+        except Exception as e:  # noqa: BLE001 - fmpy raises bare Exception
+            raise self.error("load library", None, t0, str(e)) from e
+        self._experiment = dict(tolerance=tolerance, startTime=t0, stopTime=stop)
+        # fmi3DoStep's outputs (eventHandlingNeeded, terminateSimulation, earlyReturn,
+        # lastSuccessfulTime), by reference, kept for the instance's life
+        self._step_out = (ctypes.c_bool(), ctypes.c_bool(), ctypes.c_bool(), ctypes.c_double())
+        refs = tuple(byref(x) for x in self._step_out)
+        fn = _c_function(self.fmu, "fmi3DoStep")
+        self._do_step_fn = lambda comp, t, h, no_set: fn(comp, t, h, no_set, *refs)
+        try:
+            self.fmu.instantiate(loggingOn=logging_on, logMessage=self._logger3)
+        except Exception as e:  # noqa: BLE001
+            self.fmu.freeLibrary()
+            self.fmu = None
+            raise self.error("fmi3InstantiateCoSimulation", None, t0, str(e)) from e
+        self.instantiated = True
+        self.set_values(self.parameters, t0)
+
+    def _logger3(self, env, status, category, message):
+        self._logger(env, None, status, category, message)
+
+    @property
+    def _fmi(self) -> str:
+        """The prefix of the FMU's functions, ``fmi2`` or ``fmi3`` (for messages)."""
+        return "fmi3" if self.info.fmi_version == 3 else "fmi2"
+
     def call(self, function: str, t, fn, *args, **kwargs):
         """Call ``fn(*args, **kwargs)``; an FMI failure becomes an :class:`FMUError`."""
         self._mark = self.n_log
@@ -277,10 +322,17 @@ class Component:
             vrs.append(var.valueReference)
             vals.append(value)
         f = self.fmu
-        setters = {"Real": (f.setReal, "fmi2SetReal"), "Integer": (f.setInteger, "fmi2SetInteger"),
-                   "Enumeration": (f.setInteger, "fmi2SetInteger"),
-                   "Boolean": (f.setBoolean, "fmi2SetBoolean"),
-                   "String": (f.setString, "fmi2SetString")}
+        if self.info.fmi_version == 3:
+            setters = {"Real": (f.setFloat64, "fmi3SetFloat64"),
+                       "Integer": (f.setInt32, "fmi3SetInt32"),
+                       "Boolean": (f.setBoolean, "fmi3SetBoolean"),
+                       "String": (f.setString, "fmi3SetString")}
+        else:
+            setters = {"Real": (f.setReal, "fmi2SetReal"),
+                       "Integer": (f.setInteger, "fmi2SetInteger"),
+                       "Enumeration": (f.setInteger, "fmi2SetInteger"),
+                       "Boolean": (f.setBoolean, "fmi2SetBoolean"),
+                       "String": (f.setString, "fmi2SetString")}
         for t_name, (vrs, vals) in by_type.items():
             fn, fname = setters[t_name]
             self.call(fname, t, fn, vrs, vals)
@@ -288,10 +340,17 @@ class Component:
     def get_values(self, names, t) -> list:
         """Read variables by name (not batched), Python values in the given order."""
         f = self.fmu
-        getters = {"Real": (f.getReal, "fmi2GetReal"), "Integer": (f.getInteger, "fmi2GetInteger"),
-                   "Enumeration": (f.getInteger, "fmi2GetInteger"),
-                   "Boolean": (f.getBoolean, "fmi2GetBoolean"),
-                   "String": (f.getString, "fmi2GetString")}
+        if self.info.fmi_version == 3:
+            getters = {"Real": (f.getFloat64, "fmi3GetFloat64"),
+                       "Integer": (f.getInt32, "fmi3GetInt32"),
+                       "Boolean": (f.getBoolean, "fmi3GetBoolean"),
+                       "String": (f.getString, "fmi3GetString")}
+        else:
+            getters = {"Real": (f.getReal, "fmi2GetReal"),
+                       "Integer": (f.getInteger, "fmi2GetInteger"),
+                       "Enumeration": (f.getInteger, "fmi2GetInteger"),
+                       "Boolean": (f.getBoolean, "fmi2GetBoolean"),
+                       "String": (f.getString, "fmi2GetString")}
         out = []
         for n in names:
             var = self.info.variables[n]
@@ -305,10 +364,14 @@ class Component:
         return out
 
     def enter_initialization_mode(self, t) -> None:
-        self.call("fmi2EnterInitializationMode", t, self.fmu.enterInitializationMode)
+        if self.info.fmi_version == 3:
+            self.call("fmi3EnterInitializationMode", t, self.fmu.enterInitializationMode,
+                      **self._experiment)
+        else:
+            self.call("fmi2EnterInitializationMode", t, self.fmu.enterInitializationMode)
 
     def exit_initialization_mode(self, t) -> None:
-        self.call("fmi2ExitInitializationMode", t, self.fmu.exitInitializationMode)
+        self.call(f"{self._fmi}ExitInitializationMode", t, self.fmu.exitInitializationMode)
         self.initialized = True
 
     def close(self) -> None:
@@ -330,24 +393,34 @@ class Component:
 
     # ------------------------------------------------------------------ state
     def get_state(self, t):
-        """A new FMU state handle (``fmi2GetFMUstate``)."""
+        """A new FMU state handle (``fmi2GetFMUstate``, ``fmi3GetFMUState``)."""
+        if self.info.fmi_version == 3:
+            return self.call("fmi3GetFMUState", t, self.fmu.getFMUState)
         return self.call("fmi2GetFMUstate", t, self.fmu.getFMUstate)
 
     def set_state(self, state, t) -> None:
         self._sent = False  # the restored state brings its own input values
-        self.call("fmi2SetFMUstate", t, self.fmu.setFMUstate, state)
+        if self.info.fmi_version == 3:
+            self.call("fmi3SetFMUState", t, self.fmu.setFMUState, state)
+        else:
+            self.call("fmi2SetFMUstate", t, self.fmu.setFMUstate, state)
 
     def free_state(self, state) -> None:
         if self.fmu is not None and not self.fatal:
             try:
-                self.fmu.freeFMUstate(state)
+                (self.fmu.freeFMUState if self.info.fmi_version == 3
+                 else self.fmu.freeFMUstate)(state)
             except Exception:  # noqa: BLE001 - freeing is best effort
                 pass
 
     def serialize_state(self, state, t) -> bytes:
+        if self.info.fmi_version == 3:
+            return self.call("fmi3SerializeFMUState", t, self.fmu.serializeFMUState, state)
         return self.call("fmi2SerializeFMUstate", t, self.fmu.serializeFMUstate, state)
 
     def deserialize_state(self, data: bytes, t):
+        if self.info.fmi_version == 3:
+            return self.call("fmi3DeserializeFMUState", t, self.fmu.deserializeFMUState, data)
         return self.call("fmi2DeSerializeFMUstate", t, self.fmu.deSerializeFMUstate, data)
 
     # ------------------------------------------------------------------ batched exchange
@@ -368,6 +441,8 @@ class Component:
             FMI type -> the master's numpy signal vector.
         """
         f = self.fmu
+        if self.info.fmi_version == 3:
+            return self._plan3(reads, writes, vectors)
         self._reads_full, self._reads_min = [], []
         for t_name, (vrs, offset, n_min) in reads.items():
             n = len(vrs)
@@ -396,6 +471,53 @@ class Component:
             self._writes.append([_c_function(f, setter), setter, (ctypes.c_uint * n)(*vrs), n,
                                  buf, pick, vectors[t_name], None, np.array(src, np.int64)])
         self._sent = False  # whether the last values sent are known (see write)
+
+    def _plan3(self, reads: dict, writes: dict, vectors: dict) -> None:
+        """:meth:`plan` for an FMI 3.0 FMU: its getters and setters take nValues, and its
+        Boolean is one byte (read into a buffer of its own, then copied to the vector)."""
+        f = self.fmu
+
+        def getter(t_name, vrs, vec, offset):
+            n = len(vrs)
+            ct, name, _ = _CTYPES3[t_name]
+            fn = _c_function(f, name)
+            vr = (ctypes.c_uint * n)(*vrs)
+            if t_name != "Boolean":
+                buf = (ct * n).from_buffer(vec[offset:offset + n])
+                return (lambda c, vr_, n_, buf_: fn(c, vr_, n_, buf_, n_)), name, vr, n, buf
+            buf = (ct * n)()
+            view = vec[offset:offset + n]
+
+            def get_boolean(c, vr_, n_, buf_):
+                status = fn(c, vr_, n_, buf_, n_)
+                view[:] = np.frombuffer(buf_, dtype=np.bool_)
+                return status
+            return get_boolean, name, vr, n, buf
+
+        self._reads_full, self._reads_min = [], []
+        for t_name, (vrs, offset, n_min) in reads.items():
+            if not vrs:
+                continue
+            vec = vectors[t_name]
+            full = getter(t_name, vrs, vec, offset)
+            self._reads_full.append(full)
+            if n_min == len(vrs):
+                self._reads_min.append(full)
+            elif n_min > 0:
+                self._reads_min.append(getter(t_name, vrs[:n_min], vec, offset))
+        self._writes = []
+        for t_name, (vrs, src) in writes.items():
+            n = len(vrs)
+            if n == 0:
+                continue
+            ct, _, name = _CTYPES3[t_name]
+            fn = _c_function(f, name)
+            src = [int(i) for i in src]
+            pick = operator.itemgetter(*src) if n > 1 else (lambda v, i=src[0]: (v[i],))
+            self._writes.append([(lambda c, vr_, n_, buf_, fn=fn: fn(c, vr_, n_, buf_, n_)),
+                                 name, (ctypes.c_uint * n)(*vrs), n, (ct * n)(), pick,
+                                 vectors[t_name], None, np.array(src, np.int64)])
+        self._sent = False
 
     def read(self, t, full: bool = True) -> None:
         """One ``fmi2Get<T>`` per type into the master's vectors (`full`: also the
@@ -444,7 +566,7 @@ class Component:
         try:
             status = self._do_step_fn(self.fmu.component, t, h, 1 if no_set_prior else 0)
             if status > 1:
-                raise FMICallException("fmi2DoStep", status)
+                raise FMICallException(f"{self._fmi}DoStep", status)
         except FMICallException as e:
             self.do_step_time += _time.perf_counter() - t1
             self.do_step_calls += 1
@@ -452,7 +574,7 @@ class Component:
                 return 2
             if e.status == 4:
                 self.fatal = True
-            raise self.error("fmi2DoStep", e.status, t, f"step {h:.6g} s") from None
+            raise self.error(f"{self._fmi}DoStep", e.status, t, f"step {h:.6g} s") from None
         self.do_step_time += _time.perf_counter() - t1
         self.do_step_calls += 1
         return 0

@@ -173,6 +173,9 @@ def _address(fn) -> int | None:
 
 
 def _ineligible(comp, mode: str) -> str | None:
+    if getattr(comp.info, "fmi_version", 2) != 2:
+        return (f"FMU {comp.name!r} is an FMI {comp.info.fmi_version}.0 FMU (the compiled loop "
+                "calls fmi2 functions; the Python loop runs FMI 3.0 FMUs)")
     tool = (getattr(comp.info.model_description, "generationTool", None) or "")
     if mode == "auto" and "pythonfmu" in tool.lower():
         return (f"FMU {comp.name!r} is a pythonfmu FMU (its doStep calls into Python: "

@@ -27,6 +27,8 @@ __all__ = ["FMUInfo", "read_info", "EXCHANGE_TYPES"]
 
 #: variable types the master can exchange through connections and record
 EXCHANGE_TYPES = ("Real", "Integer", "Boolean")
+#: FMI 3.0 variable types -> the FMI 2.0 names the master uses for them
+_FMI3_TYPES = {"Float64": "Real", "Int32": "Integer"}
 
 _INFO_CACHE: dict[tuple[str, int, int], "FMUInfo"] = {}
 
@@ -40,7 +42,7 @@ def did_you_mean(name: str, candidates) -> str:
 
 
 class FMUInfo:
-    """Static facts about one FMI 2.0 co-simulation FMU.
+    """Static facts about one FMI 2.0 or FMI 3.0 co-simulation FMU.
 
     Parameters
     ----------
@@ -52,6 +54,9 @@ class FMUInfo:
     path : pathlib.Path
         Absolute path of the FMU file.
     model_description : fmpy.model_description.ModelDescription
+    fmi_version : int
+        2 or 3 (FMI 3.0: Float64 and Int32 variables appear as Real and Integer, and the
+        independent variable is left out).
     variables : dict
         Variable name -> fmpy ``ModelVariable``.
     inputs, outputs, parameters : list of str
@@ -66,7 +71,7 @@ class FMUInfo:
     Raises
     ------
     ConfigurationError
-        Not a file, not FMI 2.0, or no co-simulation interface.
+        Not a file, not FMI 2.0 or 3.0, or no co-simulation interface.
     """
 
     def __init__(self, path):
@@ -85,8 +90,16 @@ class FMUInfo:
                 raise ConfigurationError(where, f"cannot read modelDescription.xml: {e2}") from e2
             warnings.warn(f"{where}: modelDescription.xml does not validate ({e}); using it anyway",
                           stacklevel=3)
-        if md.fmiVersion != "2.0":
-            raise ConfigurationError(where, f"FMI version {md.fmiVersion!r}; the master runs FMI 2.0")
+        if md.fmiVersion not in ("2.0", "3.0"):
+            raise ConfigurationError(where, f"FMI version {md.fmiVersion!r}; the master runs "
+                                     f"FMI 2.0 and FMI 3.0")
+        self.fmi_version = 3 if md.fmiVersion == "3.0" else 2
+        if self.fmi_version == 3:
+            # FMI 3.0's scalar types under the names the master exchanges them by (Float64
+            # as Real, Int32 as Integer); the independent variable is no variable to connect
+            for v in md.modelVariables:
+                v.type = _FMI3_TYPES.get(v.type, v.type)
+            md.modelVariables = [v for v in md.modelVariables if v.causality != "independent"]
         if md.coSimulation is None:
             raise ConfigurationError(where, "the FMU has no co-simulation interface")
         self.model_description = md
@@ -97,8 +110,12 @@ class FMUInfo:
         self.can_get_set_state = bool(cs.canGetAndSetFMUstate)
         self.can_serialize_state = bool(cs.canSerializeFMUstate)
         self.can_variable_step = bool(cs.canHandleVariableCommunicationStepSize)
-        self.can_interpolate_inputs = bool(cs.canInterpolateInputs)
-        self.max_output_derivative_order = int(cs.maxOutputDerivativeOrder or 0)
+        self.can_interpolate_inputs = bool(getattr(cs, "canInterpolateInputs", False)) \
+            and self.fmi_version == 2
+        # the master's output-derivative extrapolation calls the FMI 2.0 functions: an FMI
+        # 3.0 FMU's outputs are extrapolated as those of an FMU without derivatives
+        self.max_output_derivative_order = (int(cs.maxOutputDerivativeOrder or 0)
+                                            if self.fmi_version == 2 else 0)
         self.variables = {v.name: v for v in md.modelVariables}
         self.inputs = [v.name for v in md.modelVariables if v.causality == "input"]
         self.outputs = [v.name for v in md.modelVariables if v.causality == "output"]

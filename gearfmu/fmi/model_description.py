@@ -50,12 +50,19 @@ def _start_text(v: Variable) -> str:
     return _num(v.start)
 
 
-def _scalar_variable(v: Variable, vr: int) -> ET.Element:
+def _variable_attributes(v: Variable, vr: int) -> dict:
+    """The attributes of a variable both FMI versions write on the variable's element."""
     attrib = {"name": v.name, "valueReference": str(vr), "description": v.description,
               "causality": v.causality, "variability": v.variability}
     if v.causality != "input" and v.initial is not None:
         attrib["initial"] = v.initial
-    sv = ET.Element("ScalarVariable", attrib)
+    return attrib
+
+
+def _type_attributes(v: Variable, nominal=("Real", "Integer")) -> dict:
+    """The type's attributes of a variable (FMI 2.0: on the type element; FMI 3.0: on the
+    variable's element): declared type, unit, display unit, bounds, nominal (for the types
+    in `nominal`)."""
     typed = {}
     if v.type == "Real":
         if v.quantity:
@@ -67,8 +74,14 @@ def _scalar_variable(v: Variable, vr: int) -> ET.Element:
         for key, bound in (("min", v.min), ("max", v.max)):
             if bound is not None and abs(bound) != float("inf"):
                 typed[key] = _num(bound)
-        if v.nominal is not None:
+        if v.nominal is not None and v.type in nominal:
             typed["nominal"] = _num(v.nominal)
+    return typed
+
+
+def _scalar_variable(v: Variable, vr: int) -> ET.Element:
+    sv = ET.Element("ScalarVariable", _variable_attributes(v, vr))
+    typed = _type_attributes(v)
     if v.start is not None:
         typed["start"] = _start_text(v)
     ET.SubElement(sv, v.type, typed)
@@ -252,22 +265,7 @@ _FMI3_TYPE = {"Real": "Float64", "Integer": "Int32", "Boolean": "Boolean", "Stri
 
 def _variable3(v: Variable, vr: int) -> ET.Element:
     """One FMI 3.0 variable element (``Float64``, ``Int32``, ``Boolean``, ``String``)."""
-    attrib = {"name": v.name, "valueReference": str(vr), "description": v.description,
-              "causality": v.causality, "variability": v.variability}
-    if v.causality != "input" and v.initial is not None:
-        attrib["initial"] = v.initial
-    if v.type == "Real":
-        if v.quantity:
-            attrib["declaredType"] = v.quantity
-        attrib["unit"] = v.unit
-        if v.display_unit:
-            attrib["displayUnit"] = v.display_unit
-    if v.type in ("Real", "Integer"):
-        for key, bound in (("min", v.min), ("max", v.max)):
-            if bound is not None and abs(bound) != float("inf"):
-                attrib[key] = _num(bound)
-        if v.nominal is not None and v.type == "Real":
-            attrib["nominal"] = _num(v.nominal)
+    attrib = {**_variable_attributes(v, vr), **_type_attributes(v, nominal=("Real",))}
     el = ET.Element(_FMI3_TYPE[v.type], {k: x for k, x in attrib.items() if x != ""})
     if v.start is not None:
         if v.type == "String":

@@ -122,6 +122,10 @@ def load_scenario(path, *, fmu_dir=None) -> Scenario:
         ck.keys(entry, FMU_KEYS, prefix)
         declared = ck.string(entry, "path", prefix)
         model = ck.string(entry, "model", prefix)
+        fmi = ck.integer(entry, "fmi", prefix, default=None, minimum=2)
+        if fmi is not None and fmi not in (2, 3):
+            ck.fail(ScenarioValueError, f"{prefix}.fmi", f"FMI version {fmi}: 2 (FMI 2.0) or 3 "
+                    "(FMI 3.0)")
         params_raw = ck.table(entry.get("parameters", {}), f"{prefix}.parameters")
         resolved = None
         if declared is None:
@@ -142,6 +146,11 @@ def load_scenario(path, *, fmu_dir=None) -> Scenario:
             except ConfigurationError as e:
                 ck.fail(ScenarioValueError, f"{prefix}.path", e.reason)
             infos[cname] = info
+            if fmi is not None and fmi != info.fmi_version:
+                ck.fail(ScenarioValueError, f"{prefix}.fmi", f"fmi = {fmi}, but "
+                        f"{os.fspath(resolved)} is an FMI {info.fmi_version}.0 FMU (build the "
+                        f"FMI {fmi}.0 one with: gearfmu build --fmi {fmi} --out DIR "
+                        f"{info.model_name})")
             if model is not None and model != info.model_name:
                 ck.fail(ScenarioValueError, f"{prefix}.model", f"{model!r} does not match the "
                         f"FMU's modelName {info.model_name!r} ({os.fspath(resolved)})")

@@ -19,7 +19,7 @@ SWEEP_DIRECTIONS = ("up", "down", "both")
 
 TOP_KEYS = ("name", "description", "mode", "main", "fmus", "connections", "run", "analyses",
              "sweep")
-FMU_KEYS = ("path", "model", "parameters", "geometry")
+FMU_KEYS = ("path", "model", "fmi", "parameters", "geometry")
 RUN_KEYS = ("start", "stop", "step", "algorithm", "record", "transient", "max_rejections",
              "checkpoint_interval",
              "record_every", "compiled_loop") + (
