@@ -60,8 +60,9 @@ def _parser():
                        "FlexibleTrain)")
     b.add_argument("names", nargs="*", metavar="NAME",
                    help="the FMUs to build (default: all)")
-    b.add_argument("--out", default="fmus", help="output directory (default ./fmus); an FMU "
-                   "there built from the same sources is kept as it is")
+    b.add_argument("--out", default=None, help="output directory (default ./fmus, with --fmi "
+                   "3 ./fmus/fmi3: the FMUs of both versions have the same file names); an "
+                   "FMU there built from the same sources is kept as it is")
     b.add_argument("--jobs", type=int, default=None, help="native backend: FMUs built at "
                    "the same time (default: one per core)")
     b.add_argument("--backend", choices=("native", "pythonfmu"), default="native",
@@ -321,6 +322,8 @@ def main(argv=None) -> int:
         if a.cmd == "build":
             from gearfmu.atomicio import check_output_dir
             from gearfmu.fmi.build import build_all
+            if a.out is None:
+                a.out = "fmus/fmi3" if a.fmi == 3 else "fmus"
             check_output_dir(a.out, "build output folder")
             platforms = None
             if a.platforms is not None:

@@ -366,3 +366,20 @@ def test_scenario_fmi_key_checks_the_fmu_version(built, tmp_path):
         load_scenario(scenario(built("Motor", 2), 3))
     with pytest.raises(ScenarioValueError, match=r"fmus\.motor\.fmi.*FMI version 4"):
         load_scenario(scenario(built("Motor", 3), 4))
+
+
+def test_cli_build_fmi3_and_pythonfmu_refusal(tmp_path):
+    """``gearfmu build --fmi 3`` writes an FMI 3.0 FMU (default folder fmus/fmi3: the file
+    names are those of FMI 2.0); ``--backend pythonfmu --fmi 3`` is refused with the reason
+    (pythonfmu has no FMI 3.0), exit status 1."""
+    import subprocess
+    import sys
+
+    run = [sys.executable, "-m", "gearfmu.cli", "build", "--platforms", "linux64", "Motor"]
+    ok = subprocess.run(run + ["--fmi", "3"], cwd=tmp_path, capture_output=True, text=True)
+    assert ok.returncode == 0, ok.stderr
+    assert "built fmus/fmi3/Motor.fmu (native, FMI 3.0)" in ok.stdout
+    assert read_model_description(str(tmp_path / "fmus/fmi3/Motor.fmu")).fmiVersion == "3.0"
+    bad = subprocess.run(run + ["--fmi", "3", "--backend", "pythonfmu"], cwd=tmp_path,
+                         capture_output=True, text=True)
+    assert bad.returncode == 1 and "pythonfmu has no FMI 3.0" in bad.stderr
