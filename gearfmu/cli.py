@@ -60,8 +60,9 @@ def _parser():
                        "FlexibleTrain)")
     b.add_argument("names", nargs="*", metavar="NAME",
                    help="the FMUs to build (default: all)")
-    b.add_argument("--out", default="fmus", help="output directory (default ./fmus); an FMU "
-                   "there built from the same sources is kept as it is")
+    b.add_argument("--out", default=None, help="output directory (default ./fmus, with --fmi "
+                   "3 ./fmus/fmi3: the FMUs of both versions have the same file names); an "
+                   "FMU there built from the same sources is kept as it is")
     b.add_argument("--jobs", type=int, default=None, help="native backend: FMUs built at "
                    "the same time (default: one per core)")
     b.add_argument("--backend", choices=("native", "pythonfmu"), default="native",
@@ -72,6 +73,9 @@ def _parser():
                    help="native backend: comma-separated FMU platforms to build binaries for "
                         "(linux64, win64, aarch64-linux); default: every one this machine "
                         "can build")
+    b.add_argument("--fmi", type=int, choices=(2, 3), default=2,
+                   help="FMI version: 2 (default, FMI 2.0) or 3 (FMI 3.0 co-simulation, "
+                        "native backend only: the FMI 3.0 face of the same C layer)")
     sub.add_parser("scenarios", help="list the shipped scenarios (run them by name)")
     r = sub.add_parser("run", help="run a scenario and write results/<name>/")
     r.add_argument("scenario", nargs="?", default=DEFAULT_SCENARIO,
@@ -318,6 +322,8 @@ def main(argv=None) -> int:
         if a.cmd == "build":
             from gearfmu.atomicio import check_output_dir
             from gearfmu.fmi.build import build_all
+            if a.out is None:
+                a.out = "fmus/fmi3" if a.fmi == 3 else "fmus"
             check_output_dir(a.out, "build output folder")
             platforms = None
             if a.platforms is not None:
@@ -334,8 +340,8 @@ def main(argv=None) -> int:
                       f"{', '.join(REGISTERED_FMUS)})", file=sys.stderr)
                 return 2
             for path in build_all(a.out, names=a.names or None, backend=a.backend,
-                                  platforms=platforms, jobs=a.jobs):
-                print(f"built {path} ({a.backend})")
+                                  platforms=platforms, jobs=a.jobs, fmi=a.fmi):
+                print(f"built {path} ({a.backend}, FMI {a.fmi}.0)")
             return 0
         if a.cmd == "scenarios":
             return _scenarios()
