@@ -86,7 +86,10 @@ def test_binaries_need_libc_libm_only_export_fmi2_only_hold_no_build_path(fmu_pa
     for path in paths:
         with zipfile.ZipFile(path) as z:
             names = z.namelist()
-            expected = ["modelDescription.xml", f"binaries/linux64/{path.stem}.so"]
+            # the model description, the documentation and icon (docs/fmus.md; no sources/),
+            # then the binaries
+            expected = ["modelDescription.xml", "documentation/index.html", "model.png",
+                        f"binaries/linux64/{path.stem}.so"]
             if platform_status()["win64"] is None:            # tests/test_win64.py
                 expected.append(f"binaries/win64/{path.stem}.dll")
             if platform_status()["aarch64-linux"] is None:    # tests/test_aarch64.py

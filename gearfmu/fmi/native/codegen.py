@@ -1,5 +1,6 @@
 """``model.h`` of a native FMU, generated from its variable table (Reference-FMUs style:
-the generic ``fmi2_layer.c`` / ``fmi2_state.c`` plus one generated header per model).
+the generic core ``layer.c`` / ``state.c`` with its FMI 2.0 and 3.0 faces, plus one generated
+header per model).
 
 The header holds, per value reference: type, causality, name, unit, start value, the
 valid range (bounds, open ends, and the range text the pythonfmu backend prints), which

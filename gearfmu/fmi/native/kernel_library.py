@@ -168,7 +168,7 @@ def entry_points(symbols: dict) -> str:
     ``{kernel: symbol}``, with the kernel ABI's signature (:func:`kernel_signatures`)."""
     sigs = kernel_signatures()
     lines = ["#include <stdint.h>", "int gf_take_python_error(void);   /* runtime.c */",
-             "#define KERNEL_INTERNAL 3   /* fmi2_layer.h */"]
+             "#define KERNEL_INTERNAL 3   /* layer.h */"]
     for name, sym in sorted(symbols.items()):
         types = [_C[str(a)] for a in sigs[name].args]
         params = ", ".join(f"{t} a{j}" for j, t in enumerate(types))

@@ -5,7 +5,7 @@ An *adapter* (a function ``adapter(cls) -> NativeSpec``, named by the FMU defini
 message templates the kernels use, which parameters the native build fixes, and gives the kernels themselves as plain
 Python functions that numba compiles to C-ABI functions (``numba.cfunc``) in the build's
 compile step (:mod:`gearfmu.fmi.native.compile`). The kernel ABI is described in
-``fmi2_layer.h``:
+``layer.h``:
 
 * ``enter(r, i, w, info) -> int32``: at fmi2EnterInitializationMode;
 * ``init(r, i, w, t0, info) -> int32``: at fmi2ExitInitializationMode (t0: the start time),
