@@ -221,8 +221,10 @@ def test_dlls_import_kernel32_msvcrt_only_export_fmi2_only(fmu_path, tmp_path):
     for name in NAMES:
         fmu = fmu_path(name)
         with zipfile.ZipFile(fmu) as z:
-            assert z.namelist()[:3] == ["modelDescription.xml", f"binaries/linux64/{name}.so",
-                                        f"binaries/win64/{name}.dll"]   # aarch64: test_aarch64
+            # the documentation and icon first (docs/fmus.md), aarch64-linux: test_aarch64
+            assert z.namelist()[:5] == ["modelDescription.xml", "documentation/index.html",
+                                        "model.png", f"binaries/linux64/{name}.so",
+                                        f"binaries/win64/{name}.dll"]
             z.extractall(tmp_path / name)
             infos = {i.filename: i for i in z.infolist()}
         dll = tmp_path / name / "binaries" / "win64" / f"{name}.dll"
@@ -256,7 +258,8 @@ def test_platforms_option(tmp_path):
     assert platform_status()["linux64"] is None and platform_status()["win64"] is None
     only = build_fmu("Load", tmp_path / "w", platforms=["win64"])
     with zipfile.ZipFile(only) as z:
-        assert z.namelist() == ["modelDescription.xml", "binaries/win64/Load.dll"]
+        assert z.namelist() == ["modelDescription.xml", "documentation/index.html", "model.png",
+                                "binaries/win64/Load.dll"]
     with pytest.raises(BuildError, match="unknown platforms.*darwin64"):
         build_fmu("Load", tmp_path / "x", platforms=["darwin64"])
 
