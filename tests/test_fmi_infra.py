@@ -406,7 +406,7 @@ def test_exit_probe(open_fmu, fmu_path):
 def test_pytest_exit_status_is_its_own(tmp_path):
     def probe(outcome):
         return subprocess.Popen(
-            [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider",
+            [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", "-n", "0",
              f"{Path(__file__)}::test_exit_probe"], cwd=REPO,
             env=dict(_env(), GEARFMU_EXIT_PROBE=outcome,
                      GEARFMU_EXIT_MARKER=str(tmp_path / outcome)),
