@@ -26,8 +26,7 @@ def test_sources_changed_during_the_compile_are_not_cached(tmp_path, monkeypatch
     assert C.compile_in_child(Path("X.py"), {"linux64": tmp_path / "x.o"}) == {"init": "sym"}
     assert len(calls) == 1
     cache = tmp_path / "cache"
-    # neither key holds the object (the compile lock's file aside)
-    assert not cache.exists() or not [p for p in cache.iterdir() if p.suffix != ".lock"]
+    assert not cache.exists() or not any(cache.iterdir())   # neither key holds the object
 
 
 def test_unchanged_sources_are_cached_and_reused(tmp_path, monkeypatch):
@@ -71,48 +70,3 @@ def test_compile_child_gets_the_blas_threading_this_process_started_with(tmp_pat
     except Done:
         pass
     assert "OMP_NUM_THREADS" not in seen and seen["OPENBLAS_NUM_THREADS"] == "2"
-
-
-def test_an_object_compiled_while_waiting_for_the_lock_is_taken_from_the_cache(
-        tmp_path, monkeypatch):
-    """Two processes (test workers, builds) missing the same object: the second waits for the
-    first's compile lock and then takes the object the first filed, compiling nothing."""
-    import contextlib
-    import json
-
-    cache = tmp_path / "cache"
-    monkeypatch.setenv("GEARFMU_CACHE_DIR", str(cache))
-    monkeypatch.setattr(C, "cache_key", lambda definition, plat="linux64": "k-other")
-    calls = []
-    monkeypatch.setattr(C, "_compile_in_child", _fake_child(calls))
-
-    @contextlib.contextmanager
-    def other_process_compiles(cache_, name):     # the other holder files it meanwhile
-        cache_.mkdir(parents=True, exist_ok=True)
-        (cache_ / "k-other.o").write_bytes(b"the other process's object")
-        (cache_ / "k-other.json").write_text(json.dumps({"init": "sym-other"}))
-        yield
-
-    monkeypatch.setattr(C, "_compile_lock", other_process_compiles)
-    assert C.compile_in_child(Path("X.py"), {"linux64": tmp_path / "a.o"}) == {
-        "init": "sym-other"}
-    assert calls == [] and (tmp_path / "a.o").read_bytes() == b"the other process's object"
-
-
-def test_the_compile_lock_excludes_other_processes(tmp_path):
-    import subprocess
-    import sys
-
-    probe = ("import fcntl, sys\n"
-             "f = open(sys.argv[1], 'a')\n"
-             "try:\n    fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)\n"
-             "except BlockingIOError:\n    print('held')\nelse:\n    print('free')\n")
-    lock = tmp_path / ".X.lock"
-
-    def other():
-        return subprocess.run([sys.executable, "-c", probe, str(lock)], capture_output=True,
-                              text=True, check=True, timeout=60).stdout.strip()
-
-    with C._compile_lock(tmp_path, "X"):
-        assert other() == "held"
-    assert other() == "free"

@@ -268,57 +268,7 @@ def compile_in_child(definition: Path, objects: dict, timeout: float = 900.0,
         missing[plat] = obj_path
     if not missing:
         return symbols
-    with _compile_lock(cache, Path(definition).stem):
-        if cache is not None:        # compiled by another process while this one waited
-            for plat in list(missing):
-                try:
-                    found = json.loads((cache / f"{keys[plat]}.json").read_text())
-                    shutil.copyfile(cache / f"{keys[plat]}.o", missing[plat])
-                except (OSError, ValueError):
-                    continue
-                symbols = found
-                del missing[plat]
-            if not missing:
-                return symbols
-        symbols = _compile_in_child(definition, missing, timeout, *extra)
-        _store(cache, definition, missing, keys, extra, symbols)
-    return symbols
-
-
-def _compile_lock(cache: Path | None, name: str):
-    """An exclusive lock on the compile of definition `name` shared by every process using
-    the cache (``fcntl.flock``, released when the process ends): two test workers or two
-    builds asking for the same object compile it once, the second takes it from the cache.
-    No lock without a cache or without ``fcntl`` (Windows)."""
-    import contextlib
-    try:
-        import fcntl
-    except ImportError:
-        return contextlib.nullcontext()
-    if cache is None:
-        return contextlib.nullcontext()
-
-    @contextlib.contextmanager
-    def held():
-        try:
-            cache.mkdir(parents=True, exist_ok=True)
-            f = open(cache / f".{name}.lock", "a")
-        except OSError:                        # a read-only cache: compile unlocked
-            yield
-            return
-        with f:
-            fcntl.flock(f, fcntl.LOCK_EX)
-            try:
-                yield
-            finally:
-                fcntl.flock(f, fcntl.LOCK_UN)
-    return held()
-
-
-def _store(cache, definition, missing, keys, extra, symbols) -> None:
-    """File the objects just compiled in the cache (object first, then its index)."""
-    import shutil
-
+    symbols = _compile_in_child(definition, missing, timeout, *extra)
     if cache is not None:
         for plat, obj_path in missing.items():
             # stored under the key of the sources the child compiled, and only if they did not
@@ -338,6 +288,7 @@ def _store(cache, definition, missing, keys, extra, symbols) -> None:
                 os.replace(tmp_j, json_c)                     # the object first, then its index
             except OSError:
                 pass                                          # no cache: still built
+    return symbols
 
 
 def python_executable() -> str:
