@@ -49,6 +49,8 @@ import argparse
 import sys
 from pathlib import Path
 
+from gearfmu.signals import Terminated
+
 DEFAULT_SCENARIO = "nominal"
 
 
@@ -272,34 +274,10 @@ def _run(scenario, out, fmu_dir, progress, scheduler, *, overwrite=False, fresh=
     return 0
 
 
-class Terminated(KeyboardInterrupt):
-    """Raised in the main thread by SIGTERM (:func:`install_signal_handlers`): the path of
-    Ctrl-C (results so far written, ``"complete": false``, a sweep resumes on a rerun),
-    exit status 128 + the signal number."""
-
-    def __init__(self, signum: int):
-        import signal
-        self.signum = signum
-        self.signal_name = signal.Signals(signum).name
-        super().__init__(self.signal_name)
-
-
 def install_signal_handlers() -> None:
-    """SIGTERM raises :class:`Terminated` in the main thread (so ``kill PID``, a job
-    scheduler's time limit, ``docker stop`` end a run as Ctrl-C does); SIGXFSZ is ignored
-    (Python's default, made explicit), so a write over a file-size limit (``ulimit -f``)
-    fails with EFBIG, an OSError, instead of killing the process."""
-    import signal
-    import threading
-    if threading.current_thread() is not threading.main_thread():
-        return
-
-    def term(signum, frame):
-        raise Terminated(signum)
-
-    signal.signal(signal.SIGTERM, term)
-    if hasattr(signal, "SIGXFSZ"):
-        signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+    """:func:`gearfmu.signals.install` (kept by this name for callers of the CLI module)."""
+    from gearfmu.signals import install
+    install()
 
 
 def _is_paper_scenario(path: Path) -> bool:
@@ -376,6 +354,8 @@ def main(argv=None) -> int:
             from gearfmu.commands import train_modes_command
             return train_modes_command(a.scenario, a.out)
     except KeyboardInterrupt as e:   # Ctrl-C (SIGINT), or SIGTERM as Terminated
+        from gearfmu.signals import clear
+        clear()
         if not getattr(e, "reported", False):
             what = (f"terminated by {e.signal_name}" if isinstance(e, Terminated)
                     else "interrupted")

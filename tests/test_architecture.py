@@ -28,7 +28,7 @@ ROOT = Path(__file__).resolve().parents[1]
 #: every layer may use (the package root, error types, atomic writes, the state format, the
 #: numba decorator).
 LAYERS = [
-    {"gearfmu", "errors", "atomicio", "state_format", "_jit"},
+    {"gearfmu", "errors", "atomicio", "state_format", "_jit", "signals"},
     {"physics"},
     {"integrate"},
     {"models"},         # the SI model classes over physics and integrate (branch integ)

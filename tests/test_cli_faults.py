@@ -157,6 +157,41 @@ def test_file_size_limit_mid_run(tmp_path):
     assert s["reason"].startswith("failed writing results: OSError: [Errno 27] File too large")
 
 
+LOST_IN_CALLBACK = """\
+import ctypes, ctypes.util, signal, sys
+from gearfmu import signals
+signals.install()
+libc = ctypes.CDLL(ctypes.util.find_library("c"))
+CMP = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_void_p, ctypes.c_void_p)
+def cmp(a, b):          # the handler runs here, inside a ctypes callback
+    signal.raise_signal(signal.SIG{name})
+    return 0
+arr = (ctypes.c_int * 2)(2, 1)
+libc.qsort(arr, 2, ctypes.sizeof(ctypes.c_int), CMP(cmp))
+print("went on")        # the handler's exception was lost ...
+try:
+    signals.check()     # ... and the record raises it again
+except KeyboardInterrupt as e:
+    print(" ".join([type(e).__name__, getattr(e, "signal_name", "")]).strip())
+    sys.exit(0)
+print("lost")
+"""
+
+
+@pytest.mark.parametrize("name, raised", [("TERM", "Terminated SIGTERM"),
+                                          ("INT", "KeyboardInterrupt")])
+def test_signal_lost_in_a_ctypes_callback_is_raised_again(name, raised):
+    """The CI failure of session 6: SIGTERM arrived while llvmlite's object-cache callback
+    ran (numba compiling), the handler's exception was printed as "Exception ignored" and
+    the run ended with status 0. A signal raised inside a ctypes callback (libc qsort's
+    comparison) shows the loss; gearfmu.signals.check() raises the recorded signal after it."""
+    r = subprocess.run([sys.executable, "-c", LOST_IN_CALLBACK.format(name=name)],
+                       capture_output=True, text=True, timeout=60)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.split("\n")[:2] == ["went on", raised], (r.stdout, r.stderr)
+    assert "Exception ignored" in r.stderr       # the loss is Python's, not ours
+
+
 @pytest.mark.parametrize("sig, line, reason", [
     (signal.SIGTERM, "gearfmu run: terminated by SIGTERM", "interrupted by SIGTERM"),
     (signal.SIGINT, "gearfmu run: interrupted;", "interrupted"),

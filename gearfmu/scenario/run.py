@@ -12,6 +12,7 @@ from typing import Callable, Sequence
 
 import numpy as np
 
+from gearfmu import signals
 from gearfmu.scenario.load import load_scenario
 from gearfmu.scenario.types import Result, Scenario, ScenarioValueError  # noqa: F401 (Result: re-exported)
 
@@ -108,6 +109,7 @@ def _run_cosim(scenario: Scenario, *, progress: bool, unzip_dir=None) -> Result:
             for k in range(chunk, k_end + chunk, chunk):
                 k = min(k, k_end)
                 system.step_to(g.time(k))
+                signals.check()          # a signal whose exception a ctypes callback lost
                 bar.update(k, system.time)
                 if k == k_end:
                     break
@@ -357,6 +359,7 @@ def run_scenario(path, out_dir=None, *, fmu_dir=None, progress: bool = True,
             result = _direct_runner(scenario, progress=progress)
         else:
             result = _run_cosim(scenario, progress=progress, unzip_dir=unzip_dir)
+        signals.check()       # a signal lost in a ctypes callback (a compile, a logger)
     except BaseException as exc:
         partial = getattr(exc, "partial_result", None)
         if partial is None:
