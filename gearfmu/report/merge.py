@@ -187,7 +187,33 @@ def merge(old: Parts, new: Parts, rerun: list, order: list, *, groups: dict, cel
     st = dict(old.status)
     st.update({n: c for n, c in new.status if n in rerun})
     m.status = [(n, st[n]) for n in order if n in st] + [(n, c) for n, c in old.status if n not in order]
+    if new.runs:
+        m.runs[-1] = f"{m.runs[-1]} {moved(old, m, rerun)}"
     return m
+
+
+def moved(old: Parts, new: Parts, rerun: list) -> str:
+    """What a merge changed, said in the run line of the update: the rows of the headline
+    table and of the paper's numbers whose value of ours differs between ``old`` and the
+    merged ``new`` ("quantity: before -> after"), and the rerun scenarios whose section text
+    changed (figures aside). A rerun that moved nothing says so: the reader of the report
+    sees what a fix changed without the commit that made it."""
+    def changes(a, b, col):
+        before = {r[0]: r[col] for r in a if len(r) > col}
+        return [f"{r[0]}: {before[r[0]]} -> {r[col]}" for r in b
+                if len(r) > col and r[0] in before and before[r[0]] != r[col]]
+
+    def text(lines):
+        return [ln for ln in lines if not ln.startswith("![")]
+
+    nums = changes(old.headline, new.headline, 1) + changes(old.paper, new.paper, 3)
+    was = dict(old.sections)
+    secs = [n for n, s in new.sections if n in rerun and n in was and text(was[n]) != text(s)]
+    said = ("Against the report it replaced: " + ("the numbers " + "; ".join(nums) if nums
+                                                  else "no number in the tables above moved"))
+    said += ("; the text of " + ", ".join(secs) + " changed." if secs
+             else "; no section's text changed.")
+    return said
 
 
 def render(p: Parts) -> str:
