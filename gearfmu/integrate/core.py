@@ -35,7 +35,7 @@ from gearfmu._jit import jit
 from gearfmu.integrate._radau5_coefficients import C1M1 as _C1M1
 from gearfmu.integrate._radau5_coefficients import C2M1 as _C2M1
 from gearfmu.physics.fmath import root8
-from gearfmu.physics.rhs import rhs, switch_value
+from gearfmu.physics.rhs import rhs, set_mode, switch_value
 
 # status codes returned by every integration loop
 OK = 0
@@ -303,6 +303,27 @@ def at_switch(kind, F, y, xs, x_min, margin, t, t_new, h, nrej, clipped, unclip,
     if xs < 0.0 and margin < -GRAZE_TOL and h > 1e3 * min_step:
         return False, 1.0, t_new, h * 0.5, nrej + 1, clipped and not unclip, True
     return False, 1.0, t_new, h, nrej, clipped, False
+
+
+@jit(inline="always")
+def switch_step(kind, model, p, F, y, ytmp, n, margin, t, t_new, h, nrej, clipped, min_step,
+                ynew, N):
+    """:func:`switch_root` on the first ``n`` components, then :func:`at_switch` on ``N``
+    (``N > n``: the variational state) with ``x_min = 1e-9`` and ``clipped`` kept: the
+    explicit methods' rule. Returns what :func:`at_switch` returns."""
+    xs = switch_root(kind, model, p, t, h, F, y, ytmp, n)
+    return at_switch(kind, F, y, xs, 1e-9, margin, t, t_new, h, nrej, clipped, False, min_step,
+                     ynew, N)
+
+
+@jit(inline="always")
+def start_run(model, p, t0, y, t_out, y_out, f0, n):
+    """The start of a run: the outputs at ``t0`` itself, the model's branch frozen at
+    ``(t0, y)``, the first right-hand side into ``f0``. Returns ``(k_out, has_switching,
+    status)`` (a non-OK status: the run ends at ``t0``)."""
+    k_out = capture_at(t0, y, t_out, y_out, 0, n)
+    has_sw = set_mode(model, t0, y, p)
+    return k_out, has_sw, rhs(model, t0, y, p, f0)
 
 
 @jit

@@ -32,9 +32,9 @@ from gearfmu._jit import jit
 from gearfmu.integrate import _dop853_coefficients as _co
 from gearfmu.integrate.core import (ARRIVED, CONTACT1, CONTACT2, DENSE_DOP853, EVENT_STOP,
                                     GRAZE_TOL, MAX_STEPS, N_SCAN, NONFINITE, OK, STATUS_TEXT,
-                                    STEP, STEP_TOO_SMALL, at_switch, begin_step, capture_at,
+                                    STEP, STEP_TOO_SMALL, begin_step, capture_at,
                                     capture_dense, dense_eval, dot, step_event_levels, initial_step,
-                                    locate_events, next_step, switch_root)
+                                    locate_events, next_step, start_run, switch_step)
 from gearfmu.physics.fmath import inv_root8
 from gearfmu.physics.rhs import clear_mode, rhs, set_mode, switch_value
 
@@ -223,14 +223,21 @@ def _capture_hermite(y0, y1, f0, f1, t, h, t_new, t_out, y_out, k_out, ytmp, n):
 
 
 @jit
+def _cleared(model, p, r):
+    """``r`` (the result of :func:`_integrate`, evaluated first) after the model's frozen
+    branch in ``p`` is cleared."""
+    clear_mode(model, p)
+    return r
+
+
+@jit
 def integrate(model, p, t0, y, t_end, h, atol, rtol, hmax, max_steps,
               t_out, y_out, ev_a, ev_c, ev_period, ev_dir, t_ev, y_ev):
     """See :func:`_integrate`; afterwards the model's frozen branch in ``p`` is cleared, so
     that direct rhs evaluations outside the integrator use the branch of the state."""
-    r = _integrate(model, p, t0, y, t_end, h, atol, rtol, hmax, max_steps,
-                   t_out, y_out, ev_a, ev_c, ev_period, ev_dir, t_ev, y_ev, False)
-    clear_mode(model, p)
-    return r
+    return _cleared(model, p, _integrate(model, p, t0, y, t_end, h, atol, rtol, hmax, max_steps,
+                                         t_out, y_out, ev_a, ev_c, ev_period, ev_dir, t_ev,
+                                         y_ev, False))
 
 
 @jit
@@ -241,10 +248,9 @@ def integrate_cubic_out(model, p, t0, y, t_end, h, atol, rtol, hmax, max_steps,
     7th-order dense output, which costs three more stages per step: for sampling a signal
     (e.g. a force's extremes over an interval) where O(h^4) interpolation error is far below
     the sampling error. Events and switching surfaces still use the dense output."""
-    r = _integrate(model, p, t0, y, t_end, h, atol, rtol, hmax, max_steps,
-                   t_out, y_out, ev_a, ev_c, ev_period, ev_dir, t_ev, y_ev, True)
-    clear_mode(model, p)
-    return r
+    return _cleared(model, p, _integrate(model, p, t0, y, t_end, h, atol, rtol, hmax, max_steps,
+                                         t_out, y_out, ev_a, ev_c, ev_period, ev_dir, t_ev,
+                                         y_ev, True))
 
 
 @jit
@@ -287,14 +293,10 @@ def _integrate(model, p, t0, y, t_end, h, atol, rtol, hmax, max_steps,
     nrej = 0
     nfev = 0
     t = t0
-    k_out = capture_at(t0, y, t_out, y_out, 0, n)          # outputs at t0 itself
-    has_sw = set_mode(model, t, y, p)
-    st = rhs(model, t, y, p, K[0])
+    k_out, has_sw, st = start_run(model, p, t0, y, t_out, y_out, K[0], n)
     nfev += 1
-    if st != 0:
+    if st != OK or not (t_end > t0):
         return st, t, h, nacc, nrej, nfev, k_out, n_ev
-    if not (t_end > t0):
-        return OK, t, h, nacc, nrej, nfev, k_out, n_ev
     if not (h > 0.0):
         h = initial_step(model, p, t0, y, K[0], t_end, atol, rtol, ytmp, f1)
         nfev += 1
@@ -335,9 +337,8 @@ def _integrate(model, p, t0, y, t_end, h, atol, rtol, hmax, max_steps,
             if st != 0:
                 return st, t, h, nacc, nrej, nfev, k_out, n_ev
             dense_ok = True
-            xs = switch_root(DENSE_DOP853, model, p, t, h, F, y, ytmp, n)
-            truncated, xmax, t_new, h, nrej, clipped, again = at_switch(
-                DENSE_DOP853, F, y, xs, 1e-9, stage_margin, t, t_new, h, nrej, clipped, False,
+            truncated, xmax, t_new, h, nrej, clipped, again = switch_step(
+                DENSE_DOP853, model, p, F, y, ytmp, n, stage_margin, t, t_new, h, nrej, clipped,
                 min_step, ynew, n)
             if again:
                 continue

@@ -49,9 +49,9 @@ import numpy as np
 
 from gearfmu._jit import jit
 from gearfmu.integrate.core import (ARRIVED, DENSE_DOP853, GRAZE_TOL, MAX_STEPS, NONFINITE,
-                                    OK, STEP, STEP_TOO_SMALL, at_switch, begin_step, capture_at,
+                                    OK, STEP, STEP_TOO_SMALL, begin_step, capture_at,
                                     capture_dense, dense_eval, initial_step, next_step,
-                                    switch_root)
+                                    switch_step)
 from gearfmu.integrate.dop853 import (ACCEPT, C, N_EXT, N_STAGES, RETRY, dense_rows,
                                       end_state, error_norm, judge_error,
                                       stage_state)
@@ -277,9 +277,8 @@ def _integrate_variational(model, p, t0, y0, Phi, t_end, h, atol, rtol, hmax, ma
                 break
             dense_ok = True
         if at_surface:
-            xs = switch_root(DENSE_DOP853, model, p, t, h, F, y, ytmp, n)
-            truncated, _, t_new, h, nrej, clipped, again = at_switch(
-                DENSE_DOP853, F, y, xs, 1e-9, stage_margin, t, t_new, h, nrej, clipped, False,
+            truncated, _, t_new, h, nrej, clipped, again = switch_step(
+                DENSE_DOP853, model, p, F, y, ytmp, n, stage_margin, t, t_new, h, nrej, clipped,
                 min_step, ynew, N)
             if again:
                 continue

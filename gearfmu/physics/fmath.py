@@ -377,18 +377,16 @@ def _kcos(x, y):
     return w + (((1.0 - w) - hz) + (z * r - x * y))
 
 
-@jit
-def sin(x):
-    """sin(x), fdlibm s_sin.c: error below 1 ulp for every double."""
-    ix = _high(x) & 0x7FFFFFFF
-    if ix <= 0x3FE921FB:                         # |x| ~<= pi/4
-        if ix < 0x3E500000:                      # |x| < 2^-26: sin x = x to the last bit
-            return x
-        return _ksin0(x)
+@jit(inline="always")
+def _sin_quadrant(x, ix, shift):
+    """``sin(x + shift pi/2)`` for ``|x| > pi/4`` (``ix``: the high word of ``|x|``), fdlibm's
+    path through the argument reduction: with ``x = n pi/2 + y``, the kernel of quadrant
+    ``(n + shift) mod 4``; ``shift = 1`` is cos (s_cos.c's table is s_sin.c's shifted by
+    one). nan for inf and nan."""
     if ix >= 0x7FF00000:
         return x - x
     n, y0, y1 = rem_pio2(x)
-    n &= 3
+    n = (n + shift) & 3
     if n == 0:
         return _ksin(y0, y1)
     if n == 1:
@@ -399,6 +397,17 @@ def sin(x):
 
 
 @jit
+def sin(x):
+    """sin(x), fdlibm s_sin.c: error below 1 ulp for every double."""
+    ix = _high(x) & 0x7FFFFFFF
+    if ix <= 0x3FE921FB:                         # |x| ~<= pi/4
+        if ix < 0x3E500000:                      # |x| < 2^-26: sin x = x to the last bit
+            return x
+        return _ksin0(x)
+    return _sin_quadrant(x, ix, 0)
+
+
+@jit
 def cos(x):
     """cos(x), fdlibm s_cos.c: error below 1 ulp for every double."""
     ix = _high(x) & 0x7FFFFFFF
@@ -406,17 +415,7 @@ def cos(x):
         if ix < 0x3E46A09E:                      # |x| < 2^-27 sqrt(2): cos x = 1 rounded
             return 1.0
         return _kcos(x, 0.0)
-    if ix >= 0x7FF00000:
-        return x - x
-    n, y0, y1 = rem_pio2(x)
-    n &= 3
-    if n == 0:
-        return _kcos(y0, y1)
-    if n == 1:
-        return -_ksin(y0, y1)
-    if n == 2:
-        return -_kcos(y0, y1)
-    return _ksin(y0, y1)
+    return _sin_quadrant(x, ix, 1)
 
 
 @jit

@@ -52,9 +52,7 @@ def _harmonic(f, df, ddf, p, s, c, a, b):
 def fourier(theta, c0, cc, cs, nh):
     """Value, first and second derivative in theta of
     ``c0 + sum_{p=1..nh} [cc[p-1] cos(p theta) + cs[p-1] sin(p theta)]`` (eqs. 8, 10)."""
-    f = c0
-    df = 0.0
-    ddf = 0.0
+    f, df, ddf = c0, 0.0, 0.0
     for k in range(nh):
         p = k + 1.0
         s, c = fmath.sincos(p * theta)
@@ -70,12 +68,8 @@ def fourier2(theta, q, a0, oac, oas, b0, obc, obs, nh):
     ``obs``). Offsets into one parameter array instead of slices of it: a slice is a new
     array object, reference counted in the kernels (issue 27). Each sum takes the same
     operations in the same order as :func:`fourier`, so the results are the same bits."""
-    fa = a0
-    dfa = 0.0
-    ddfa = 0.0
-    fb = b0
-    dfb = 0.0
-    ddfb = 0.0
+    fa, dfa, ddfa = a0, 0.0, 0.0
+    fb, dfb, ddfb = b0, 0.0, 0.0
     for k in range(nh):
         p = k + 1.0
         s, c = fmath.sincos(p * theta)

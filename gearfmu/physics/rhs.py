@@ -2,6 +2,12 @@
 
 ``rhs(model, t, y, p, dydt) -> status`` (0 ok; non-zero: the state left the model's domain).
 New models (the flexible train, the gear-pair chain) add an id and a branch here.
+
+Each operation (``rhs``, ``set_mode``, ``switch_value``, ``clear_mode``; the Jacobians in
+:mod:`gearfmu.physics.jacobian`) repeats the same ``if model == ...`` chain on purpose: numba
+has no table of functions it can inline, and a first-class function (a function pointer) per
+model would put an opaque call into the integrator's inner loop where these branches compile
+to inlined model code. The chains differ only in the function each branch calls.
 """
 from gearfmu._jit import jit
 from gearfmu.physics.chain import kernels as _c

@@ -2,7 +2,8 @@ r"""Numba kernels of the journal-bearing film force (dimensionless, scalar, allo
 
 Every kernel is compiled by ``gearfmu._jit.jit`` (numba, cached), uses scalar float64 ``math`` only, allocates
 nothing and raises nothing, so that the model kernels can call it from their own numba code.
-The plain-Python twin of each kernel is its ``.py_func``; the tests compare the two.
+The plain-Python twin of each kernel is its ``.py_func`` (the numba helpers it calls, those of
+``fmath`` and :func:`_squeeze_frame`, run compiled in it too); the tests compare the two.
 
 Conventions (shared by all kernels)
 -----------------------------------
@@ -60,6 +61,35 @@ SHORT = 1
 _HALF_PI = 0.5 * math.pi
 
 
+@jit(inline="always")
+def _squeeze_frame(X, Y, Xd, Yd, Om):
+    """The squeeze frame both film laws start from (module docstring):
+    ``(ok, eps, Vs, cos beta, sin beta, cos alpha, sin alpha)``; ``ok`` is False, and the
+    rest meaningless, for ``eps >= 1`` (or NaN) and for ``Vs == 0`` (the kernels return 0).
+
+    V = (Xd + Om/2 Y, Yd - Om/2 X); alpha = beta - eta_V via cos/sin, no atan2 round trip.
+    At eps == 0, beta is undefined and taken as eta_V (alpha = 0): both laws are isotropic
+    there, so the choice does not change the force. Inlined into each kernel by numba (the
+    same operations in the same order as when it was written out in both)."""
+    vx = Xd + 0.5 * Om * Y
+    vy = Yd - 0.5 * Om * X
+    Vs = fmath.hypot(vx, vy)
+    eps = fmath.hypot(X, Y)
+    if not (eps < 1.0) or Vs == 0.0:
+        return False, eps, Vs, 1.0, 0.0, 1.0, 0.0
+    cv = vx / Vs
+    sv = vy / Vs
+    if eps > 0.0:
+        cb = X / eps
+        sb = Y / eps
+    else:
+        cb = cv
+        sb = sv
+    ca = cb * cv + sb * sv
+    sa = sb * cv - cb * sv
+    return True, eps, Vs, cb, sb, ca, sa
+
+
 @jit
 def finite_force_nd(X, Y, Xd, Yd, Om, DL):
     r"""Finite-length impedance film force (Childs, Moes & van Leeuwen 1977), dimensionless.
@@ -107,26 +137,9 @@ def finite_force_nd(X, Y, Xd, Yd, Om, DL):
     Childs, Moes & van Leeuwen (1977), ASME J. Lubr. Technol. 99, 198-214; paper section 2,
     eq. (11); docs/physics.md section 2.
     """
-    # --- squeeze frame (inlined in both kernels so that .py_func is a pure-Python twin) ---
-    # V = (Xd + Om/2 Y, Yd - Om/2 X); alpha = beta - eta_V via cos/sin, no atan2 round trip.
-    # At eps == 0, beta is undefined and taken as eta_V (alpha = 0): both laws are isotropic
-    # there, so the choice does not change the force.
-    vx = Xd + 0.5 * Om * Y
-    vy = Yd - 0.5 * Om * X
-    Vs = fmath.hypot(vx, vy)
-    eps = fmath.hypot(X, Y)
-    if not (eps < 1.0) or Vs == 0.0:
+    ok, eps, Vs, cb, sb, ca, sa = _squeeze_frame(X, Y, Xd, Yd, Om)
+    if not ok:
         return 0.0, 0.0
-    cv = vx / Vs
-    sv = vy / Vs
-    if eps > 0.0:
-        cb = X / eps
-        sb = Y / eps
-    else:
-        cb = cv
-        sb = sv
-    ca = cb * cv + sb * sv
-    sa = sb * cv - cb * sv
     a = eps * ca
     b = eps * sa
     DL2 = DL * DL
@@ -218,26 +231,9 @@ def short_force_nd(X, Y, Xd, Yd, Om, DL):
     F. W. Ocvirk, NACA TN 2808 (1952); L. San Andres, Modern Lubrication Theory, Notes 4-5
     (short-bearing I-integrals); docs/physics.md section 2 (short-bearing comparison).
     """
-    # --- squeeze frame (inlined in both kernels so that .py_func is a pure-Python twin) ---
-    # V = (Xd + Om/2 Y, Yd - Om/2 X); alpha = beta - eta_V via cos/sin, no atan2 round trip.
-    # At eps == 0, beta is undefined and taken as eta_V (alpha = 0): both laws are isotropic
-    # there, so the choice does not change the force.
-    vx = Xd + 0.5 * Om * Y
-    vy = Yd - 0.5 * Om * X
-    Vs = fmath.hypot(vx, vy)
-    eps = fmath.hypot(X, Y)
-    if not (eps < 1.0) or Vs == 0.0:
+    ok, eps, Vs, cb, sb, ca, sa = _squeeze_frame(X, Y, Xd, Yd, Om)
+    if not ok:
         return 0.0, 0.0
-    cv = vx / Vs
-    sv = vy / Vs
-    if eps > 0.0:
-        cb = X / eps
-        sb = Y / eps
-    else:
-        cb = cv
-        sb = sv
-    ca = cb * cv + sb * sv
-    sa = sb * cv - cb * sv
     # Integration limits varphi1,2 = -alpha -+ pi/2, alpha in (-pi, pi]: |varphi| <= 3 pi / 2.
     alpha = fmath.atan2(sa, ca)
     p1 = -alpha - _HALF_PI

@@ -86,13 +86,15 @@ def torque_jac(p, off, tau, phi, Om):
 
 
 @jit
-def _velocity_rows(J, n):
-    """Zero the n x n Jacobian J but for its first half of rows, ``x' = v``: ``[0 I]``."""
+def _velocity_rows(p, J, n):
+    """Zero the n x n Jacobian J but for its first half of rows, ``x' = v``: ``[0 I]``;
+    returns the mass ratios ``(mu1, mu2)`` both models divide their force rows by."""
     for i in range(n):
         for j in range(n):
             J[i, j] = 0.0
     for i in range(n // 2):
         J[i, n // 2 + i] = 1.0
+    return p[P_MU1], p[P_MU2]
 
 
 @jit
@@ -109,13 +111,25 @@ def _bearings_jac(p, y, h, Om1, Om2):
     return dfx1, dfy1, dfx2, dfy2, 0
 
 
+@jit(inline="always")
+def _unbalance_jac(mu, eu, phi, Om, sy):
+    """Partials of the unbalance force ``mu eu Om^2 (cos phi, sy sin phi)`` (``sy`` = +1 for
+    gear 1, -1 for gear 2: :func:`~gearfmu.physics.gearpair.kernels.applied_forces`):
+    ``(dFx/dphi, dFx/dOm, dFy/dphi, dFy/dOm)``, zeros without unbalance. (``sy * (a c)`` is
+    ``-a * c`` to the bit for ``sy = -1``: negation is exact.)"""
+    if eu == 0.0:
+        return 0.0, 0.0, 0.0, 0.0
+    a = mu * eu * Om * Om
+    da = 2.0 * mu * eu * Om
+    s, c = fmath.sincos(phi)
+    return -a * s, da * c, sy * (a * c), sy * (da * s)
+
+
 @jit
 def jac6(tau, y, p, J):
     """Jacobian of rhs6 (state ``[U1, V1, phi1, U2, V2, D, U1', V1', Om1, U2', V2', D']``)."""
     n = 12
-    _velocity_rows(J, n)
-    mu1 = p[P_MU1]
-    mu2 = p[P_MU2]
+    mu1, mu2 = _velocity_rows(p, J, n)
     R1C = p[P_R1C]
     R2C = p[P_R2C]
     n1 = p[P_N1]
@@ -148,30 +162,8 @@ def jac6(tau, y, p, J):
     dM2_8 = dM2o * R1C / R2C
     dM2_11 = -dM2o / R2C
     # unbalance forces Fx1, Fy1 (of phi1 = y2, Om1 = y8) and Fx2, Fy2 (of phi2, Om2)
-    ux1_2 = 0.0
-    ux1_8 = 0.0
-    uy1_2 = 0.0
-    uy1_8 = 0.0
-    if p[P_EU1] != 0.0:
-        a = mu1 * p[P_EU1] * Om1 * Om1
-        da = 2.0 * mu1 * p[P_EU1] * Om1
-        s, c = fmath.sincos(y[2])
-        ux1_2 = -a * s
-        ux1_8 = da * c
-        uy1_2 = a * c
-        uy1_8 = da * s
-    ux2_p = 0.0
-    ux2_o = 0.0
-    uy2_p = 0.0
-    uy2_o = 0.0
-    if p[P_EU2] != 0.0:
-        a = mu2 * p[P_EU2] * Om2 * Om2
-        da = 2.0 * mu2 * p[P_EU2] * Om2
-        s, c = fmath.sincos(phi2)
-        ux2_p = -a * s
-        ux2_o = da * c
-        uy2_p = -a * c
-        uy2_o = -da * s
+    ux1_2, ux1_8, uy1_2, uy1_8 = _unbalance_jac(mu1, p[P_EU1], y[2], Om1, 1.0)
+    ux2_p, ux2_o, uy2_p, uy2_o = _unbalance_jac(mu2, p[P_EU2], phi2, Om2, -1.0)
     for j in range(n):
         J[7, j] = -g[j] / mu1
         J[8, j] = -p[P_RR1] / R1C * g[j]
@@ -220,9 +212,7 @@ def jac6(tau, y, p, J):
 def jac5(tau, y, p, J):
     """Jacobian of rhs5 (state ``[U1, V1, W, U2, V2, U1', V1', W', U2', V2']``)."""
     n = 10
-    _velocity_rows(J, n)
-    mu1 = p[P_MU1]
-    mu2 = p[P_MU2]
+    mu1, mu2 = _velocity_rows(p, J, n)
     Om1 = p[P_OMEGA1]
     Om2 = Om1 * p[P_R1C] / p[P_R2C]
     OmM = p[P_N1] * Om1

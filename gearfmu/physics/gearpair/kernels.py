@@ -129,6 +129,40 @@ def bearing_restoring(p, off, X, Y, Xd, Yd, Om):
     return s * gx, s * gy, False
 
 
+@jit(inline="always")
+def bearings(p, y, h, Om1, Om2):
+    """Restoring forces of the two bearings of a gear pair (positions ``y[0:2]``, ``y[3:5]``,
+    velocities ``h`` further; bearing 2 spins at ``-Om2``): ``(fx1, fy1, fx2, fy2, status)``,
+    status 1 or 2 for a bearing in contact (bearing 2 is not evaluated when 1 is)."""
+    fx1, fy1, c1 = bearing_restoring(p, P_LB1, y[0], y[1], y[h], y[h + 1], Om1)
+    if c1:
+        return fx1, fy1, fx1, fy1, 1
+    fx2, fy2, c2 = bearing_restoring(p, P_LB2, y[3], y[4], y[h + 3], y[h + 4], -Om2)
+    if c2:
+        return fx1, fy1, fx2, fy2, 2
+    return fx1, fy1, fx2, fy2, 0
+
+
+@jit(inline="always")
+def applied_forces(p, mu1, mu2, phi1, Om1, phi2, Om2):
+    """The applied forces ``(Fx1, Fy1, Fx2, Fy2)`` of eqs. (1)-(5): gravity, and the unbalance
+    ``mu_i (e_u/Cr) Omega_i^2`` along the mass offset at ``phi1`` and ``-phi2`` (module
+    docstring)."""
+    Fx1 = p[P_GX1]
+    Fy1 = p[P_G1]
+    Fx2 = p[P_GX2]
+    Fy2 = p[P_G2]
+    if p[P_EU1] != 0.0:
+        a = mu1 * p[P_EU1] * Om1 * Om1
+        Fx1 += a * fmath.cos(phi1)
+        Fy1 += a * fmath.sin(phi1)
+    if p[P_EU2] != 0.0:
+        a = mu2 * p[P_EU2] * Om2 * Om2
+        Fx2 += a * fmath.cos(phi2)
+        Fy2 -= a * fmath.sin(phi2)
+    return Fx1, Fy1, Fx2, Fy2
+
+
 @jit
 def mesh_force_branch(W, Wd, kg, b, cg, damping_mode, mode):
     """Mesh force eq. (9) on a given backlash branch (``mode`` >= 0), or on the branch that
@@ -192,26 +226,12 @@ def rhs6(tau, y, p, dy):
     phi2 = (p[P_R1C] * y[2] - y[5]) / p[P_R2C]
     Om2 = (p[P_R1C] * Om1 - y[11]) / p[P_R2C]
     W, Wd, kg, fg = mesh6(p, y, int(p[P_MODE]))
-    fx1, fy1, c1 = bearing_restoring(p, P_LB1, y[0], y[1], y[6], y[7], Om1)
-    if c1:
-        return 1
-    fx2, fy2, c2 = bearing_restoring(p, P_LB2, y[3], y[4], y[9], y[10], -Om2)
-    if c2:
-        return 2
+    fx1, fy1, fx2, fy2, c = bearings(p, y, 6, Om1, Om2)
+    if c:
+        return c
     M1 = torque(p, P_T1, tau, y[2], Om1)
     M2 = torque(p, P_T2, tau, phi2, Om2)
-    Fx1 = p[P_GX1]
-    Fy1 = p[P_G1]
-    Fx2 = p[P_GX2]
-    Fy2 = p[P_G2]
-    if p[P_EU1] != 0.0:
-        a = mu1 * p[P_EU1] * Om1 * Om1
-        Fx1 += a * fmath.cos(y[2])
-        Fy1 += a * fmath.sin(y[2])
-    if p[P_EU2] != 0.0:
-        a = mu2 * p[P_EU2] * Om2 * Om2
-        Fx2 += a * fmath.cos(phi2)
-        Fy2 -= a * fmath.sin(phi2)
+    Fx1, Fy1, Fx2, Fy2 = applied_forces(p, mu1, mu2, y[2], Om1, phi2, Om2)
     for i in range(6):
         dy[i] = y[6 + i]
     dy[6] = (Fx1 - fx1) / mu1
@@ -242,29 +262,15 @@ def rhs5(tau, y, p, dy):
     Om1 = p[P_OMEGA1]
     Om2 = Om1 * p[P_R1C] / p[P_R2C]
     kg, e, ed, edd, fg = mesh5(p, tau, y, int(p[P_MODE]))
-    fx1, fy1, c1 = bearing_restoring(p, P_LB1, y[0], y[1], y[5], y[6], Om1)
-    if c1:
-        return 1
-    fx2, fy2, c2 = bearing_restoring(p, P_LB2, y[3], y[4], y[8], y[9], -Om2)
-    if c2:
-        return 2
+    fx1, fy1, fx2, fy2, c = bearings(p, y, 5, Om1, Om2)
+    if c:
+        return c
     phi1 = Om1 * tau
     phi2 = Om2 * tau
     M1 = torque(p, P_T1, tau, phi1, Om1)
     M2 = torque(p, P_T2, tau, phi2, Om2)
     F = p[P_RR1] * M1 + p[P_RR2] * M2 - edd
-    Fx1 = p[P_GX1]
-    Fy1 = p[P_G1]
-    Fx2 = p[P_GX2]
-    Fy2 = p[P_G2]
-    if p[P_EU1] != 0.0:
-        a = mu1 * p[P_EU1] * Om1 * Om1
-        Fx1 += a * fmath.cos(phi1)
-        Fy1 += a * fmath.sin(phi1)
-    if p[P_EU2] != 0.0:
-        a = mu2 * p[P_EU2] * Om2 * Om2
-        Fx2 += a * fmath.cos(phi2)
-        Fy2 -= a * fmath.sin(phi2)
+    Fx1, Fy1, Fx2, Fy2 = applied_forces(p, mu1, mu2, phi1, Om1, phi2, Om2)
     for i in range(5):
         dy[i] = y[5 + i]
     a1 = (Fy1 - fy1 - fg) / mu1
@@ -277,25 +283,27 @@ def rhs5(tau, y, p, dy):
     return 0
 
 
+@jit(inline="always")
+def _aux(p, y, h, Om1, Om2, out, W, Wd, kg, fg, o8, o9):
+    """Fill the derived outputs ``[W, W', kg, fg, Fb1x, Fb1y, Fb2x, Fb2y, o8, o9]`` of either
+    model (film forces of both bearings, evaluated even in contact, as :func:`bearings` with
+    velocities ``h`` further); returns the rhs status."""
+    fx1, fy1, c1 = bearing_restoring(p, P_LB1, y[0], y[1], y[h], y[h + 1], Om1)
+    fx2, fy2, c2 = bearing_restoring(p, P_LB2, y[3], y[4], y[h + 3], y[h + 4], -Om2)
+    vals = (W, Wd, kg, fg, -fx1, -fy1, -fx2, -fy2, o8, o9)
+    for i in range(10):
+        out[i] = vals[i]
+    return 1 if c1 else (2 if c2 else 0)
+
+
 @jit
 def aux6(tau, y, p, out):
     """Derived outputs of the six-DOF model, normalised:
     [W, W', kg, fg, Fb1x, Fb1y, Fb2x, Fb2y, phi2, Om2] (Fb: film force on the journal)."""
     W, Wd, kg, fg = mesh6(p, y)
     Om2 = (p[P_R1C] * y[8] - y[11]) / p[P_R2C]
-    fx1, fy1, c1 = bearing_restoring(p, P_LB1, y[0], y[1], y[6], y[7], y[8])
-    fx2, fy2, c2 = bearing_restoring(p, P_LB2, y[3], y[4], y[9], y[10], -Om2)
-    out[0] = W
-    out[1] = Wd
-    out[2] = kg
-    out[3] = fg
-    out[4] = -fx1
-    out[5] = -fy1
-    out[6] = -fx2
-    out[7] = -fy2
-    out[8] = (p[P_R1C] * y[2] - y[5]) / p[P_R2C]
-    out[9] = Om2
-    return 1 if c1 else (2 if c2 else 0)
+    phi2 = (p[P_R1C] * y[2] - y[5]) / p[P_R2C]
+    return _aux(p, y, 6, y[8], Om2, out, W, Wd, kg, fg, phi2, Om2)
 
 
 @jit
@@ -304,19 +312,7 @@ def aux5(tau, y, p, out):
     kg, e, ed, edd, fg = mesh5(p, tau, y)
     Om1 = p[P_OMEGA1]
     Om2 = Om1 * p[P_R1C] / p[P_R2C]
-    fx1, fy1, c1 = bearing_restoring(p, P_LB1, y[0], y[1], y[5], y[6], Om1)
-    fx2, fy2, c2 = bearing_restoring(p, P_LB2, y[3], y[4], y[8], y[9], -Om2)
-    out[0] = y[2]
-    out[1] = y[7]
-    out[2] = kg
-    out[3] = fg
-    out[4] = -fx1
-    out[5] = -fy1
-    out[6] = -fx2
-    out[7] = -fy2
-    out[8] = e
-    out[9] = 0.0
-    return 1 if c1 else (2 if c2 else 0)
+    return _aux(p, y, 5, Om1, Om2, out, y[2], y[7], kg, fg, e, 0.0)
 
 
 @jit(inline="always")
