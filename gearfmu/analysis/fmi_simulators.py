@@ -362,19 +362,11 @@ class FmuSystemSimulator:
                                            and var.variability == "tunable"))
 
     def _check_injection(self, s: StateInjection):
-        missing = []
-        for p in s.parameters:
-            _, var = self._lookup(p)
-            if not self._settable_kind(var, "Real"):
-                missing.append(f"tunable Real parameter {p}")
-        for f in s.flags:
-            _, var = self._lookup(f)
-            if not self._settable_kind(var, "Boolean"):
-                missing.append(f"Boolean input {f}")
-        for o in s.outputs or ():
-            _, var = self._lookup(o)
-            if var is None or var.causality != "output":
-                missing.append(f"output {o}")
+        checks = ((s.parameters, "tunable Real parameter", lambda v: self._settable_kind(v, "Real")),
+                  (s.flags, "Boolean input", lambda v: self._settable_kind(v, "Boolean")),
+                  (s.outputs or (), "output", lambda v: v is not None and v.causality == "output"))
+        missing = [f"{what} {name}" for names, what, ok in checks for name in names
+                   if not ok(self._lookup(name)[1])]
         if s.lead == 0 and not missing:
             injected = {f.partition(".")[0] for f in s.flags + s.parameters}
             fed = [str(c) for c in self.system.connections

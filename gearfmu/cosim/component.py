@@ -235,12 +235,7 @@ class Component:
         from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE,
                                fmi2CallbackFreeMemoryTYPE, fmi2CallbackFunctions)
 
-        info = self.info
-        try:
-            self.fmu = FMU2Slave(guid=info.guid, unzipDirectory=os.path.abspath(unzip_dir),
-                                 modelIdentifier=info.model_identifier, instanceName=self.name)
-        except Exception as e:  # noqa: BLE001 - fmpy raises bare Exception
-            raise self.error("load library", None, t0, str(e)) from e
+        self._load(FMU2Slave, unzip_dir, t0)
         cb = fmi2CallbackFunctions()
         with _CONTEXT_LOCK:
             self._context = next(_KEYS)
@@ -256,13 +251,7 @@ class Component:
             pass
         self._callbacks = cb  # keep alive as long as the instance
         self._do_step_fn = _c_function(self.fmu, "fmi2DoStep")
-        try:
-            self.fmu.instantiate(callbacks=cb, loggingOn=logging_on)
-        except Exception as e:  # noqa: BLE001
-            self.fmu.freeLibrary()
-            self.fmu = None
-            raise self.error("fmi2Instantiate", None, t0, str(e)) from e
-        self.instantiated = True
+        self._instantiate_loaded("fmi2Instantiate", t0, callbacks=cb, loggingOn=logging_on)
         self.call("fmi2SetupExperiment", t0, self.fmu.setupExperiment,
                   tolerance=tolerance, startTime=t0, stopTime=stop)
         self.set_values(self.parameters, t0)
@@ -270,12 +259,7 @@ class Component:
     def _instantiate3(self, unzip_dir, t0, stop, tolerance, logging_on) -> None:
         from fmpy.fmi3 import FMU3Slave
 
-        info = self.info
-        try:
-            self.fmu = FMU3Slave(guid=info.guid, unzipDirectory=os.path.abspath(unzip_dir),
-                                 modelIdentifier=info.model_identifier, instanceName=self.name)
-        except Exception as e:  # noqa: BLE001 - fmpy raises bare Exception
-            raise self.error("load library", None, t0, str(e)) from e
+        self._load(FMU3Slave, unzip_dir, t0)
         self._experiment = dict(tolerance=tolerance, startTime=t0, stopTime=stop)
         # fmi3DoStep's outputs (eventHandlingNeeded, terminateSimulation, earlyReturn,
         # lastSuccessfulTime), by reference, kept for the instance's life
@@ -283,14 +267,29 @@ class Component:
         refs = tuple(byref(x) for x in self._step_out)
         fn = _c_function(self.fmu, "fmi3DoStep")
         self._do_step_fn = lambda comp, t, h, no_set: fn(comp, t, h, no_set, *refs)
+        self._instantiate_loaded("fmi3InstantiateCoSimulation", t0, loggingOn=logging_on,
+                                 logMessage=self._logger3)
+        self.set_values(self.parameters, t0)
+
+    def _load(self, slave_class, unzip_dir: str, t0) -> None:
+        """Load the FMU's library as ``slave_class`` (fmpy's FMU2Slave or FMU3Slave)."""
+        info = self.info
         try:
-            self.fmu.instantiate(loggingOn=logging_on, logMessage=self._logger3)
+            self.fmu = slave_class(guid=info.guid, unzipDirectory=os.path.abspath(unzip_dir),
+                                   modelIdentifier=info.model_identifier, instanceName=self.name)
+        except Exception as e:  # noqa: BLE001 - fmpy raises bare Exception
+            raise self.error("load library", None, t0, str(e)) from e
+
+    def _instantiate_loaded(self, function: str, t0, **kwargs) -> None:
+        """fmpy's ``instantiate(**kwargs)`` of the loaded library; on failure the library is
+        freed and ``function`` (the FMI function's name) reported."""
+        try:
+            self.fmu.instantiate(**kwargs)
         except Exception as e:  # noqa: BLE001
             self.fmu.freeLibrary()
             self.fmu = None
-            raise self.error("fmi3InstantiateCoSimulation", None, t0, str(e)) from e
+            raise self.error(function, None, t0, str(e)) from e
         self.instantiated = True
-        self.set_values(self.parameters, t0)
 
     def _logger3(self, env, status, category, message):
         self._logger(env, None, status, category, message)
@@ -312,6 +311,18 @@ class Component:
         except Exception as e:  # noqa: BLE001 - e.g. a ctypes error
             raise self.error(function, None, t, f"{type(e).__name__}: {e}") from e
 
+    def _accessors(self, verb: str) -> dict:
+        """FMI type -> (the fmpy method, the FMI function's name) that gets (``verb = "get"``)
+        or sets (``"set"``) values of that type, for the FMU's FMI version."""
+        if self.info.fmi_version == 3:
+            names = {"Real": "Float64", "Integer": "Int32", "Boolean": "Boolean",
+                     "String": "String"}
+        else:
+            names = {"Real": "Real", "Integer": "Integer", "Enumeration": "Integer",
+                     "Boolean": "Boolean", "String": "String"}
+        return {t: (getattr(self.fmu, verb + c), f"{self._fmi}{verb.title()}{c}")
+                for t, c in names.items()}
+
     def set_values(self, values: dict, t) -> None:
         """Set typed values by variable name (not batched: parameters, rare updates)."""
         self._sent = False
@@ -321,36 +332,14 @@ class Component:
             vrs, vals = by_type.setdefault(var.type, ([], []))
             vrs.append(var.valueReference)
             vals.append(value)
-        f = self.fmu
-        if self.info.fmi_version == 3:
-            setters = {"Real": (f.setFloat64, "fmi3SetFloat64"),
-                       "Integer": (f.setInt32, "fmi3SetInt32"),
-                       "Boolean": (f.setBoolean, "fmi3SetBoolean"),
-                       "String": (f.setString, "fmi3SetString")}
-        else:
-            setters = {"Real": (f.setReal, "fmi2SetReal"),
-                       "Integer": (f.setInteger, "fmi2SetInteger"),
-                       "Enumeration": (f.setInteger, "fmi2SetInteger"),
-                       "Boolean": (f.setBoolean, "fmi2SetBoolean"),
-                       "String": (f.setString, "fmi2SetString")}
+        setters = self._accessors("set")
         for t_name, (vrs, vals) in by_type.items():
             fn, fname = setters[t_name]
             self.call(fname, t, fn, vrs, vals)
 
     def get_values(self, names, t) -> list:
         """Read variables by name (not batched), Python values in the given order."""
-        f = self.fmu
-        if self.info.fmi_version == 3:
-            getters = {"Real": (f.getFloat64, "fmi3GetFloat64"),
-                       "Integer": (f.getInt32, "fmi3GetInt32"),
-                       "Boolean": (f.getBoolean, "fmi3GetBoolean"),
-                       "String": (f.getString, "fmi3GetString")}
-        else:
-            getters = {"Real": (f.getReal, "fmi2GetReal"),
-                       "Integer": (f.getInteger, "fmi2GetInteger"),
-                       "Enumeration": (f.getInteger, "fmi2GetInteger"),
-                       "Boolean": (f.getBoolean, "fmi2GetBoolean"),
-                       "String": (f.getString, "fmi2GetString")}
+        getters = self._accessors("get")
         out = []
         for n in names:
             var = self.info.variables[n]

@@ -327,15 +327,7 @@ class KernelSlave(FmuSlave):
     def do_step(self, current_time: float, step_size: float) -> bool:
         t, h = float(current_time), float(step_size)
         model = type(self).__name__
-        if self.mode is not Mode.STEP:
-            self.log_error(f"fmi2DoStep is not allowed in {self.mode.value}")
-            return True
-        if not (math.isfinite(h) and h > 0.0):
-            self.log_error(f"fmi2DoStep: communication step size {h!r} must be > 0")
-            return True
-        if not abs(t - self.time) <= 1e-9 * max(1.0, abs(self.time)):
-            self.log_error(f"fmi2DoStep: currentCommunicationPoint = {t!r} s but the FMU is "
-                           f"at t = {self.time!r} s (set an FMU state to go back)")
+        if self._step_refused(t, h):
             return True
         if not t + h > t:
             self.log_error(f"fmi2DoStep: step size {h!r} s is below the resolution of the "

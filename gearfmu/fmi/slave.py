@@ -364,6 +364,22 @@ class FmuSlave(Fmi2Slave):
             return
         self.mode = Mode.STEP
 
+    def _step_refused(self, t, h) -> bool:
+        """The checks of ``fmi2DoStep`` before any work (both backends): the mode, a finite
+        positive step size ``h``, the communication point ``t`` at the FMU's time. True, with
+        the error logged, when the step must be refused (fmi2Error)."""
+        if self.mode is not Mode.STEP:
+            self.log_error(f"fmi2DoStep is not allowed in {self.mode.value}")
+            return True
+        if not (math.isfinite(h) and h > 0.0):
+            self.log_error(f"fmi2DoStep: communication step size {h!r} must be > 0")
+            return True
+        if not (math.isfinite(t) and abs(t - self.time) <= 1e-9 * max(1.0, abs(self.time))):
+            self.log_error(f"fmi2DoStep: currentCommunicationPoint = {t!r} s but the FMU is "
+                           f"at t = {self.time!r} s (set an FMU state to go back)")
+            return True
+        return False
+
     def do_step(self, current_time: float, step_size: float) -> bool:
         """One communication step; see the module docstring for the status mapping.
 
@@ -372,16 +388,7 @@ class FmuSlave(Fmi2Slave):
         bool
             ``False`` for a discarded step (pythonfmu: ``fmi2Discard``), else ``True``.
         """
-        if self.mode is not Mode.STEP:
-            self.log_error(f"fmi2DoStep is not allowed in {self.mode.value}")
-            return True
-        if not (math.isfinite(step_size) and step_size > 0.0):
-            self.log_error(f"fmi2DoStep: communication step size {step_size!r} must be > 0")
-            return True
-        if not (math.isfinite(current_time)
-                and abs(current_time - self.time) <= 1e-9 * max(1.0, abs(self.time))):
-            self.log_error(f"fmi2DoStep: currentCommunicationPoint = {current_time!r} s but "
-                           f"the FMU is at t = {self.time!r} s (set an FMU state to go back)")
+        if self._step_refused(current_time, step_size):
             return True
         before = self._step_snapshot()
         try:

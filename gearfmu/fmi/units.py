@@ -129,19 +129,19 @@ for _q in QUANTITIES.values():  # catalogue consistency, checked once at import
                          f"is not a display unit of {_q.unit!r}")
 
 
+def _entry(table: dict, table_name: str, kind: str, name: str):
+    try:
+        return table[name]
+    except KeyError:
+        raise KeyError(f"unknown {kind} {name!r}; add it to gearfmu.fmi.units.{table_name} "
+                       f"(known: {', '.join(sorted(table))})") from None
+
+
 def unit_of(name: str) -> Unit:
     """Return the :class:`Unit` called `name`; raise ``KeyError`` naming the known ones."""
-    try:
-        return UNITS[name]
-    except KeyError:
-        raise KeyError(f"unknown unit {name!r}; add it to gearfmu.fmi.units.UNITS "
-                       f"(known: {', '.join(sorted(UNITS))})") from None
+    return _entry(UNITS, "UNITS", "unit", name)
 
 
 def quantity_of(name: str) -> Quantity:
     """Return the :class:`Quantity` called `name`; raise ``KeyError`` naming the known ones."""
-    try:
-        return QUANTITIES[name]
-    except KeyError:
-        raise KeyError(f"unknown quantity {name!r}; add it to gearfmu.fmi.units.QUANTITIES "
-                       f"(known: {', '.join(sorted(QUANTITIES))})") from None
+    return _entry(QUANTITIES, "QUANTITIES", "quantity", name)

@@ -145,21 +145,21 @@ class Chain:
         return p
 
     # ------------------------------------------------------------------ state
-    def to_kernel(self, x):
-        x = np.asarray(x, dtype=float)
-        y = np.empty(x.shape)
+    def _by_stage(self, a, method: str):
+        """``a`` (states along the last axis) converted stage by stage by each stage's model
+        ``method`` (``"to_kernel"`` or ``"from_kernel"``)."""
+        a = np.asarray(a, dtype=float)
+        out = np.empty(a.shape)
         for i, m in enumerate(self.stages):
             sl = slice(C.NY * i, C.NY * (i + 1))
-            y[..., sl] = m.to_kernel(x[..., sl])
-        return y
+            out[..., sl] = getattr(m, method)(a[..., sl])
+        return out
+
+    def to_kernel(self, x):
+        return self._by_stage(x, "to_kernel")
 
     def from_kernel(self, y):
-        y = np.asarray(y, dtype=float)
-        x = np.empty(y.shape)
-        for i, m in enumerate(self.stages):
-            sl = slice(C.NY * i, C.NY * (i + 1))
-            x[..., sl] = m.from_kernel(y[..., sl])
-        return x
+        return self._by_stage(y, "from_kernel")
 
     def start(self, omega1: float, phi1: float = 0.0, t0: float = 0.0) -> ChainStart:
         """The chain at rest relative to its mean rotation: stage 1 at speed ``omega1``

@@ -7,16 +7,8 @@ import math
 
 import numpy as np
 
-from gearfmu.report.common import (
-    COLORS,
-    Headline,
-    failed_points,
-    fmt,
-    new_figure,
-    paper_value,
-    save_png,
-    sweep_rows,
-)
+from gearfmu.report.common import (COLORS, Headline, failed_points, fmt, new_figure, paper_value,
+                                  save_png, sweep_rows)
 from gearfmu.report.execute import Job, JobFailure, Plan, SweepTask
 from gearfmu.report.kinds import Kind
 from gearfmu.report.points import SixFivePoint

@@ -3,15 +3,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from gearfmu.report.common import (
-    Headline,
-    failed_points,
-    fmt,
-    new_figure,
-    paper_value,
-    save_png,
-    sweep_rows,
-)
+from gearfmu.report.common import (Headline, failed_points, fmt, new_figure, paper_value, save_png,
+                                  sweep_rows)
 from gearfmu.report.execute import Job, JobFailure, Plan, SweepTask
 from gearfmu.report.jobs import job_train_modes
 from gearfmu.report.kinds import Kind

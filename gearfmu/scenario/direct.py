@@ -123,20 +123,31 @@ def run_direct(scenario, *, progress: bool = True):
     record = r.record or (tuple(f"{gear.name}.{p}" for p in PORTS
                                 if six or p not in ("phi1", "phi2", "omega1", "omega2"))
                           + tuple(f"{gear.name}.{p}" for p in extra))
+
+    def column(var):
+        if var in extra:
+            return extra[var]
+        if var in model.state_names and var not in PORTS:
+            return sol.x[at, model.state_names.index(var)]   # e.g. GearPair5's u1_dot
+        return cols[:, PORTS.index(var)] if var in PORTS else None
+
+    values = _recorded(scenario, gear.name, "gear", record, column)
+    return _result(scenario, float(grid[-1]), wall, sol, t_rec, values, progress)
+
+
+def _recorded(scenario, fmu: str, what: str, record, column) -> dict:
+    """The recorded series by name (``run.record``): ``column(var)`` for each variable ``var``
+    of the FMU ``fmu`` (None: it has no such output, and records of other FMUs are errors)."""
+    from gearfmu.scenario.types import ScenarioValueError
     values = {}
     for name in record:
         comp, var = name.split(".", 1)
-        if comp == gear.name and var in extra:
-            values[name] = extra[var]
-            continue
-        if comp == gear.name and var in model.state_names and var not in PORTS:
-            values[name] = sol.x[at, model.state_names.index(var)]   # e.g. GearPair5's u1_dot
-            continue
-        if comp != gear.name or var not in PORTS:
+        col = column(var) if comp == fmu else None
+        if col is None:
             raise ScenarioValueError(scenario.file, "run.record",
-                                     f"direct mode records the gear's outputs only, not {name!r}")
-        values[name] = cols[:, PORTS.index(var)]
-    return _result(scenario, float(grid[-1]), wall, sol, t_rec, values, progress)
+                                     f"direct mode records the {what}'s outputs only, not {name!r}")
+        values[name] = col
+    return values
 
 
 def _result(scenario, stop, wall, sol, t_rec, values, progress):
@@ -282,15 +293,6 @@ def _run_direct_train(scenario, train, *, progress: bool = True):
     extra["M2"] = np.array([M2(t, 0.0, w) for t, w in zip(t_rec, cols["omega_load"])])
     record = r.record or (tuple(f"{train.name}.{p}" for p in TRAIN_PORTS)
                           + tuple(f"{train.name}.{p}" for p in extra))
-    values = {}
-    from gearfmu.scenario.types import ScenarioValueError
-    for name in record:
-        comp, var = name.split(".", 1)
-        if comp == train.name and var in extra:
-            values[name] = extra[var]
-        elif comp == train.name and var in cols:
-            values[name] = cols[var]
-        else:
-            raise ScenarioValueError(scenario.file, "run.record",
-                                     f"direct mode records the train's outputs only, not {name!r}")
+    values = _recorded(scenario, train.name, "train", record,
+                       lambda var: extra[var] if var in extra else cols.get(var))
     return _result(scenario, float(grid[-1]), wall, sol, t_rec, values, progress)
