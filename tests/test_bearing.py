@@ -94,6 +94,22 @@ def test_numba_kernels_equal_python_twins(kid):
     assert worst <= 1e-12
 
 
+def test_squeeze_frame_equals_its_python_twin():
+    """The squeeze frame both kernels share (an inlined numba helper, so that the kernels'
+    .py_func twins run it compiled) against its own .py_func, 2000 seeded random states:
+    the same flag, the values within 1e-12 (the tolerance of the kernels' twin test)."""
+    from gearfmu.physics.bearing.kernels import _squeeze_frame
+    rng = np.random.default_rng(13)
+    for s in random_states(rng, 2000, eps_max=0.999):
+        f_nb, f_py = _squeeze_frame(*s), _squeeze_frame.py_func(*s)
+        assert f_nb[0] == f_py[0]
+        a, b = np.array(f_nb[1:]), np.array(f_py[1:])
+        assert np.all(np.abs(a - b) <= 1e-12 * np.maximum(1.0, np.abs(b)))
+    # the kernels' (0, 0) cases: contact (eps >= 1) and no squeeze velocity (Vs = 0)
+    assert not _squeeze_frame(1.2, 0.0, 1.0, 0.0, 0.0)[0]
+    assert not _squeeze_frame(0.3, 0.1, 0.0, 0.0, 0.0)[0]
+
+
 def test_dispatch_unknown_model_is_loud():
     """An unknown model id returns NaN (kernels cannot raise; a silent zero would hide it)."""
     assert all(math.isnan(v) for v in film_force_nd(7, 0.3, 0.1, 0.2, 0.0, 1.0, 2.0))
