@@ -128,7 +128,7 @@ def _parser():
 def _missing_fmus(path: Path) -> list[str]:
     """Registered FMUs a scenario file names (``fmus.*.path`` stems) that are not built."""
     import tomllib
-    from gearfmu.fmi.build import REGISTERED_FMUS
+    from gearfmu.fmi.registry import REGISTERED_FMUS
     try:
         doc = tomllib.loads(path.read_text(encoding="utf-8"))
     except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError):
@@ -311,7 +311,7 @@ def main(argv=None) -> int:
                 for plat, why in platform_status().items():
                     if why is not None:
                         print(f"not building {plat}: {why}")
-            from gearfmu.fmi.build import REGISTERED_FMUS
+            from gearfmu.fmi.registry import REGISTERED_FMUS
             unknown = [n for n in a.names if n not in REGISTERED_FMUS]
             if unknown:
                 print(f"gearfmu build: no shipped FMU {unknown[0]!r} (the shipped FMUs are "

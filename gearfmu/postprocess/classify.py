@@ -89,21 +89,38 @@ class Classification:
         return d
 
 
-def _count_distinct(X, tol):
-    """Greedy covering by balls of radius tol: number of clusters and labels."""
-    from scipy.spatial import cKDTree
+def _sq_distances(A, B):
+    """Squared Euclidean distances (m, n) between the rows of A (m, d) and B (n, d), summed
+    coordinate by coordinate from the differences (not from |a|^2 + |b|^2 - 2 a.b, which
+    loses the small distances to cancellation). In numpy, not ``scipy.spatial``: importing
+    that costs a third of a second at the start of every ``gearfmu run`` (issue 27), and the
+    point sets classified here are small (hundreds to a few thousand points)."""
+    D = np.zeros((A.shape[0], B.shape[0]))
+    for k in range(A.shape[1]):
+        D += (A[:, k, None] - B[None, :, k]) ** 2
+    return D
 
+
+def _row_blocks(m, n, size=1 << 21):
+    """Slices of ``range(m)`` whose (rows x n) distance blocks hold at most ~`size` values."""
+    step = max(1, size // max(n, 1))
+    return [slice(i, min(i + step, m)) for i in range(0, m, step)]
+
+
+def _count_distinct(X, tol):
+    """Greedy covering by balls of radius tol: number of clusters and labels (each point,
+    in order, not yet covered opens a cluster holding every uncovered point within tol)."""
     n = X.shape[0]
     labels = np.full(n, -1, dtype=int)
-    tree = cKDTree(X)
+    free = np.arange(n)                 # the points not yet covered, in order
+    tol2 = tol * tol
     c = 0
-    for i in range(n):
-        if labels[i] >= 0:
-            continue
-        nb = np.asarray(tree.query_ball_point(X[i], r=tol), dtype=int)
-        nb = nb[labels[nb] < 0]
-        labels[nb] = c
-        labels[i] = c
+    while free.size:
+        i = free[0]
+        near = _sq_distances(X[i:i + 1], X[free])[0] <= tol2
+        near[0] = True                  # the point itself (tol may be below its rounding)
+        labels[free[near]] = c
+        free = free[~near]
         c += 1
     return c, labels
 
@@ -140,14 +157,13 @@ def correlation_dimension(points, *, max_points: int = 1500, q_hi: float = 0.1) 
     float
         NaN if the distances do not span the fit range.
     """
-    from scipy.spatial.distance import pdist
-
     X = np.asarray(points, dtype=float)
     X = X[:, None] if X.ndim == 1 else X
     if X.shape[0] > max_points:
         X = X[np.linspace(0, X.shape[0] - 1, max_points).astype(int)]
     n = X.shape[0]
-    d = pdist(X)
+    iu, ju = np.triu_indices(n, 1)
+    d = np.sqrt(_sq_distances(X, X)[iu, ju])          # every pair once
     d = d[d > 0]
     if d.size < 20:
         return float("nan")
@@ -163,14 +179,20 @@ def correlation_dimension(points, *, max_points: int = 1500, q_hi: float = 0.1) 
 
 def _divergence(X, horizon, n_ref, rng):
     """Follow nearest-neighbour pairs for ``horizon`` iterates (after Rosenstein [2])."""
-    from scipy.spatial import cKDTree
-
     N = X.shape[0]
     base = X[: N - horizon]
-    tree = cKDTree(base)
     refs = np.unique(np.linspace(0, N - horizon - 1, min(n_ref, N - horizon)).astype(int))
     kq = min(8, base.shape[0])
-    dist, idx = tree.query(X[refs], k=kq)
+    # the kq nearest points of base to each reference, nearest first
+    dist = np.empty((refs.size, kq))
+    idx = np.empty((refs.size, kq), dtype=int)
+    for blk in _row_blocks(refs.size, base.shape[0]):
+        D2 = _sq_distances(X[refs[blk]], base)
+        part = np.argpartition(D2, kq - 1, axis=1)[:, :kq]
+        d2 = np.take_along_axis(D2, part, axis=1)
+        order = np.argsort(d2, axis=1, kind="stable")
+        idx[blk] = np.take_along_axis(part, order, axis=1)
+        dist[blk] = np.sqrt(np.take_along_axis(d2, order, axis=1))
     R, J = [], []
     for r, ds, js in zip(refs, np.atleast_2d(dist), np.atleast_2d(idx)):
         for dd, j in zip(ds, js):

@@ -1,6 +1,7 @@
 """Plotting helpers: figures without pyplot (Agg canvas), returned and saved as PNG when given a path."""
 from __future__ import annotations
 
+import math
 import os
 from typing import Mapping, Sequence
 
@@ -35,6 +36,27 @@ def fixed_margins(fig, *, left: float = 0.8, right: float = 0.2, bottom: float =
     w, h = fig.get_size_inches()
     fig.subplots_adjust(left=left / w, right=1 - right / w, bottom=bottom / h, top=1 - top / h,
                         hspace=hspace)
+
+
+_SUPERSCRIPT = str.maketrans("-0123456789", "\u207b\u2070\u00b9\u00b2\u00b3\u2074\u2075\u2076\u2077\u2078\u2079")
+
+
+def _power_of_ten(y, pos=None) -> str:
+    """``10`` with the exponent in Unicode superscripts for an exact power of ten, else no label."""
+    if not y > 0:
+        return ""
+    e = round(math.log10(y))
+    return "10" + str(e).translate(_SUPERSCRIPT) if abs(math.log10(y) - e) < 1e-9 else ""
+
+
+def power_of_ten_labels(axis) -> None:
+    """Label the decades of a log-scale `axis` as 10 with a superscript exponent in plain
+    text, minor ticks unlabelled. matplotlib's default log formatter writes the same label in
+    mathtext, whose parser costs about 0.15 s CPU at its first use in a process: a third of
+    the figures' share of a ``gearfmu run`` (issue 27)."""
+    from matplotlib.ticker import FuncFormatter, NullFormatter
+    axis.set_major_formatter(FuncFormatter(_power_of_ten))
+    axis.set_minor_formatter(NullFormatter())
 
 
 def _save(fig, path):
@@ -117,6 +139,7 @@ def plot_spectrum(spec: Spectrum, *, f_spin: float | None = None, ax=None, path=
     fig, ax = _figure(ax, (7, 3.5))
     x = spec.f / f_spin if f_spin else spec.f
     ax.semilogy(x, np.maximum(spec.amplitude, 1e-300), lw=0.8, label=label)
+    power_of_ten_labels(ax.yaxis)
     if f_spin:
         for r in (-1.0, -0.5, 0.5, 1.0):
             if x.min() <= r <= x.max():

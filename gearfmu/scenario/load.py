@@ -278,14 +278,14 @@ def _geometry(ck, raw, model, params_raw, prefix) -> dict:
 def definition_defaults(model: str) -> dict:
     """The start values of the parameters and inputs of gearfmu's FMU definition `model`
     (what a component of that model has before its scenario's parameters)."""
-    from gearfmu.fmi.build import load_definition
+    from gearfmu.fmi.registry import load_definition
     cls = load_definition(model)
     return {v.name: v.start for v in cls.table if v.causality in ("parameter", "input")}
 
 
 def _definition(model):
     """The gearfmu FMU definition class of `model`, or None for other FMUs."""
-    from gearfmu.fmi.build import REGISTERED_FMUS, load_definition
+    from gearfmu.fmi.registry import REGISTERED_FMUS, load_definition
     if model not in REGISTERED_FMUS:
         return None
     try:
