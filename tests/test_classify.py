@@ -115,3 +115,56 @@ def test_henon_map_is_chaotic_with_its_lyapunov_exponent():
     assert c.lyapunov == pytest.approx(0.419, abs=0.05)
     assert c.dimension == pytest.approx(1.21, abs=0.1)
     assert c.stretch > 0.8
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_numpy_neighbour_searches_match_scipy_spatial(seed):
+    # classify's ball covering, nearest neighbours and pair distances are numpy (scipy.spatial
+    # costs a third of a second at the start of `gearfmu run`); scipy.spatial's cKDTree and
+    # pdist are the independent implementations they must agree with: the same clusters and
+    # labels (a tie at the radius has probability zero on random points), the same k nearest
+    # neighbours in the same order, the same distances to rounding (1e-12 relative)
+    from scipy.spatial import cKDTree
+    from scipy.spatial.distance import pdist
+
+    from gearfmu.postprocess.classify import _count_distinct, _sq_distances
+
+    rng = np.random.default_rng(seed)
+    X = np.vstack([rng.normal(size=(300, 4)),
+                   np.repeat(rng.normal(size=(5, 4)), 20, axis=0) + 1e-4 * rng.normal(size=(100, 4))])
+    tree = cKDTree(X)
+    for tol in (1e-3, 0.3, 1.0):
+        labels = np.full(len(X), -1)
+        c = 0
+        for i in range(len(X)):                       # the greedy covering with the tree
+            if labels[i] >= 0:
+                continue
+            nb = np.asarray(tree.query_ball_point(X[i], r=tol), dtype=int)
+            labels[nb[labels[nb] < 0]] = c
+            labels[i] = c
+            c += 1
+        n, ours = _count_distinct(X, tol)
+        assert n == c and np.array_equal(ours, labels)
+    D = np.sqrt(_sq_distances(X, X))
+    iu, ju = np.triu_indices(len(X), 1)
+    np.testing.assert_allclose(D[iu, ju], pdist(X), rtol=1e-12)
+    dist, idx = tree.query(X[:50], k=8)
+    order = np.argsort(D[:50], axis=1, kind="stable")[:, :8]
+    assert np.array_equal(order, idx)
+    np.testing.assert_allclose(np.take_along_axis(D[:50], order, axis=1), dist, rtol=1e-12)
+
+
+def test_classify_imports_no_scipy():
+    # structural (issue 27): the classification of `gearfmu run`'s Poincare section imports
+    # no scipy in a fresh process, periodic and non-periodic paths alike
+    import subprocess
+    import sys
+    code = ("import sys, numpy as np\n"
+            "from gearfmu.postprocess import classify\n"
+            "classify(np.tile([[0.1, 0.2], [0.3, 0.1]], (50, 1)))\n"
+            "th = 2 * np.pi * np.sqrt(2) * np.arange(300)\n"
+            "classify(np.column_stack([np.cos(th), np.sin(th)]))\n"
+            "print(sorted(m for m in sys.modules if m == 'scipy' or m.startswith('scipy.')))\n")
+    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert p.returncode == 0, p.stderr
+    assert p.stdout.strip() == "[]"

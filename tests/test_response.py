@@ -404,6 +404,10 @@ def test_plot_helpers_return_figures_and_write_png(tmp_path):
     spec = spectrum(t, np.exp(2j * np.pi * 20 * t), method="fft")
     fig = plot_spectrum(spec, f_spin=40.0, path=tmp_path / "s.png")
     assert len(fig.axes[0].lines) == 5 and _is_png(tmp_path / "s.png")       # spectrum + 4 markers
+    # the log axis' decades in plain text (no mathtext), minor ticks off
+    fmt = fig.axes[0].yaxis.get_major_formatter()
+    assert [fmt(y) for y in (1e-5, 1.0, 100.0, 3e-5)] == ["10\u207b\u2075", "10\u2070", "10\u00b2", ""]
+    assert len(fig.axes[0].yaxis.get_minorticklocs()) == 0
     fig = plot_section(torus_section(100), path=tmp_path / "p.png")
     assert fig.axes[0].lines[0].get_xdata().size == 100 and _is_png(tmp_path / "p.png")
     fig = plot_bifurcation({"up": ([1.0, 2.0], [np.ones((3, 2)), None]), "down": ([2.0], [np.zeros((2, 2))])},

@@ -51,12 +51,14 @@ def _power_of_ten(y, pos=None) -> str:
 
 def power_of_ten_labels(axis) -> None:
     """Label the decades of a log-scale `axis` as 10 with a superscript exponent in plain
-    text, minor ticks unlabelled. matplotlib's default log formatter writes the same label in
-    mathtext, whose parser costs about 0.15 s CPU at its first use in a process: a third of
-    the figures' share of a ``gearfmu run`` (issue 27)."""
-    from matplotlib.ticker import FuncFormatter, NullFormatter
+    text, without minor ticks. matplotlib's default log formatter writes the same label in
+    mathtext, whose parser costs about 0.13 s CPU at its first use in a process, and the
+    eight minor ticks per decade (each tick is two lines and two texts) cost about a third
+    of the figure's drawing: together a fifth of the figures' share of a ``gearfmu run``
+    (issue 27)."""
+    from matplotlib.ticker import FuncFormatter, NullLocator
     axis.set_major_formatter(FuncFormatter(_power_of_ten))
-    axis.set_minor_formatter(NullFormatter())
+    axis.set_minor_locator(NullLocator())
 
 
 def _save(fig, path):
