@@ -288,14 +288,32 @@ def _is_paper_scenario(path: Path) -> bool:
         return False
 
 
+# The error types main() reports, imported when an exception reaches its handlers (an except
+# clause's expression is evaluated only then): a command imports only the layers it uses
+# (gearfmu.cosim imports fmpy, gearfmu.sweep the sweep machinery; issue 27).
+def _input_errors() -> tuple:
+    """Bad input: one line, status 2."""
+    from gearfmu.atomicio import OutputError
+    from gearfmu.errors import ParameterError
+    from gearfmu.scenario.types import ScenarioError
+    from gearfmu.sweep.store import FingerprintError
+    return (ScenarioError, ParameterError, FileNotFoundError, OutputError, FingerprintError)
+
+
+def _sweep_error() -> type:
+    from gearfmu.sweep import SweepError
+    return SweepError
+
+
+def _run_errors() -> tuple:
+    """A run that failed: one line, status 1."""
+    from gearfmu.cosim.errors import CosimError
+    from gearfmu.errors import GearfmuError
+    return (CosimError, GearfmuError)
+
+
 def main(argv=None) -> int:
     a = _parser().parse_args(argv)
-    from gearfmu.atomicio import OutputError
-    from gearfmu.cosim.errors import CosimError
-    from gearfmu.errors import GearfmuError, ParameterError
-    from gearfmu.scenario.types import ScenarioError
-    from gearfmu.sweep import SweepError
-    from gearfmu.sweep.store import FingerprintError
     try:
         if a.cmd == "build":
             from gearfmu.atomicio import check_output_dir
@@ -362,13 +380,13 @@ def main(argv=None) -> int:
             print(f"gearfmu {a.cmd}: {what}; what was computed is written (summary.json: "
                   "\"complete\": false)", file=sys.stderr)
         return 128 + getattr(e, "signum", 2)     # 130 for SIGINT (signal 2)
-    except (ScenarioError, ParameterError, FileNotFoundError, OutputError, FingerprintError) as e:
+    except _input_errors() as e:
         print(f"gearfmu {a.cmd}: {e}", file=sys.stderr)
         return 2
-    except SweepError as e:
+    except _sweep_error() as e:
         print(f"gearfmu {a.cmd}: {e}", file=sys.stderr)
         return 2 if str(e).startswith("--scheduler") else 1
-    except (CosimError, GearfmuError) as e:
+    except _run_errors() as e:
         print(f"gearfmu {a.cmd}: {e}", file=sys.stderr)
         return 1
     except OSError as e:  # e.g. a full disk while writing results: one line, not a traceback
