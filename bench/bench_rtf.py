@@ -31,6 +31,14 @@ What it measures, in one run:
   state's largest derivative: libm against the portable functions of
   :mod:`gearfmu.physics.fmath`, a few ulps). The ratio us/RHS of the FMU to it is how far
   the FMU's right-hand side and integrator are from the cost of the arithmetic alone.
+* **FlexibleTrain's Radau IIA work** (this tree's FMU): per step of T_M, the right-hand
+  sides, Jacobians, LU pairs (real and complex Newton matrix) and Newton iterations of the
+  direct model stepped as above, times the cost of each operation in this process (the
+  package's numba kernels, JIT, at the state reached: the arithmetic the native FMU
+  compiles), against the JIT cost of the whole step on the same model; the rest is the step
+  loop (stage sums, norms, error estimate, dense output, switching and events) and the
+  Python call of each step. What bounds the real-time factor: the right-hand sides alone,
+  at their count per step, cost ``RHS x T_M``.
 """
 from __future__ import annotations
 
@@ -302,11 +310,130 @@ def rhs_per_step(name, values, start, steps, train_method):
         t_s = tau0 + (tau1 - tau0) * np.arange(1, ns + 1) / ns
         t_s[-1] = tau1
         before = integ.n_fev
+        if k == steps:
+            work0 = (integ.n_accepted, integ.n_rejected, *integ.radau_stats[:3])
         st = integ.advance_sampled(tau1, t_s, ev, cubic=cubic)[0]
         if st != 0:
             raise RuntimeError(f"{name}: the direct model stopped with status {st}")
         fev.append(integ.n_fev - before)
-    return float(np.mean(fev[steps:])), TM, integ.method
+    work1 = (integ.n_accepted, integ.n_rejected, *integ.radau_stats[:3])
+    #: per step: accepted, rejected integrator steps, Jacobians, LU pairs, Newton iterations
+    work = tuple((b - a) / steps for a, b in zip(work0, work1))
+    return float(np.mean(fev[steps:])), TM, integ.method, work, (m, integ, ns, ev)
+
+
+def radau_costs(m, y, repeat, n_op=20_000):
+    """JIT cost in us (best of `repeat`) of the operations of one Radau IIA step on the train
+    (the package's kernels, which the native FMU compiles): a right-hand side, a Jacobian, the
+    LU pair of the two Newton matrices (real and complex, second-order reduced) and the pair
+    of solves with them of one Newton iteration, at the state ``y`` and h = T_M / 60."""
+    import time
+
+    import numpy as np
+    from numba import njit
+
+    from gearfmu.integrate import _radau5_coefficients as co, _radau5_linalg as la
+    from gearfmu.physics.jacobian import jac
+    from gearfmu.physics.rhs import TRAIN, rhs, set_mode
+
+    @njit
+    def ops(op, N, p, y, h):
+        n = y.shape[0]
+        mm = n // 2
+        J = np.empty((n, n))
+        dy = np.empty(n)
+        E1 = np.empty((mm, mm))
+        E2r = np.empty((mm, mm))
+        E2i = np.empty((mm, mm))
+        ip1 = np.empty(mm, dtype=np.int64)
+        ip2 = np.empty(mm, dtype=np.int64)
+        r = np.empty(n)
+        cr = np.empty(n)
+        ci = np.empty(n)
+        wr = np.empty(mm)
+        wi = np.empty(mm)
+        f1, fr, fi = co.GAMMA / h, co.ALPHA / h, co.BETA / h
+        jac(TRAIN, 0.0, y, p, J)
+        la.decomp_real(J, n, True, f1, E1, ip1)
+        la.decomp_complex(J, n, True, fr, fi, E2r, E2i, ip2)
+        acc = 0.0
+        for it in range(N):
+            if op == 0:
+                rhs(TRAIN, 0.0, y, p, dy)
+                acc += dy[n - 1]
+            elif op == 1:
+                jac(TRAIN, 0.0, y, p, J)
+                acc += J[n - 1, n - 1]
+            elif op == 2:
+                la.decomp_real(J, n, True, f1, E1, ip1)
+                la.decomp_complex(J, n, True, fr, fi, E2r, E2i, ip2)
+                acc += E1[mm - 1, mm - 1]
+            else:
+                for i in range(n):
+                    r[i] = dy[i] * 1e-3
+                    cr[i] = r[i]
+                    ci[i] = -r[i]
+                la.solve_real(E1, ip1, J, n, True, f1, r, wr)
+                la.solve_complex(E2r, E2i, ip2, J, n, True, fr, fi, cr, ci, wr, wi)
+                acc += r[0] + cr[0]
+        return acc
+
+    p = m.p.copy()
+    y = np.array(y, dtype=float)
+    set_mode(TRAIN, 0.0, y, p)
+    h = 2 * np.pi / (m.params.gear.n1 * y[m.n_q + m.j]) / 60
+    best = [math.inf] * 4
+    for _ in range(repeat):
+        for op in range(4):
+            ops(op, 1, p, y, h)
+            c = time.process_time()
+            ops(op, n_op, p, y, h)
+            best[op] = min(best[op], 1e6 * (time.process_time() - c) / n_op)
+    return best
+
+
+def print_radau_work(count, steps, repeat):
+    """The FlexibleTrain's Radau IIA work per step of T_M (counts of the direct model) times
+    the JIT cost of each operation (:func:`radau_costs`), against the JIT cost of the whole
+    step measured on the same direct model."""
+    import time
+
+    import numpy as np
+
+    nfev, TM, _, work, (m, integ, ns, ev) = count
+    acc, rej, njac, nlu, nnewt = work
+    rhs_us, jac_us, lu_us, sol_us = radau_costs(m, integ.y, repeat)
+    w0 = m.norm.omega0
+    k0 = round(integ.t / (TM * w0))
+    best = math.inf
+    for _ in range(repeat):
+        c = time.process_time()
+        for k in range(k0, k0 + steps):
+            tau0, tau1 = k * TM * w0, (k + 1) * TM * w0
+            t_s = tau0 + (tau1 - tau0) * np.arange(1, ns + 1) / ns
+            t_s[-1] = tau1
+            integ.advance_sampled(tau1, t_s, ev)
+        best = min(best, 1e6 * (time.process_time() - c) / steps)
+        k0 += steps
+    rows = (("right-hand side", nfev, rhs_us), ("Jacobian (analytic)", njac, jac_us),
+            ("LU pair (real + complex, 26 unknowns)", nlu, lu_us),
+            ("Newton iteration's solve pair", nnewt, sol_us))
+    print()
+    print(f"FlexibleTrain, Radau IIA work per step of T_M (direct model, {acc:.1f} accepted + "
+          f"{rej:.1f} rejected steps) and its cost in this process (JIT, best of {repeat}):")
+    print()
+    print("| operation | per T_M | us each | us per T_M |")
+    print("| --- | --- | --- | --- |")
+    total = 0.0
+    for nm, cnt, us in rows:
+        print(f"| {nm} | {cnt:.1f} | {us:.2f} | {cnt * us:.0f} |")
+        total += cnt * us
+    print(f"| rest (step loop, error estimate, dense output, events) | - | - | "
+          f"{best - total:.0f} |")
+    print(f"| whole step of T_M (JIT, measured) | - | - | {best:.0f} |")
+    print()
+    print(f"Right-hand sides alone: {nfev * rhs_us:.0f} us per T_M = {1e6 * TM:.1f} us "
+          f"x {nfev * rhs_us / (1e6 * TM):.2f}")
 
 
 def main(argv=None) -> int:
@@ -321,7 +448,19 @@ def main(argv=None) -> int:
                          "right-hand sides (dop853 before issue 27)")
     ap.add_argument("--n-rhs", type=int, default=2_000_000,
                     help="evaluations of the C right-hand side per timing")
+    ap.add_argument("--baseline-src", help="the package tree (a checkout's root) the "
+                                           "baseline FMUs were built from: their right-hand "
+                                           "sides per step are counted with its integrators "
+                                           "(default: this tree's)")
+    ap.add_argument("--counts-json", help=argparse.SUPPRESS)     # child of --baseline-src
     a = ap.parse_args(argv)
+    if a.counts_json:
+        import json
+
+        start, method = json.loads(a.counts_json)
+        print(json.dumps([rhs_per_step(name, values, start[name], a.steps, method)[:3]
+                          for _, name, values in CASES if name in start]))
+        return 0
 
     with tempfile.TemporaryDirectory(prefix="bench-rtf-") as tmp:
         tmp = pathlib.Path(tmp)
@@ -345,7 +484,23 @@ def main(argv=None) -> int:
                 fmus[tag, name] = _fmu_files(p, tmp / tag.replace(" ", "-"))
         counts = {}
         for tag, _, method in sets:
-            for label, name, values in CASES:
+            cases = CASES
+            if tag == "baseline" and a.baseline_src:
+                # the integrator's counts from the baseline's own sources (the gear pair's
+                # DOP853 is counted here: the baseline's FMUs may differ only in the train)
+                import json
+                import os
+
+                arg = json.dumps([{"FlexibleTrain": fmus[tag, "FlexibleTrain"][4]}, method])
+                env = dict(os.environ, PYTHONPATH=str(pathlib.Path(a.baseline_src).resolve()))
+                r = subprocess.run([sys.executable, str(pathlib.Path(__file__).resolve()),
+                                    "--steps", str(a.steps), "--counts-json", arg],
+                                   env=env, check=True, capture_output=True, text=True)
+                train = [c for c in CASES if c[1] == "FlexibleTrain"]
+                for (label, _, _), c in zip(train, json.loads(r.stdout.splitlines()[-1])):
+                    counts[tag, label] = tuple(c)
+                cases = [c for c in CASES if c[1] != "FlexibleTrain"]
+            for label, name, values in cases:
                 counts[tag, label] = rhs_per_step(name, values, fmus[tag, name][4], a.steps,
                                                   method)
         best = {}
@@ -368,7 +523,7 @@ def main(argv=None) -> int:
     print("| --- | --- | --- | --- | --- | --- | --- | --- | --- |")
     for label, name, _ in CASES:
         for tag, _, _ in sets:
-            nfev, TM, method = counts[tag, label]
+            nfev, TM, method = counts[tag, label][:3]
             cpu = best[tag, label]
             us = 1e6 * cpu / nfev
             ratio = f"{us / c_us:.1f}x" if name == "GearPair6" else "-"
@@ -378,6 +533,10 @@ def main(argv=None) -> int:
     print(f"C lower bound: GearPair6 right-hand side in plain C (-O2, glibc libm): "
           f"{c_us:.3f} us per evaluation (best of {a.repeat} x {a.n_rhs}; max deviation from "
           f"the numba kernel {c_dev:.1e} of the largest derivative)")
+    train = [(tag, label) for tag, _, method in sets for label, name, _ in CASES
+             if name == "FlexibleTrain" and counts[tag, label][2] == "radau5"]
+    if train:
+        print_radau_work(counts[train[0]], a.steps, a.repeat)
     if c_dev > 1e-12:
         print("WARNING: the C right-hand side differs from the numba kernel")
         return 1
