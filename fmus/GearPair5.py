@@ -42,6 +42,10 @@ class GearPair5(KernelSlave):
     injectable = True            # x0_* / reset_state: shooting through FMI (gearfmu.analysis.fmi_shooting)
     step_statistics = True       # F_mesh_max, F_mesh_min, contact_loss over each step
     section_outputs = False      # the mean speed is prescribed: no section on the mesh angle
+    #: FMI 3.0 early return (earlyReturnAllowed): fmi3DoStep stops at these events with
+    #: earlyReturn and lastSuccessfulTime = the event's time (gearfmu.fmus._native_events)
+    early_return_events = ("the teeth separate (contact loss across the backlash)",
+                           "journal contact (eccentricity ratio eps_contact)")
     variables = (torque_inputs(_P) + output_table(_PORTS) + step_statistics_table()
                  + parameter_table(_P) + (
         parameter("omega1", "AngularVelocity", start=0.15 * _P.omega0, min=0.0,

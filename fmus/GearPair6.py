@@ -44,6 +44,10 @@ class GearPair6(KernelSlave):
     input_derivatives = ("M1", "M2")
     output_derivatives = ("u1", "v1", "u2", "v2", "phi1", "phi2", "omega1", "omega2")
     injectable = False           # no state injection (GearPair5 has it)
+    #: FMI 3.0 early return (earlyReturnAllowed): fmi3DoStep stops at these events with
+    #: earlyReturn and lastSuccessfulTime = the event's time (gearfmu.fmus._native_events)
+    early_return_events = ("the teeth separate (contact loss across the backlash)",
+                           "journal contact (eccentricity ratio eps_contact)")
     variables = (torque_inputs(_P) + output_table(_PORTS) + step_statistics_table()
                  + section_table() + parameter_table(_P) + (
         parameter("omega1_start", "AngularVelocity", start=0.15 * _P.omega0, min=0.0,

@@ -44,7 +44,8 @@ from gearfmu.physics.gearpair import kernels as K
 from gearfmu.models.gearpair import PORTS, STATE5, STATE6, mesh_force_series, port_outputs
 from gearfmu.physics.rhs import GEARPAIR5, GEARPAIR6
 from gearfmu.fmus._gearpair import N_HARMONICS, SECTION_STATES
-from gearfmu.fmi.native.spec import DISCARD, ERROR, OK, Layout, NativeSpec
+from gearfmu.fmi.native.spec import (DISCARD, EARLY, ERROR, OK, STEP_EARLY_RETURN, Layout,
+                                     NativeSpec)
 from gearfmu.fmus._native_helpers import (harmonic_length, sample_times, set_message,
                                           step_statistics, stiffness_sum)
 
@@ -63,8 +64,8 @@ STOP_MESSAGES = {st: M_STOPPED + k for k, st in enumerate(
     (dop853.STEP_TOO_SMALL, dop853.MAX_STEPS, dop853.NONFINITE, dop853.EVENT_STOP))}
 M_STOPPED_OTHER = M_STOPPED + len(STOP_MESSAGES)
 (M_R_Y, M_R_TAU, M_R_H, M_R_FLAG, M_R_UNUSED, M_R_ECC, M_BOUND_SAMPLES, M_BOUND_SECTIONS,
- M_R_OMEGA0, M_R_CR, M_R_FORCE, M_R_NH, M_R_P, M_R_TOL, M_R_MODE) = range(
-    M_STOPPED_OTHER + 1, M_STOPPED_OTHER + 16)
+ M_R_OMEGA0, M_R_CR, M_R_FORCE, M_R_NH, M_R_P, M_R_TOL, M_R_MODE, M_EARLY_LOSS,
+ M_EARLY_CONTACT) = range(M_STOPPED_OTHER + 1, M_STOPPED_OTHER + 18)
 
 #: bounds of one fmi2DoStep's work besides max_steps (docs/fmu-state.md): mesh-force samples
 #: (round(mesh_samples h / T_M)) and room for Poincare-section crossings (ceil(1.5 h / T_M)
@@ -129,6 +130,11 @@ MESSAGES = (
     "value derived from rtol and atol",
     "work value p[{0:d}] (the frozen backlash branch) = {1} is invalid; valid range: -1 (from "
     "the state), 0, 1 or 2 (-1 without backlash)",
+    # early return (FMI 3.0, earlyReturnAllowed): the event, its time first
+    "early return at t = {0} s: the teeth separate (contact loss across the backlash, "
+    "mesh deflection |w| = b)",
+    "early return at t = {0} s: bearing {1:d}: journal contact ahead (eccentricity ratio "
+    "eps = {2:.9g}, eps_contact = {3:g}); the step beyond it is discarded",
 )
 
 
@@ -326,6 +332,7 @@ def _gearpair_adapter(cls, six: bool) -> NativeSpec:
     def kernels():
         from numba import carray, njit
 
+        from gearfmu.fmus._native_events import integrate_events
         from gearfmu.physics.rhs import rhs
 
         (check_derived, check_work, message, harmonics_last, ksum, ksum_ok, step_stats,
@@ -609,6 +616,8 @@ def _gearpair_adapter(cls, six: bool) -> NativeSpec:
             iv = carray(ip, (NV,))
             w = carray(wp, (NW,))
             p = w[W_P:W_P + PS]
+            early = (int(info[1]) & STEP_EARLY_RETURN) != 0
+            info[1] = 0.0
             if INJECT:
                 flag = iv[RESET_VR] != 0
                 if flag and not w[W_RESET] != 0.0:
@@ -645,8 +654,11 @@ def _gearpair_adapter(cls, six: bool) -> NativeSpec:
             tau_s = sample_times(tau, tau1, n_s)
             y = w[W_Y:W_Y + n].copy()
             y_out = np.empty((n_s, n))
-            t_ev = np.empty(cap)
-            y_ev = np.empty((cap, n))
+            # with early return one more: the sub-runs' buffers (t_ev[n_ev:]) then still
+            # count the crossing that exceeds cap (the step is discarded for it)
+            n_buf = cap + 1 if (early and cap > 0) else cap
+            t_ev = np.empty(n_buf)
+            y_ev = np.empty((n_buf, n))
             ev_a = np.zeros(n)
             ev_per = 0.0
             ev_dir = 0
@@ -656,15 +668,29 @@ def _gearpair_adapter(cls, six: bool) -> NativeSpec:
                 ev_dir = 1
             rtol = w[W_RTOL:W_RTOL + n]
             atol = w[W_ATOL:W_ATOL + n]
-            if n_s > 0 or SECTION:
-                res = dop853.integrate_cubic_out(MODEL, p, tau, y, tau1, w[W_H], atol, rtol,
-                                                 np.inf, iv[MAXST], tau_s, y_out, ev_a, 0.0,
-                                                 ev_per, ev_dir, t_ev, y_ev)
+            lost = False
+            contact = 0
+            if early:
+                status, t_stop, h_next, nout, n_ev, lost = integrate_events(
+                    MODEL, p, tau, y, tau1, w[W_H], atol, rtol, iv[MAXST], tau_s, y_out, ev_a,
+                    ev_per, ev_dir, t_ev, y_ev, n_s > 0 or SECTION)
             else:
-                res = dop853.integrate(MODEL, p, tau, y, tau1, w[W_H], atol, rtol, np.inf,
-                                       iv[MAXST], tau_s, y_out, ev_a, 0.0, 0.0, 0, t_ev, y_ev)
-            status = res[0]
-            t_stop = res[1]
+                if n_s > 0 or SECTION:
+                    res = dop853.integrate_cubic_out(MODEL, p, tau, y, tau1, w[W_H], atol,
+                                                     rtol, np.inf, iv[MAXST], tau_s, y_out,
+                                                     ev_a, 0.0, ev_per, ev_dir, t_ev, y_ev)
+                else:
+                    res = dop853.integrate(MODEL, p, tau, y, tau1, w[W_H], atol, rtol, np.inf,
+                                           iv[MAXST], tau_s, y_out, ev_a, 0.0, 0.0, 0, t_ev,
+                                           y_ev)
+                status, t_stop, h_next, nout, n_ev = res[0], res[1], res[2], res[6], res[7]
+            if (early and t_stop > tau and
+                    (status == dop853.CONTACT1 or status == dop853.CONTACT2)):
+                # early return at the last state before the contact (the integrator
+                # closed in on it down to steps of 1e3 min_step): the step up to there
+                # is kept, the host may resume (and is discarded at once) or stop
+                contact = status
+                status = dop853.OK
             if status != dop853.OK:
                 w0 = w[W_OMEGA0]
                 if status == dop853.CONTACT1 or status == dop853.CONTACT2:
@@ -684,18 +710,16 @@ def _gearpair_adapter(cls, six: bool) -> NativeSpec:
             for k in range(n):
                 w[W_Y + k] = y[k]
             w[W_TAU] = t_stop
-            w[W_H] = res[2]
+            w[W_H] = h_next
             st = update_outputs(r, w, p, info, False)
             if st != OK:
                 return st
             if STATS:
-                nout = res[6]
                 fg = np.empty(nout)
                 if nout > 1:
                     mesh_force_series(MODEL == GEARPAIR6, tau_s[:nout], y_out[:nout], p, fg)
                 step_stats(r, F_start, fg * w[W_FORCE], FMAX, FMIN, CLOSS, F_VR)
             if SECTION:
-                n_ev = res[7]
                 if n_ev > 0:
                     if n_ev > cap:
                         message(info, M_SECTIONS, n_ev, h, cap)
@@ -716,6 +740,14 @@ def _gearpair_adapter(cls, six: bool) -> NativeSpec:
                     for k in range(len(SEC_VR)):
                         j = SEC_IX[k]
                         r[SEC_VR[k]] = y_ev[n_ev - 1, j] * (w0 if j == 8 else Cr)
+            if lost:
+                message(info, M_EARLY_LOSS, t_stop / w[W_OMEGA0])
+                return EARLY
+            if contact != 0:
+                iu = 0 if contact == 1 else 3
+                message(info, M_EARLY_CONTACT, t_stop / w[W_OMEGA0], contact,
+                        fmath.hypot(y[iu], y[iu + 1]), r[EPSC])
+                return EARLY
             return OK
 
         def deriv(rp, ip, wp, dp, info):

@@ -305,7 +305,9 @@ def build_model_description3(cls, *, guid: str) -> bytes:
         "canHandleVariableCommunicationStepSize": "true",
         "hasEventMode": "false",
         "providesIntermediateUpdate": "false",
-        "mightReturnEarlyFromDoStep": "false",
+        # early return at the model's events (class attribute early_return_events)
+        "mightReturnEarlyFromDoStep": "true" if getattr(cls, "early_return_events", ())
+                                      else "false",
         "canReturnEarlyAfterIntermediateUpdate": "false",
     })
     reals = [v for v in table if v.type == "Real"]

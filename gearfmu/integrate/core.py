@@ -45,11 +45,13 @@ STEP_TOO_SMALL = 10
 MAX_STEPS = 11
 NONFINITE = 12
 EVENT_STOP = 13     # the event buffer is full and stop_on_event_full was set
+SWITCHED = 14       # stopped on a switching surface, as asked (stop_switch: the caller resumes)
 
 STATUS_TEXT = {OK: "ok", CONTACT1: "journal contact in bearing 1 (eps >= 1)",
                CONTACT2: "journal contact in bearing 2 (eps >= 1)",
                STEP_TOO_SMALL: "step size too small", MAX_STEPS: "maximum number of steps reached",
-               NONFINITE: "non-finite state", EVENT_STOP: "event buffer full"}
+               NONFINITE: "non-finite state", EVENT_STOP: "event buffer full",
+               SWITCHED: "stopped on a switching surface"}
 
 N_SCAN = 32         # dense-output samples scanned for the first switching-surface crossing
 GRAZE_TOL = 1e-10   # stage branch margins below -GRAZE_TOL signal an excursion in the step

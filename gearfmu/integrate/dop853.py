@@ -32,15 +32,16 @@ from gearfmu._jit import jit
 from gearfmu.integrate import _dop853_coefficients as _co
 from gearfmu.integrate.core import (ARRIVED, CONTACT1, CONTACT2, DENSE_DOP853, EVENT_STOP,
                                     GRAZE_TOL, MAX_STEPS, N_SCAN, NONFINITE, OK, STATUS_TEXT,
-                                    STEP, STEP_TOO_SMALL, at_switch, begin_step, capture_at,
-                                    capture_dense, dense_eval, dot, step_event_levels, initial_step,
-                                    locate_events, next_step, switch_root)
+                                    STEP, STEP_TOO_SMALL, SWITCHED, at_switch, begin_step,
+                                    capture_at, capture_dense, dense_eval, dot,
+                                    step_event_levels, initial_step, locate_events, next_step,
+                                    switch_root)
 from gearfmu.physics.fmath import inv_root8
 from gearfmu.physics.rhs import clear_mode, rhs, set_mode, switch_value
 
-__all__ = ["integrate", "integrate_cubic_out", "initial_step", "OK", "CONTACT1", "CONTACT2",
-           "STEP_TOO_SMALL", "MAX_STEPS", "NONFINITE", "EVENT_STOP", "STATUS_TEXT", "N_SCAN",
-           "GRAZE_TOL"]
+__all__ = ["integrate", "integrate_cubic_out", "integrate_to_switch", "initial_step", "OK",
+           "CONTACT1", "CONTACT2", "STEP_TOO_SMALL", "MAX_STEPS", "NONFINITE", "EVENT_STOP",
+           "SWITCHED", "STATUS_TEXT", "N_SCAN", "GRAZE_TOL"]
 
 N_STAGES = _co.N_STAGES                 # 12
 N_EXT = _co.N_STAGES_EXTENDED           # 16
@@ -228,7 +229,7 @@ def integrate(model, p, t0, y, t_end, h, atol, rtol, hmax, max_steps,
     """See :func:`_integrate`; afterwards the model's frozen branch in ``p`` is cleared, so
     that direct rhs evaluations outside the integrator use the branch of the state."""
     r = _integrate(model, p, t0, y, t_end, h, atol, rtol, hmax, max_steps,
-                   t_out, y_out, ev_a, ev_c, ev_period, ev_dir, t_ev, y_ev, False)
+                   t_out, y_out, ev_a, ev_c, ev_period, ev_dir, t_ev, y_ev, False, False)
     clear_mode(model, p)
     return r
 
@@ -242,14 +243,31 @@ def integrate_cubic_out(model, p, t0, y, t_end, h, atol, rtol, hmax, max_steps,
     (e.g. a force's extremes over an interval) where O(h^4) interpolation error is far below
     the sampling error. Events and switching surfaces still use the dense output."""
     r = _integrate(model, p, t0, y, t_end, h, atol, rtol, hmax, max_steps,
-                   t_out, y_out, ev_a, ev_c, ev_period, ev_dir, t_ev, y_ev, True)
+                   t_out, y_out, ev_a, ev_c, ev_period, ev_dir, t_ev, y_ev, True, False)
+    clear_mode(model, p)
+    return r
+
+
+@jit
+def integrate_to_switch(model, p, t0, y, t_end, h, atol, rtol, hmax, max_steps,
+                        t_out, y_out, ev_a, ev_c, ev_period, ev_dir, t_ev, y_ev, cubic_out):
+    """:func:`integrate` (``cubic_out``: :func:`integrate_cubic_out`) that stops where the
+    state reaches a switching surface before ``t_end``: status ``SWITCHED``, ``t`` the
+    crossing (located on the dense output like every truncated step), ``y`` the state
+    there and ``h_next`` the step the run continues with. Called again from there with
+    that ``h_next``, it takes the steps an uninterrupted run takes, bit for bit: the
+    integrator state is exactly ``(t, y, h)``, and the stop comes after the restart on the
+    new branch that the uninterrupted run makes at the same point."""
+    r = _integrate(model, p, t0, y, t_end, h, atol, rtol, hmax, max_steps,
+                   t_out, y_out, ev_a, ev_c, ev_period, ev_dir, t_ev, y_ev, cubic_out, True)
     clear_mode(model, p)
     return r
 
 
 @jit
 def _integrate(model, p, t0, y, t_end, h, atol, rtol, hmax, max_steps,
-               t_out, y_out, ev_a, ev_c, ev_period, ev_dir, t_ev, y_ev, cubic_out):
+               t_out, y_out, ev_a, ev_c, ev_period, ev_dir, t_ev, y_ev, cubic_out,
+               stop_switch):
     """Integrate from ``(t0, y)`` to ``t_end`` (> t0), updating ``y`` in place.
 
     Parameters
@@ -267,6 +285,9 @@ def _integrate(model, p, t0, y, t_end, h, atol, rtol, hmax, max_steps,
         Event surface ``ev_a . y = ev_c + k ev_period``; direction +1 (increasing), -1, 0 (both).
         ``t_ev``/``y_ev`` receive the crossings (capacity ``len(t_ev)``; 0 disables events;
         crossings beyond the capacity are counted in ``n_events``, up to 2^53, not located).
+    stop_switch : bool
+        Return ``SWITCHED`` at the first switching-surface crossing before ``t_end``
+        (:func:`integrate_to_switch`).
 
     Returns
     -------
@@ -370,7 +391,8 @@ def _integrate(model, p, t0, y, t_end, h, atol, rtol, hmax, max_steps,
         t = t_new
         g_old = g_new
         nacc += 1
-        if truncated or (has_sw and switch_value(model, t, y, p) < 0.0):
+        switched = truncated or (has_sw and switch_value(model, t, y, p) < 0.0)
+        if switched:
             # restart on the new branch at the surface
             set_mode(model, t, y, p)
             st = rhs(model, t, y, p, K[0])
@@ -379,4 +401,6 @@ def _integrate(model, p, t0, y, t_end, h, atol, rtol, hmax, max_steps,
                 return st, t, h, nacc, nrej, nfev, k_out, n_ev
         k_out = capture_at(t, y, t_out, y_out, k_out, n)
         h = next_step(h * factor, clipped, h_prop, hmax)
+        if stop_switch and switched and t < t_end:
+            return SWITCHED, t, h, nacc, nrej, nfev, k_out, n_ev
     return OK, t, h, nacc, nrej, nfev, k_out, n_ev

@@ -249,8 +249,10 @@ fmi3Status fmi3DoStep(fmi3Instance instance, fmi3Float64 currentCommunicationPoi
     st = gf_do_step(c, currentCommunicationPoint, communicationStepSize);
     *eventHandlingNeeded = false;
     *terminateSimulation = false;
-    *earlyReturn = false;
-    *lastSuccessfulTime = c->time;   /* t + h after a step, t after a discard */
+    /* early return (earlyReturnAllowed only): the step stopped at an event of the model,
+     * the FMU is at its time; the next doStep may start there */
+    *earlyReturn = st == fmi2OK && c->returned_early ? true : false;
+    *lastSuccessfulTime = c->time;   /* t + h or the event after a step, t after a discard */
     return (fmi3Status)st;
 }
 

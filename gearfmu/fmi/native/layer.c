@@ -523,10 +523,12 @@ INTERNAL void clear_input_derivatives(Instance *c) {
 }
 
 /* The step from t to t + h (the face's DoStep): OK, Discard (the instance stays at t) or
- * Error (the error state). */
+ * Error (the error state). With early return allowed (FMI 3.0) an OK step may end at an
+ * event of the model before t + h: returned_early, the instance's time the event's. */
 fmi2Status gf_do_step(Instance *c, double t, double h) {
-    char msg[1024], ts[40], hs[40], now[40];
+    char msg[1024], ts[40], hs[40], now[40], event[512];
     const char *fmi = c->face->fmi;
+    double t_event = t + h;      /* where the step ends: t + h, or an event's time */
     int st = 0;
     if (c->mode != M_STEP) {
         log_msg(c, fmi2Error, "%sDoStep is not allowed in %s", fmi, MODE_NAME[c->mode]);
@@ -557,12 +559,25 @@ fmi2Status gf_do_step(Instance *c, double t, double h) {
     memcpy(c->iv_save, c->iv, sizeof c->iv);
     memcpy(c->w_save, c->w, sizeof c->w);
     memset(c->info, 0, sizeof c->info);
+    c->returned_early = 0;
+    if (c->early_return_allowed) c->info[1] = STEP_EARLY_RETURN;
 #if HAS_STEP
     gf_take_python_error();
     st = KERNEL_STEP(c->r, c->iv, c->w, t, h, c->info);
     if (gf_take_python_error()) st = KERNEL_INTERNAL;
 #endif
-    if (st == 0) advance_inputs(c, h);
+    if (st == KERNEL_EARLY) {
+        /* stopped at an event of the model at t_event = info[1] in (t, t + h) */
+        t_event = c->info[1];
+        if (!(t_event >= t && t_event <= t + h)) {
+            st = KERNEL_INTERNAL;
+        } else {
+            kernel_message(c, event, sizeof event);
+            c->returned_early = 1;
+            st = 0;
+        }
+    }
+    if (st == 0) advance_inputs(c, c->returned_early ? t_event - t : h);
     if (st == 0) st = run_calc(c);
     if (st != 0) {
         FORMAT_TIMES();
@@ -596,7 +611,8 @@ fmi2Status gf_do_step(Instance *c, double t, double h) {
         return fmi2Discard;
     }
     clear_input_derivatives(c);
-    c->time = t + h;
+    c->time = t_event;
+    if (c->returned_early) log_msg(c, fmi2OK, "%s: %s", MODEL_IDENTIFIER, event);
     return fmi2OK;
 #undef FORMAT_TIMES
 }

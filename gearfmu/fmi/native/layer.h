@@ -26,6 +26,9 @@
  *   int32 enter(double *r, int32 *i, double *w, double *info)      fmi2EnterInitializationMode
  *   int32 init(double *r, int32 *i, double *w, double t0, double *info)  fmi2ExitInitializationMode
  *   int32 step(double *r, int32 *i, double *w, double t, double h, double *info)  fmi2DoStep
+ *         (info[1] on entry: STEP_EARLY_RETURN for an FMI 3.0 instance made with
+ *         earlyReturnAllowed, else 0; KERNEL_EARLY returned: the state is at the event of
+ *         time info[1] [s] before t + h, info[0] the message naming it: spec.py)
  *   int32 calc(double *r, int32 *i, double *w, double *info)       outputs with direct feedthrough
  *   int32 restore(double *r, int32 *i, double *w, double *info)    a state being restored
  *         (step mode or terminated, after the C checks of state.c): recomputes every
@@ -68,6 +71,8 @@ extern const char *const GF_MODE_NAME[];
 #define NINFO 16
 #define MAX_STATES 4096
 #define KERNEL_INTERNAL 3   /* run_calc & co.: an error raised on numba's error path */
+#define KERNEL_EARLY 4      /* step: stopped at an event before t + h (spec.EARLY) */
+#define STEP_EARLY_RETURN 1 /* step flag in info[1] on entry: return early at events */
 #define VR_TIME NV          /* FMI 3.0: the independent variable time (modelDescription.xml) */
 
 int gf_take_python_error(void);
@@ -98,6 +103,7 @@ typedef struct {
     fmi3LogMessageCallback logger3;
     fmi3IntermediateUpdateCallback update3;
     int early_return_allowed;
+    int returned_early;          /* the last doStep stopped at an event (time: its time) */
     char *name;
     int logging_on;
     unsigned char cat_on[N_CATEGORIES > 0 ? N_CATEGORIES : 1];

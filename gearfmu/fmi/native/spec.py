@@ -31,6 +31,15 @@ reference (length NV = the table's length); ``w`` the work array (length ``n_wor
 ``info`` 16 doubles: ``info[0]`` a message number into ``messages``, ``info[1:]`` its
 arguments. Return 0 = OK, 1 = discard (the C layer restores r, i, w as before the step),
 2 = error.
+
+Early return (FMI 3.0, an instance made with earlyReturnAllowed): ``step`` receives on
+entry in ``info[1]`` the flags ``STEP_EARLY_RETURN`` (0 otherwise, always with FMI 2.0 and
+the pythonfmu shell: the step is then the one without early return, bit for bit). A step
+kernel that stops at an event of its model before t + h returns ``EARLY`` with the state,
+the outputs and the work array at the event, ``info[1]`` the event's time [s] and
+``info[0]`` the message saying which event (its arguments from ``info[1]``, the time first);
+the C layer's time becomes the event's and the host may resume from there. Kernels that
+know no such event ignore the flags.
 """
 from __future__ import annotations
 
@@ -38,10 +47,12 @@ import importlib
 from dataclasses import dataclass, field, replace
 from collections.abc import Callable
 
-__all__ = ["NativeSpec", "Layout", "adapter_for", "OK", "DISCARD", "ERROR",
-           "NINFO", "KERNELS"]
+__all__ = ["NativeSpec", "Layout", "adapter_for", "OK", "DISCARD", "ERROR", "EARLY",
+           "STEP_EARLY_RETURN", "NINFO", "KERNELS"]
 
 OK, DISCARD, ERROR = 0, 1, 2
+EARLY = 4               # step: stopped at an event before t + h (3 is the C layer's internal error)
+STEP_EARLY_RETURN = 1   # step flag in info[1]: return early at the model's events
 NINFO = 16
 #: the kernels a NativeSpec may give, in the order of the ABI
 KERNELS = ("enter", "init", "step", "calc", "restore", "deriv")

@@ -1,0 +1,217 @@
+"""FMI 3.0 early return at the gear pair's events (docs/fmi3.md), through fmpy's FMU3Slave.
+
+GearPair6 (FMI 3.0, linux64) instantiated with ``earlyReturnAllowed = true`` returns from
+fmi3DoStep at the event with ``earlyReturn = true`` and ``lastSuccessfulTime`` = the
+event's time when
+
+* the teeth separate: the mesh deflection leaves drive-side contact, w = b (the nominal
+  pair rattles: the first separation is inside the first mesh period);
+* a journal reaches ``eps_contact`` (0.922 here, just above bearing 2's static 0.9206:
+  reached in the first mesh period, before the first separation).
+
+Checked: the event times against an independent location, scipy's DOP853 (rtol = atol =
+1e-12) on the paper's normalised right-hand side from the direct model's static state, its
+events located by scipy's own root finder; the state at the event on the event's surface;
+a run resumed at every early return (next doStep from lastSuccessfulTime to the next
+communication point) ends on the outputs of the run without early return bit for bit; a
+resumed journal contact is discarded, as without early return.
+"""
+from __future__ import annotations
+
+import math
+import struct
+
+import numpy as np
+import pytest
+from fmpy import extract, read_model_description
+from fmpy.fmi1 import FMICallException
+from fmpy.fmi3 import FMU3Slave
+
+from gearfmu.physics.params import GearPairParams
+
+P = GearPairParams()
+OMEGA1 = 0.15 * P.omega0                       # the FMU's omega1_start [rad/s]
+TM = 2 * math.pi / (P.n1 * OMEGA1)             # mesh period [s]
+RTOL = ATOL = 1e-9                             # the FMU's tolerances (start values)
+DISCARD = 2
+#: the state outputs (not the step statistics F_mesh_max/min, contact_loss: those are over
+#: a communication step, which an early return splits)
+STATE_OUTPUTS = ("u1", "v1", "u2", "v2", "phi1", "phi2", "omega1", "omega2", "w", "F_mesh",
+                 "Fb1x", "Fb1y", "Fb2x", "Fb2y", "t_section", "t_section_prev")
+
+
+@pytest.fixture(scope="module")
+def fmu(tmp_path_factory):
+    from gearfmu.fmi.build import build_fmu
+    return build_fmu("GearPair6", tmp_path_factory.mktemp("fmi3ev"), fmi=3,
+                     platforms=["linux64"], progress=False)
+
+
+class Slave:
+    """An FMI 3.0 instance of the FMU with its log and variables by name."""
+
+    def __init__(self, path, early_return, reals=()):
+        md = read_model_description(str(path))
+        self.vr = {v.name: v.valueReference for v in md.modelVariables}
+        self.log = []
+        self.s = FMU3Slave(guid=md.guid, unzipDirectory=extract(str(path)),
+                           modelIdentifier=md.coSimulation.modelIdentifier, instanceName="g")
+        self.s.instantiate(earlyReturnAllowed=early_return, loggingOn=True,
+                           logMessage=lambda env, st, cat, msg: self.log.append(
+                               (st, msg.decode())))
+        self.s.enterInitializationMode(startTime=0.0)
+        for name, x in reals:
+            self.s.setFloat64([self.vr[name]], [x])
+        self.s.exitInitializationMode()
+
+    def get(self, *names):
+        return list(self.s.getFloat64([self.vr[n] for n in names]))
+
+    def step(self, t, h):
+        """fmi3DoStep: (earlyReturn, lastSuccessfulTime)."""
+        _, _, early, t_last = self.s.doStep(t, h)
+        return early, t_last
+
+    def close(self):
+        self.s.freeInstance()
+
+
+def bits(values):
+    return [struct.unpack("<Q", struct.pack("<d", x))[0] for x in values]
+
+
+def reference_events(stop, events, t_end):
+    """scipy DOP853 (rtol = atol = 1e-12) on the normalised six-DOF right-hand side
+    (gearfmu.physics.rhs, branch from the state) from the direct model's static state at
+    OMEGA1 under the nominal torques, to the first terminal event: (t [s], y) of the event
+    `stop` (a function of the kernel state, its zero the event) with scipy's direction
+    `events`."""
+    from scipy.integrate import solve_ivp
+
+    from gearfmu.models.gearpair import GearPair6
+    from gearfmu.physics.rhs import GEARPAIR6, rhs
+
+    m = GearPair6(P)
+    m.set_torques(P.M1.M0, P.M2.M0)
+    p = m.p.copy()
+    w0 = m.norm.omega0
+
+    def f(tau, y):
+        dy = np.empty(12)
+        rhs(GEARPAIR6, tau, y, p, dy)
+        return dy
+
+    def g(tau, y):
+        return stop(p, y)
+    g.terminal, g.direction = True, events
+    sol = solve_ivp(f, (0.0, t_end * w0), m.to_kernel(m.static_state(OMEGA1)),
+                    method="DOP853", rtol=1e-12, atol=1e-12, events=g)
+    assert sol.t_events[0].size == 1, "the reference run met no event"
+    y = sol.y_events[0][0]
+    return sol.t_events[0][0] / w0, y, p, f(0.0, y) * w0, w0
+
+
+def mesh_deflection(p, y):
+    """W = w/Cr of the kernel state (eq. 7 with the transmission error)."""
+    from gearfmu.physics.gearpair import kernels as K
+    return K.mesh6(p, y, -1)[0]
+
+
+def test_early_return_where_the_teeth_separate(fmu):
+    """The first early return of the nominal (rattling) pair: at the first separation,
+    w = b there, and its time is scipy's crossing of W = b (decreasing) to the integrator's
+    tolerance."""
+    from gearfmu.physics.gearpair import kernels as K
+
+    s = Slave(fmu, early_return=True)
+    try:
+        early, t_e = s.step(0.0, TM)
+        assert early and 0.0 < t_e < TM
+        assert "the teeth separate" in s.log[-1][1] and repr(t_e) in s.log[-1][1]
+        # the state is on the switching surface w = b: located on the dense output to the
+        # bracket's X_TOL = 4e-16 of a step (gearfmu.integrate.core), i.e. to rounding of
+        # w (~1e-16 b); 1e-12 b leaves room for the cancellation in W = y5 + y1 - y4 - e
+        (w,) = s.get("w")
+        assert abs(w - P.backlash) <= 1e-12 * P.backlash
+        assert s.get("time") == [t_e]
+    finally:
+        s.close()
+    t_ref, y, p, dy, w0 = reference_events(
+        lambda p, y: mesh_deflection(p, y) - p[K.P_B], -1, TM)
+    # the time error of a crossing is the error of W there over its rate: the FMU's state
+    # error after a fraction of a period is a few local errors of its tolerance, atol +
+    # rtol |W| in kernel units (Cr); 10 of them. (Measured: 4.6e-13 s, 0.05 of the bound.)
+    W_dot = (mesh_deflection(p, y + 1e-7 * dy / w0) - mesh_deflection(p, y)) / 1e-7  # 1/s
+    bound = 10 * (ATOL + RTOL * abs(mesh_deflection(p, y))) / abs(W_dot)
+    assert abs(t_e - t_ref) <= bound, (t_e, t_ref, bound)
+
+
+def test_early_return_at_journal_contact_and_a_resumed_step_is_discarded(fmu):
+    """eps_contact = 0.922: bearing 2 reaches it at 0.69 T_M. The FMU returns early at the
+    last state before it (eps < 0.922, closer than the integrator's last step of 1e3 min
+    step), at scipy's crossing of eps2 = 0.922 to tolerance; a doStep from there is
+    discarded with the contact message, the state kept (as the step is without early
+    return)."""
+    eps_c = 0.922
+    s = Slave(fmu, early_return=True, reals=[("eps_contact", eps_c)])
+    plain = Slave(fmu, early_return=False, reals=[("eps_contact", eps_c)])
+    try:
+        early, t_c = s.step(0.0, TM)
+        assert early and 0.0 < t_c < TM and "journal contact ahead" in s.log[-1][1]
+        u2, v2 = s.get("u2", "v2")
+        eps2 = math.hypot(u2, v2) / P.clearance
+        # just before the wall: eps < eps_c, by less than the integrator's tolerance
+        assert eps_c - 10 * RTOL <= eps2 < eps_c
+        kept = s.get(*STATE_OUTPUTS)
+        with pytest.raises(FMICallException) as e:
+            s.step(t_c, TM - t_c)
+        assert e.value.status == DISCARD and "journal contact" in s.log[-1][1]
+        assert s.get(*STATE_OUTPUTS) == kept and s.get("time") == [t_c]
+        with pytest.raises(FMICallException) as e:      # without early return: a discard
+            plain.step(0.0, TM)
+        assert e.value.status == DISCARD
+    finally:
+        s.close(), plain.close()
+
+    def eps_2(p, y):
+        return math.hypot(y[3], y[4]) - eps_c
+    t_ref, y, p, dy, w0 = reference_events(eps_2, 1, TM)
+    # as for the separation: the error of eps over its rate, plus the stop short of the
+    # wall (the integrator's last steps: below 1e3 min step, 1e4 ulp of tau ~ 1e-12 s)
+    rate = (y[3] * dy[3] + y[4] * dy[4]) / math.hypot(y[3], y[4])
+    bound = 10 * (ATOL + RTOL * eps_c) / abs(rate) + 1e-12
+    assert abs(t_c - t_ref) <= bound, (t_c, t_ref, bound)
+
+
+def test_resumed_run_ends_on_the_run_without_early_return_bit_for_bit(fmu):
+    """50 communication steps of T_M. With early return, every return is resumed by a
+    doStep from lastSuccessfulTime to the next communication point. The state outputs at
+    every communication point are those without early return, bit for bit: the early
+    return stops DOP853 on the switching surface where the uninterrupted run truncates its
+    step and restarts anyway, and the integrator's state (t, y, h) is carried in the work
+    array, so the resumed run takes the same steps (dop853.integrate_to_switch); the
+    communication point is reached exactly (t_e + (t_k - t_e) = t_k, Sterbenz: checked)."""
+    a, b = Slave(fmu, early_return=False), Slave(fmu, early_return=True)
+    n_early = 0
+    try:
+        t = 0.0
+        for k in range(50):
+            t_k = (k + 1) * TM      # both runs step to exactly these points
+            assert k * TM + (t_k - k * TM) == t_k
+            a.step(k * TM, t_k - k * TM)
+            while True:
+                assert t + (t_k - t) == t_k
+                early, t_last = b.step(t, t_k - t)
+                if not early:
+                    break
+                assert t < t_last < t_k
+                n_early += 1
+                t = t_last
+            t = t_k
+            assert bits(b.get(*STATE_OUTPUTS)) == bits(a.get(*STATE_OUTPUTS)), k
+            assert list(b.s.getInt32([b.vr["n_section"]])) == list(
+                a.s.getInt32([a.vr["n_section"]]))
+    finally:
+        a.close(), b.close()
+    # the pair rattles: at least one separation per mesh period after the first
+    assert n_early >= 50
