@@ -12,8 +12,9 @@ step, the section and the mesh-force statistics), which both backends run.
 """
 import math
 
-from gearfmu.fmus._gearpair import (output_table, params_from_values, parameter_table,
-                                    section_table, step_statistics_table, torque_inputs)
+from gearfmu.fmus._gearpair import (SECTION_STATES, output_table, params_from_values,
+                                    parameter_table, section_table, step_statistics_table,
+                                    torque_inputs)
 from gearfmu.fmi.shell import KernelSlave
 from gearfmu.fmi.variables import parameter
 from gearfmu.physics.params import GearPairParams
@@ -48,6 +49,10 @@ class GearPair6(KernelSlave):
     #: earlyReturn and lastSuccessfulTime = the event's time (gearfmu.fmus._native_events)
     early_return_events = ("the teeth separate (contact loss across the backlash)",
                            "journal contact (eccentricity ratio eps_contact)")
+    #: FMI 3.0 intermediate update: with the host's callback, fmi3DoStep calls it at every
+    #: Poincare-section crossing, these outputs readable there showing that crossing
+    intermediate_outputs = ("n_section", "t_section", "t_section_prev") + tuple(
+        name + suffix for name, _ in SECTION_STATES for suffix in ("", "_prev"))
     variables = (torque_inputs(_P) + output_table(_PORTS) + step_statistics_table()
                  + section_table() + parameter_table(_P) + (
         parameter("omega1_start", "AngularVelocity", start=0.15 * _P.omega0, min=0.0,

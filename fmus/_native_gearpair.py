@@ -44,8 +44,8 @@ from gearfmu.physics.gearpair import kernels as K
 from gearfmu.models.gearpair import PORTS, STATE5, STATE6, mesh_force_series, port_outputs
 from gearfmu.physics.rhs import GEARPAIR5, GEARPAIR6
 from gearfmu.fmus._gearpair import N_HARMONICS, SECTION_STATES
-from gearfmu.fmi.native.spec import (DISCARD, EARLY, ERROR, OK, STEP_EARLY_RETURN, Layout,
-                                     NativeSpec)
+from gearfmu.fmi.native.spec import (DISCARD, EARLY, ERROR, OK, STEP_EARLY_RETURN,
+                                     STEP_SECTIONS, Layout, NativeSpec)
 from gearfmu.fmus._native_helpers import (harmonic_length, sample_times, set_message,
                                           step_statistics, stiffness_sum)
 
@@ -616,8 +616,12 @@ def _gearpair_adapter(cls, six: bool) -> NativeSpec:
             iv = carray(ip, (NV,))
             w = carray(wp, (NW,))
             p = w[W_P:W_P + PS]
-            early = (int(info[1]) & STEP_EARLY_RETURN) != 0
+            flags = int(info[1])
+            early = (flags & STEP_EARLY_RETURN) != 0
+            report = SECTION and (flags & STEP_SECTIONS) != 0
+            rep = int(info[2]) if report else 0     # the crossing to show, 0: the last
             info[1] = 0.0
+            info[2] = 0.0
             if INJECT:
                 flag = iv[RESET_VR] != 0
                 if flag and not w[W_RESET] != 0.0:
@@ -724,6 +728,9 @@ def _gearpair_adapter(cls, six: bool) -> NativeSpec:
                     if n_ev > cap:
                         message(info, M_SECTIONS, n_ev, h, cap)
                         return DISCARD
+                    n_all = n_ev
+                    if rep > 0:
+                        n_ev = min(rep, n_ev)           # the section outputs at crossing rep
                     iv[NSEC] += n_ev
                     w0 = w[W_OMEGA0]
                     Cr = w[W_CR]
@@ -740,6 +747,10 @@ def _gearpair_adapter(cls, six: bool) -> NativeSpec:
                     for k in range(len(SEC_VR)):
                         j = SEC_IX[k]
                         r[SEC_VR[k]] = y_ev[n_ev - 1, j] * (w0 if j == 8 else Cr)
+                    n_ev = n_all
+                if report:
+                    info[14] = n_ev
+                    info[15] = r[TSEC]
             if lost:
                 message(info, M_EARLY_LOSS, t_stop / w[W_OMEGA0])
                 return EARLY

@@ -1,4 +1,5 @@
-"""FMI 3.0 early return at the gear pair's events (docs/fmi3.md), through fmpy's FMU3Slave.
+"""FMI 3.0 early return at the gear pair's events and intermediate update at its Poincare-section
+crossings (docs/fmi3.md), through fmpy's FMU3Slave.
 
 GearPair6 (FMI 3.0, linux64) instantiated with ``earlyReturnAllowed = true`` returns from
 fmi3DoStep at the event with ``earlyReturn = true`` and ``lastSuccessfulTime`` = the
@@ -20,6 +21,8 @@ from __future__ import annotations
 
 import math
 import struct
+import xml.etree.ElementTree as ET
+import zipfile
 
 import numpy as np
 import pytest
@@ -215,3 +218,99 @@ def test_resumed_run_ends_on_the_run_without_early_return_bit_for_bit(fmu):
         a.close(), b.close()
     # the pair rattles: at least one separation per mesh period after the first
     assert n_early >= 50
+
+
+SECTION_OUT = ("t_section", "t_section_prev", "omega1_section", "u1_section")
+
+
+def test_intermediate_update_at_every_section_crossing(fmu):
+    """Steps of 5 T_M (about 5 crossings each: the replays of the crossings before a step's
+    last are exercised) over 100 T_M, a callback recording what it can read. It is called
+    once per crossing the counter counts (n_section = 1, 2, ... in the callbacks, as many
+    as the final count), in time order inside its step, with intermediateUpdateTime =
+    t_section = time; the last callback of a step shows the section outputs the step then
+    reports, bit for bit, the one before its t_section_prev; the times are the crossings a
+    run with steps of T_M reports (to the integrator's tolerance) and one mesh period
+    2 pi / (n1 omega1) apart (to the speed ripple). A variable that is not intermediate is
+    refused in the callback."""
+    md = read_model_description(str(fmu))
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    with zipfile.ZipFile(fmu) as z:         # (fmpy 0.3.32 does not read the attribute)
+        xml = ET.fromstring(z.read("modelDescription.xml"))
+    inter = {e.get("name") for e in xml.find("ModelVariables")
+             if e.get("intermediateUpdate") == "true"}
+    assert md.coSimulation.providesIntermediateUpdate and set(SECTION_OUT) <= inter
+    assert "u1" not in inter and "n_section" in inter
+    seen, refused = [], []
+    s = FMU3Slave(guid=md.guid, unzipDirectory=extract(str(fmu)),
+                  modelIdentifier=md.coSimulation.modelIdentifier, instanceName="g")
+
+    def update(env, t, set_requested, get_allowed, finished, can_return, request, when):
+        try:
+            x = list(s.getFloat64([vr[n] for n in SECTION_OUT + ("time",)]))
+            k = list(s.getInt32([vr["n_section"]]))[0]
+            seen.append((t, k, x, (set_requested, get_allowed, finished, can_return)))
+            if len(seen) == 3:
+                try:
+                    s.getFloat64([vr["u1"]])
+                except FMICallException as e:
+                    refused.append(e.status)
+        except Exception as e:          # an exception cannot cross the C callback
+            seen.append(("error", repr(e)))
+
+    log = []
+    s.instantiate(intermediateUpdate=update, loggingOn=True,
+                  requiredIntermediateVariables=[vr[n] for n in SECTION_OUT + ("n_section",)],
+                  logMessage=lambda env, st, cat, msg: log.append(msg.decode()))
+    H, n_steps = 5 * TM, 20
+    post = []
+    try:
+        s.enterInitializationMode(startTime=0.0)
+        s.exitInitializationMode()
+        for k in range(n_steps):
+            n_before = len(seen)
+            s.doStep(k * H, H)
+            assert all(k * H <= x[0] <= (k + 1) * H for x in seen[n_before:])
+            post.append((list(s.getInt32([vr["n_section"]]))[0],
+                         bits(s.getFloat64([vr[n] for n in SECTION_OUT])), len(seen)))
+    finally:
+        s.freeInstance()
+    assert not [x for x in seen if x[0] == "error"], seen
+    assert refused == [DISCARD + 1] and any("not an intermediate variable" in m for m in log)
+    n = post[-1][0]
+    assert n >= 95 and [x[1] for x in seen] == list(range(1, n + 1))
+    T = np.array([x[0] for x in seen])
+    assert np.all(np.diff(T) > 0)
+    for t, k, x, flags in seen:
+        assert x[0] == t and x[4] == t and flags == (False, True, True, False)
+    for count, out, n_seen in post:        # the last crossing of a step: the step's outputs
+        t, k, x, _ = seen[n_seen - 1]
+        assert k == count and bits(x[:4]) == out
+        assert bits([seen[n_seen - 2][2][0]]) == [out[1]]       # t_section_prev
+    # the crossings of a run with steps of T_M (at most 2 per step: t_section_prev and
+    # t_section), with omega1 sampled 8 times per period for the ripple
+    a = Slave(fmu, early_return=False)
+    ref, omega, last = [], [], 0
+    try:
+        for k in range(8 * 100):
+            a.step(k * TM / 8, TM / 8)
+            omega += a.get("omega1")
+            count = list(a.s.getInt32([a.vr["n_section"]]))[0]
+            assert count - last <= 2
+            if count - last == 2:
+                ref += a.get("t_section_prev")
+            if count > last:
+                ref += a.get("t_section")
+            last = count
+    finally:
+        a.close()
+    assert len(ref) == n
+    # crossing times of two runs on other communication grids: the phase error of each,
+    # atol on phi1 (rtol 0 on it) over 100 periods' accumulation (100 local errors), over
+    # the speed (measured: 5e-14 s, 0.01 of the bound)
+    assert np.max(np.abs(np.array(ref) - T)) <= 100 * ATOL / OMEGA1
+    # one mesh period apart: Delta t = integral of dphi/omega over 2 pi / n1, within the
+    # speed's ripple of 2 pi / (n1 omega1_start); the ripple (a mesh-frequency oscillation)
+    # sampled 8 times per period is seen to cos(pi / 8) = 0.92 of its peak: twice it
+    ripple = np.max(np.abs(np.array(omega) / OMEGA1 - 1))
+    assert np.max(np.abs(np.diff(T) / TM - 1)) <= 2 * ripple / (1 - 2 * ripple)

@@ -304,7 +304,10 @@ def build_model_description3(cls, *, guid: str) -> bytes:
         "maxOutputDerivativeOrder": "1" if getattr(cls, "output_derivatives", ()) else "0",
         "canHandleVariableCommunicationStepSize": "true",
         "hasEventMode": "false",
-        "providesIntermediateUpdate": "false",
+        # the host's intermediateUpdate callback at each Poincare-section crossing, the
+        # intermediate variables (intermediateUpdate="true") the class's intermediate_outputs
+        "providesIntermediateUpdate": "true" if getattr(cls, "intermediate_outputs", ())
+                                      else "false",
         # early return at the model's events (class attribute early_return_events)
         "mightReturnEarlyFromDoStep": "true" if getattr(cls, "early_return_events", ())
                                       else "false",
@@ -332,8 +335,12 @@ def build_model_description3(cls, *, guid: str) -> bytes:
             ("startTime", de.start_time), ("stopTime", de.stop_time),
             ("tolerance", de.tolerance), ("stepSize", de.step_size)) if x is not None})
     mv = ET.SubElement(root, "ModelVariables")
+    inter = set(getattr(cls, "intermediate_outputs", ()))
     for vr, v in enumerate(table):
-        mv.append(_variable3(v, vr))
+        el = _variable3(v, vr)
+        if v.name in inter:
+            el.set("intermediateUpdate", "true")
+        mv.append(el)
     # the independent variable (FMI 3.0 requires one), after the table's (fmi3_layer.c:
     # fmi3GetFloat64 of value reference NV gives the FMU's time)
     ET.SubElement(mv, "Float64", {"name": "time", "valueReference": str(len(table)),

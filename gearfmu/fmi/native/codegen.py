@@ -76,6 +76,7 @@ def model_header(cls, spec: NativeSpec, symbols: dict, guid: str) -> str:
     nv = len(table)
     du_slot = _input_derivative_slots(cls, spec)
     dy = set(getattr(cls, "output_derivatives", ()))
+    inter = set(getattr(cls, "intermediate_outputs", ()))
     if dy and symbols.get("deriv") is None:
         raise ValueError(f"{cls.__name__}: output_derivatives {sorted(dy)} need a deriv kernel")
     for name in dy:
@@ -140,6 +141,10 @@ def model_header(cls, spec: NativeSpec, symbols: dict, guid: str) -> str:
         _array("unsigned char", "VAR_FROZEN", [int(v.name in frozen) for v in table]),
         _array("int", "VAR_DU_SLOT", du_slot),
         _array("unsigned char", "VAR_HAS_DY", [int(v.name in dy) for v in table]),
+        # FMI 3.0 intermediate variables (readable in the intermediateUpdate callback)
+        _array("unsigned char", "VAR_INTERMEDIATE",
+               [int(v.name in inter) for v in table]),
+        f"#define N_INTERMEDIATE {len(inter)}",
         f"#define FROZEN_REASON {c_string(spec.frozen_reason or 'fixed at build time')}",
         "static const unsigned char VAR_SETTABLE[3][NV] = {"
         + ", ".join("{" + ", ".join(map(str, row)) + "}" for row in settable_rows) + "};",

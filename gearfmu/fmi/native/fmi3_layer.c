@@ -43,8 +43,8 @@ fmi3Instance fmi3InstantiateCoSimulation(
     fmi3LogMessageCallback logMessage, fmi3IntermediateUpdateCallback intermediateUpdate) {
     char msg[512];
     Instance *c;
+    size_t k;
     (void)resourcePath; (void)visible;   /* the native FMUs need no resources */
-    (void)requiredIntermediateVariables;
     if (!instantiationToken || strcmp(instantiationToken, MODEL_GUID) != 0) {
         snprintf(msg, sizeof msg, "%s: wrong instantiationToken %s (this binary is %s)",
                  MODEL_IDENTIFIER, instantiationToken ? instantiationToken : "(null)", MODEL_GUID);
@@ -57,11 +57,15 @@ fmi3Instance fmi3InstantiateCoSimulation(
         log_before_instance(instanceEnvironment, logMessage, msg);
         return NULL;
     }
-    if (nRequiredIntermediateVariables) {
-        snprintf(msg, sizeof msg, "%s: %zu requiredIntermediateVariables, but this FMU has no "
-                 "intermediate variables", MODEL_IDENTIFIER, nRequiredIntermediateVariables);
-        log_before_instance(instanceEnvironment, logMessage, msg);
-        return NULL;
+    for (k = 0; k < nRequiredIntermediateVariables; ++k) {
+        unsigned int v = requiredIntermediateVariables ? requiredIntermediateVariables[k] : NV;
+        if (v >= NV || !VAR_INTERMEDIATE[v]) {
+            snprintf(msg, sizeof msg, "%s: requiredIntermediateVariables[%zu] = %u is not an "
+                     "intermediate variable (intermediateUpdate=\"true\" in "
+                     "modelDescription.xml)", MODEL_IDENTIFIER, k, v);
+            log_before_instance(instanceEnvironment, logMessage, msg);
+            return NULL;
+        }
     }
     c = gf_new_instance(&GF_FACE3, instanceName, loggingOn, NULL);
     if (!c) return NULL;
@@ -69,6 +73,9 @@ fmi3Instance fmi3InstantiateCoSimulation(
     c->logger3 = logMessage;
     c->update3 = intermediateUpdate;
     c->early_return_allowed = earlyReturnAllowed ? 1 : 0;
+    for (k = 0; k < nRequiredIntermediateVariables; ++k) c->required[requiredIntermediateVariables[k]] = 1;
+    c->step_flags = (earlyReturnAllowed ? STEP_EARLY_RETURN : 0) |
+                    (intermediateUpdate && N_INTERMEDIATE > 0 ? STEP_SECTIONS : 0);
     return c;
 }
 
@@ -233,6 +240,64 @@ fmi3Status fmi3SetClock(fmi3Instance instance, const fmi3ValueReference vr[], si
 }
 
 /* ------------------------------------------------------------------ co-simulation */
+/* Intermediate update at the section crossings of the step just taken (t, h): the host's
+ * callback once per crossing, in time order, intermediateUpdateTime = the crossing's time,
+ * the intermediate variables (VAR_INTERMEDIATE: the section outputs) showing that crossing.
+ * The crossings before the last are replayed: the step kernel again from the step's
+ * snapshot (r_save, iv_save, w_save) with STEP_SECTIONS and info[2] = j, the same
+ * integration bit for bit, only its section outputs taken. No early return on request
+ * (canReturnEarly = false: the step is already taken). */
+INTERNAL void section_updates(Instance *c, double t, double h) {
+#if HAS_STEP
+    int j, v, m = c->n_crossings;
+    double *r = (double *)mem_alloc(c, NULL, 2 * sizeof c->r + sizeof c->w);
+    int32_t *iv = (int32_t *)mem_alloc(c, NULL, 2 * sizeof c->iv);
+    double *final_r = r + NV, *w = r + 2 * NV, info[NINFO];
+    int32_t *final_iv = iv + NV;
+    fmi3Boolean requested = false;
+    fmi3Float64 when = t + h;
+    if (!r || !iv) {
+        mem_free(c, r), mem_free(c, iv);
+        log_msg(c, fmi2Warning, "fmi3DoStep: out of memory for the intermediate updates");
+        return;
+    }
+    memcpy(final_r, c->r, sizeof c->r);
+    memcpy(final_iv, c->iv, sizeof c->iv);
+    for (j = 1; j <= m; ++j) {
+        double tj = c->t_crossing;
+        if (j < m) {
+            int st;
+            memcpy(r, c->r_save, sizeof c->r), memcpy(iv, c->iv_save, sizeof c->iv);
+            memcpy(w, c->w_save, sizeof c->w);
+            memset(info, 0, sizeof info);
+            info[1] = c->step_flags;
+            info[2] = j;
+            gf_take_python_error();
+            st = KERNEL_STEP(r, iv, w, t, h, info);
+            if (gf_take_python_error() || !(st == 0 || st == KERNEL_EARLY) ||
+                (int)info[14] != m) {
+                log_msg(c, fmi2Warning, "fmi3DoStep: the replay for section crossing %d of %d "
+                        "failed: no intermediate update for it", j, m);
+                continue;
+            }
+            tj = info[15];
+            for (v = 0; v < NV; ++v)
+                if (VAR_INTERMEDIATE[v]) c->r[v] = r[v], c->iv[v] = iv[v];
+        } else {
+            memcpy(c->r, final_r, sizeof c->r), memcpy(c->iv, final_iv, sizeof c->iv);
+        }
+        c->in_update = 1;
+        c->update_time = tj;
+        c->update3(c->env3, tj, false, true, true, false, &requested, &when);
+        c->in_update = 0;
+    }
+    memcpy(c->r, final_r, sizeof c->r), memcpy(c->iv, final_iv, sizeof c->iv);
+    mem_free(c, r), mem_free(c, iv);
+#else
+    (void)c; (void)t; (void)h;
+#endif
+}
+
 fmi3Status fmi3DoStep(fmi3Instance instance, fmi3Float64 currentCommunicationPoint,
                       fmi3Float64 communicationStepSize,
                       fmi3Boolean noSetFMUStatePriorToCurrentPoint,
@@ -247,6 +312,8 @@ fmi3Status fmi3DoStep(fmi3Instance instance, fmi3Float64 currentCommunicationPoi
         return fmi3Error;
     }
     st = gf_do_step(c, currentCommunicationPoint, communicationStepSize);
+    if (st == fmi2OK && c->update3 && c->n_crossings > 0)
+        section_updates(c, currentCommunicationPoint, communicationStepSize);
     *eventHandlingNeeded = false;
     *terminateSimulation = false;
     /* early return (earlyReturnAllowed only): the step stopped at an event of the model,

@@ -432,7 +432,18 @@ fmi2Status gf_get(Instance *c, int type, const unsigned int vr[], size_t nvr, vo
     for (k = 0; k < nvr; ++k) {
         int ok = vr[k] < NV && VAR_TYPE[vr[k]] == type;
         if (type == T_REAL && vr[k] == VR_TIME && c->face->version == 3) {
-            ((double *)values)[k] = c->time;     /* FMI 3's independent variable */
+            /* FMI 3's independent variable (in intermediate update: the update's time) */
+            ((double *)values)[k] = c->in_update ? c->update_time : c->time;
+            continue;
+        }
+        if (ok && c->in_update && !(VAR_INTERMEDIATE[vr[k]] && c->required[vr[k]])) {
+            log_msg(c, fmi2Error, "%sGet%s in intermediate update mode: '%s' is not %s", c->face->fmi,
+                    TYPE_NAME[type], VAR_NAME[vr[k]], VAR_INTERMEDIATE[vr[k]]
+                    ? "in requiredIntermediateVariables" : "an intermediate variable");
+            status = fmi2Error;
+            if (type == T_REAL) ((double *)values)[k] = NAN;
+            else if (type == T_INTEGER) ((int32_t *)values)[k] = 0;
+            else put_boolean(c, values, k, 0);
             continue;
         }
         if (!ok) status = bad_vr(c, "Get", type, vr[k]);
@@ -484,6 +495,11 @@ fmi2Status gf_set(Instance *c, int type, const unsigned int vr[], size_t nvr, co
     size_t k;
     int bad = 0;
     if (nvr && (!vr || !values)) return fmi2Error;
+    if (nvr && c->in_update) {
+        log_msg(c, fmi2Error, "%sSet%s refused in intermediate update mode: this FMU has no "
+                "intermediate inputs", c->face->fmi, TYPE_NAME[type]);
+        return fmi2Error;
+    }
     for (k = 0; k < nvr; ++k) {
         if (type == T_REAL) bad |= set_check(c, type, vr[k], ((const double *)values)[k], 0);
         else if (type == T_INTEGER) bad |= set_check(c, type, vr[k], 0.0, ((const int32_t *)values)[k]);
@@ -530,8 +546,9 @@ fmi2Status gf_do_step(Instance *c, double t, double h) {
     const char *fmi = c->face->fmi;
     double t_event = t + h;      /* where the step ends: t + h, or an event's time */
     int st = 0;
-    if (c->mode != M_STEP) {
-        log_msg(c, fmi2Error, "%sDoStep is not allowed in %s", fmi, MODE_NAME[c->mode]);
+    if (c->mode != M_STEP || c->in_update) {
+        log_msg(c, fmi2Error, "%sDoStep is not allowed in %s", fmi,
+                c->in_update ? "intermediate update mode" : MODE_NAME[c->mode]);
         return fmi2Error;
     }
     /* the times as Python writes them, for messages only (formatting costs microseconds) */
@@ -560,12 +577,17 @@ fmi2Status gf_do_step(Instance *c, double t, double h) {
     memcpy(c->w_save, c->w, sizeof c->w);
     memset(c->info, 0, sizeof c->info);
     c->returned_early = 0;
-    if (c->early_return_allowed) c->info[1] = STEP_EARLY_RETURN;
+    c->n_crossings = 0;
+    c->info[1] = c->step_flags;
 #if HAS_STEP
     gf_take_python_error();
     st = KERNEL_STEP(c->r, c->iv, c->w, t, h, c->info);
     if (gf_take_python_error()) st = KERNEL_INTERNAL;
 #endif
+    if (c->step_flags & STEP_SECTIONS) {
+        c->n_crossings = (int)c->info[14];
+        c->t_crossing = c->info[15];
+    }
     if (st == KERNEL_EARLY) {
         /* stopped at an event of the model at t_event = info[1] in (t, t + h) */
         t_event = c->info[1];

@@ -73,6 +73,7 @@ extern const char *const GF_MODE_NAME[];
 #define KERNEL_INTERNAL 3   /* run_calc & co.: an error raised on numba's error path */
 #define KERNEL_EARLY 4      /* step: stopped at an event before t + h (spec.EARLY) */
 #define STEP_EARLY_RETURN 1 /* step flag in info[1] on entry: return early at events */
+#define STEP_SECTIONS 2     /* step flag: report section crossings (info[2], [14], [15]) */
 #define VR_TIME NV          /* FMI 3.0: the independent variable time (modelDescription.xml) */
 
 int gf_take_python_error(void);
@@ -103,7 +104,13 @@ typedef struct {
     fmi3LogMessageCallback logger3;
     fmi3IntermediateUpdateCallback update3;
     int early_return_allowed;
+    int step_flags;              /* STEP_EARLY_RETURN | STEP_SECTIONS for the step kernel */
     int returned_early;          /* the last doStep stopped at an event (time: its time) */
+    int n_crossings;             /* section crossings of the last doStep (STEP_SECTIONS) */
+    double t_crossing;           /* the time of its last one [s] */
+    int in_update;               /* inside the host's intermediateUpdate callback */
+    double update_time;          /* its intermediateUpdateTime */
+    unsigned char required[NV];  /* requiredIntermediateVariables */
     char *name;
     int logging_on;
     unsigned char cat_on[N_CATEGORIES > 0 ? N_CATEGORIES : 1];

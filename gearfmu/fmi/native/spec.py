@@ -40,6 +40,13 @@ the outputs and the work array at the event, ``info[1]`` the event's time [s] an
 ``info[0]`` the message saying which event (its arguments from ``info[1]``, the time first);
 the C layer's time becomes the event's and the host may resume from there. Kernels that
 know no such event ignore the flags.
+
+Intermediate update (FMI 3.0, a host's intermediateUpdate callback, an FMU with
+``intermediate_outputs``): with ``STEP_SECTIONS`` in the flags the step kernel returns in
+``info[14]`` the number of section crossings of the step and in ``info[15]`` the time [s]
+of the one its section outputs show: the last, or with ``info[2] = j > 0`` on entry the
+j-th (the C layer replays the step from its snapshot for the crossings before the last:
+the same integration, bit for bit, only the section outputs differ).
 """
 from __future__ import annotations
 
@@ -48,11 +55,12 @@ from dataclasses import dataclass, field, replace
 from collections.abc import Callable
 
 __all__ = ["NativeSpec", "Layout", "adapter_for", "OK", "DISCARD", "ERROR", "EARLY",
-           "STEP_EARLY_RETURN", "NINFO", "KERNELS"]
+           "STEP_EARLY_RETURN", "STEP_SECTIONS", "NINFO", "KERNELS"]
 
 OK, DISCARD, ERROR = 0, 1, 2
 EARLY = 4               # step: stopped at an event before t + h (3 is the C layer's internal error)
 STEP_EARLY_RETURN = 1   # step flag in info[1]: return early at the model's events
+STEP_SECTIONS = 2       # step flag in info[1]: report the section crossings (info[2], [14], [15])
 NINFO = 16
 #: the kernels a NativeSpec may give, in the order of the ABI
 KERNELS = ("enter", "init", "step", "calc", "restore", "deriv")
