@@ -14,7 +14,8 @@ model classes (:mod:`gearfmu.models.gearpair`):
   step size carried over, the Poincare-section crossings on the mesh angle (GearPair6) and
   the mesh-force extremes from ``mesh_samples`` points per mesh period; journal contact ->
   discard (the C layer restores the state); GearPair5's state injection (``x0_*`` at a
-  rising edge of ``reset_state``).
+  rising edge of ``reset_state``); FMI 3.0's early return where the teeth separate or a
+  journal reaches eps_contact, the section crossings for intermediate update (docs/fmi3.md).
 
 * input derivatives (FMI 2.0 section 4.2.1): M1' and M2' set by fmi2SetRealInputDerivatives
   (the C layer's slots w[6], w[7]) make the torques time-linear over the step inside the

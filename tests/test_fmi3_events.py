@@ -314,3 +314,27 @@ def test_intermediate_update_at_every_section_crossing(fmu):
     # sampled 8 times per period is seen to cos(pi / 8) = 0.92 of its peak: twice it
     ripple = np.max(np.abs(np.array(omega) / OMEGA1 - 1))
     assert np.max(np.abs(np.diff(T) / TM - 1)) <= 2 * ripple / (1 - 2 * ripple)
+
+
+def test_fmi3_documentation_names_the_fmi3_calls(fmu):
+    """The FMI 3.0 FMU's documentation/index.html names FMI 3.0 functions and types in its
+    generated text and says what FMI 3.0 adds; only the model's own text (its docstrings,
+    here the FMI 2.0 input derivatives) keeps an FMI 2.0 name. The FMI 2.0 page has none of
+    that."""
+    import re
+
+    from gearfmu.fmi.documentation import documentation_html
+    from gearfmu.fmus.GearPair6 import GearPair6
+
+    with zipfile.ZipFile(fmu) as z:
+        html = z.read("documentation/index.html").decode()
+    assert html == documentation_html(GearPair6, fmi=3)
+    assert set(re.findall(r"fmi2\w*", html)) <= {"fmi2SetRealInputDerivatives"}
+    for word in ("FMI 3.0 co-simulation FMU", "fmi3DoStep", "fmi3EnterInitializationMode",
+                 "fmi3SetFloat64", "<td>Float64</td>", "<td>Int32</td>", 'id="fmi3"',
+                 "earlyReturn = true", "intermediateUpdateTime"):
+        assert word in html, word
+    html2 = documentation_html(GearPair6, fmi=2)
+    assert "fmi3" not in html2 and "FMI 2.0 co-simulation FMU" in html2
+    with pytest.raises(ValueError):
+        documentation_html(GearPair6, fmi=4)

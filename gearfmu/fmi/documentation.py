@@ -192,9 +192,54 @@ def _out_of_range(v):
     return float("inf") if v.type == "Real" else None
 
 
-def documentation_html(cls, backend: str = "native", definition=None) -> str:
+#: the FMI 2.0 names of the generated text (not of the model's docstrings) in FMI 3.0 words,
+#: in the order they are replaced
+_FMI3_WORDS = (
+    ("FMI 2.0 co-simulation FMU", "FMI 3.0 co-simulation FMU"),
+    ("fmi2SetReal / fmi2SetInteger", "fmi3SetFloat64 / fmi3SetInt32"),
+    ("fmi2SetupExperiment", "fmi3EnterInitializationMode"),
+    ("fmi2SetFMUstate / fmi2DeSerializeFMUstate", "fmi3SetFMUState / fmi3DeserializeFMUState"),
+    ("another FMU (GUID)", "another FMU (instantiationToken)"),
+    ("<td>Real</td>", "<td>Float64</td>"), ("<td>Integer</td>", "<td>Int32</td>"),
+    ("fmi2", "fmi3"),
+)
+
+
+def _fmi3_section(cls) -> str:
+    """What the FMI 3.0 FMU of `cls` adds: early return, intermediate update."""
+    items = []
+    events = getattr(cls, "early_return_events", ())
+    if events:
+        items.append(
+            "<li><b>Early return</b> (instantiated with earlyReturnAllowed): fmi3DoStep returns "
+            "at the event with earlyReturn = true and lastSuccessfulTime = its time when "
+            + _esc("; or ".join(events)) + ". The next fmi3DoStep starts there (a step from a "
+            "journal contact is discarded: the film-force model ends at the wall).</li>")
+    inter = getattr(cls, "intermediate_outputs", ())
+    if inter:
+        items.append(
+            "<li><b>Intermediate update</b> (an intermediateUpdate callback given): called at "
+            "every Poincare-section crossing, intermediateUpdateTime = its time; readable "
+            "there (requiredIntermediateVariables): "
+            + ", ".join(f"<code>{_esc(n)}</code>" for n in inter) + ", showing that "
+            "crossing.</li>")
+    if not items:
+        return ""
+    return '<h2 id="fmi3">FMI 3.0</h2>\n<ul>\n' + "\n".join(items) + "\n</ul>\n"
+
+
+def documentation_html(cls, backend: str = "native", definition=None, fmi: int = 2) -> str:
     """``documentation/index.html`` of the FMU of definition class `cls` (defined in the
-    file `definition`, needed only when its module is not imported)."""
+    file `definition`, needed only when its module is not imported), FMI version `fmi`: 3
+    names the FMI 3.0 functions and types in the generated text (the model's own text, its
+    docstrings, stays as written) and says what FMI 3.0 adds."""
+    if fmi not in (2, 3):
+        raise ValueError(f"fmi = {fmi!r}: 2 or 3")
+    html = _html(cls, backend, definition, fmi)
+    return html
+
+
+def _html(cls, backend, definition, fmi) -> str:
     model = cls.__name__
     docs = _docstrings(cls, definition)
     text = "\n\n".join(docs)
@@ -215,6 +260,22 @@ def documentation_html(cls, backend: str = "native", definition=None) -> str:
     backend_text = ("native: the kernels compiled to machine code, no Python at run time"
                     if backend == "native" else
                     "pythonfmu: runs in the Python environment it was built with")
+    # the model's text goes in after the FMI 3.0 words (its docstrings name FMI 2.0 calls
+    # where they mean them, e.g. the input derivatives)
+    text = {"\0P\0": paragraphs, "\0E\0": eq_rows}
+    html = _template(cls, model, backend_text, "\0P\0", experiment, source, corrections,
+                     "\0E\0")
+    if fmi == 3:
+        for a, b in _FMI3_WORDS:
+            html = html.replace(a, b)
+        html = html.replace('<h2 id="errors">', _fmi3_section(cls) + '<h2 id="errors">')
+    for key, value in text.items():
+        html = html.replace(key, value)
+    return html
+
+
+def _template(cls, model, backend_text, paragraphs, experiment, source, corrections,
+              eq_rows) -> str:
     return f"""<!DOCTYPE html>
 <html lang="en">
 <head><meta charset="utf-8"><title>{_esc(model)} (gearfmu)</title>
@@ -299,8 +360,9 @@ def model_png(cls) -> bytes:
     return buf.getvalue()
 
 
-def documentation_files(cls, backend: str = "native", definition=None) -> dict:
-    """``{"documentation/index.html": bytes, "model.png": bytes}`` of the FMU of `cls`."""
+def documentation_files(cls, backend: str = "native", definition=None, fmi: int = 2) -> dict:
+    """``{"documentation/index.html": bytes, "model.png": bytes}`` of the FMU of `cls`
+    (FMI version `fmi`)."""
     return {"documentation/index.html":
-            documentation_html(cls, backend, definition).encode("utf-8"),
+            documentation_html(cls, backend, definition, fmi).encode("utf-8"),
             "model.png": model_png(cls)}

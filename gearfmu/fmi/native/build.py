@@ -296,7 +296,7 @@ def build_native_fmu(cls, definition: Path, outdir: Path, platforms=None, cflags
                 _check_dll(tmp / out, fmi=fmi)
             binaries[f"binaries/{folder(plat, fmi)}/{out}"] = (tmp / out).read_bytes()
         report_stage(progress, model, "documentation and icon", t0)
-        docs = documentation_files(cls, "native", definition)
+        docs = documentation_files(cls, "native", definition, fmi)
         partial = outdir / f".{model}.fmu.partial"
         with zipfile.ZipFile(partial, "w", zipfile.ZIP_DEFLATED) as z:
             stamp = (1980, 1, 1, 0, 0, 0)
