@@ -335,6 +335,26 @@ def test_fmi3_documentation_names_the_fmi3_calls(fmu):
                  "earlyReturn = true", "intermediateUpdateTime"):
         assert word in html, word
     html2 = documentation_html(GearPair6, fmi=2)
-    assert "fmi3" not in html2 and "FMI 2.0 co-simulation FMU" in html2
+    assert "FMI 2.0 co-simulation FMU" in html2
+    assert not re.findall(r"fmi3[A-Z]\w*", html2) and 'id="fmi3"' not in html2
     with pytest.raises(ValueError):
         documentation_html(GearPair6, fmi=4)
+
+
+def test_fmpy_simulate_fmu_with_early_return_records_the_events(fmu):
+    """fmpy's own master (simulate_fmu, early_return_allowed=True, 20 T_M, an output every
+    T_M): a row at every early return (w = +-b there) between the output points, and at
+    the output points the rows of the run without early return bit for bit (fmpy resumes
+    towards its next output point: the same steps, test above)."""
+    from fmpy import simulate_fmu
+
+    out = ["u1", "v1", "u2", "v2", "phi1", "omega1", "w", "F_mesh"]
+    kw = dict(stop_time=20 * TM, output_interval=TM, output=out)
+    a = simulate_fmu(str(fmu), early_return_allowed=False, **kw)
+    b = simulate_fmu(str(fmu), early_return_allowed=True, **kw)
+    on_grid = np.isin(b["time"], a["time"])
+    assert on_grid.sum() == len(a) == 21 and len(b) > len(a)
+    for name in out:
+        assert bits(b[name][on_grid]) == bits(a[name])
+    w = b["w"][~on_grid]
+    assert np.all(np.abs(np.abs(w) - P.backlash) <= 1e-12 * P.backlash)  # as above
