@@ -23,6 +23,8 @@ a multiply and an add into AArch64's ``fmadd`` (rounding once where x86-64 round
 checked here on the disassembly. Also: the binaries need libc, libm and the loader only and
 export fmi2* only; fmpy validates the three-platform FMUs.
 
+The FMI 3.0 GearPair6 too, with early return, in the FMI 3.0 host ``tests/c_host/host3.c``.
+
 Skipped with the reason when the cross compiler (``aarch64-linux-gnu-gcc``, Debian
 ``gcc-aarch64-linux-gnu libc6-dev-arm64-cross``) or ``qemu-aarch64`` (``qemu-user``) is missing.
 """
@@ -252,6 +254,62 @@ def test_aarch64_binary_under_qemu_equals_x86_64_bit_for_bit_and_states_cross(
     assert bad_x86 == bad_a64 and len(bad_x86) == 1, (bad_x86, bad_a64)
     assert re.match(rf"log bad 3 logStatusError: {name}: parameter '{BAD[name]}' = -1\.0 .*"
                     r"is invalid; valid range: ", bad_a64[0]), bad_a64
+
+
+HOST3_SOURCE = ROOT / "tests" / "c_host" / "host3.c"
+
+
+@_cross
+def test_fmi3_aarch64_binary_under_qemu_equals_x86_64_bit_for_bit_with_early_return(tmp_path):
+    """The FMI 3.0 GearPair6 (its binaries in the FMI 3.0 platform tuples x86_64-linux and
+    aarch64-linux) in the plain FMI 3.0 C host tests/c_host/host3.c, built with gcc and run
+    on x86-64, built with the cross compiler and run under QEMU: 1000 mesh periods with
+    early return allowed (every return resumed towards the next communication point: the
+    nominal pair rattles, at least one early return per period, docs/fmi3.md), and 100
+    without. Every Real output after every step is the same bits on both platforms (the
+    module docstring: why), and with early return the same bits as without (the resumed
+    run takes the uninterrupted run's steps, tests/test_fmi3_events.py) but for the
+    statistics over a step (F_mesh_max, F_mesh_min, contact_loss: over the part after the
+    last early return)."""
+    from gearfmu.fmi.build import build_fmu
+
+    fmu = build_fmu("GearPair6", tmp_path / "fmi3", fmi=3,
+                    platforms=["linux64", "aarch64-linux"], progress=False)
+    d = tmp_path / "fmu"
+    md, vr = unzip_fmu(fmu, d)
+    flags = ["-O1", "-Wall", "-Werror", "-std=gnu11", "-ffp-contract=off"]
+    subprocess.run(["gcc", *flags, "-o", str(tmp_path / "host3"), str(HOST3_SOURCE), "-ldl"],
+                   check=True)
+    subprocess.run([*CC.split(), *flags, "-o", str(tmp_path / "host3-a64"), str(HOST3_SOURCE),
+                    "-ldl"], check=True)
+    outs = [v for v in md.modelVariables if v.causality == "output" and v.type == "Float64"]
+    vrs = ",".join(str(v.valueReference) for v in outs)
+    # the outputs over a communication step, which an early return splits
+    per_step = {i for i, v in enumerate(outs)
+                if v.name in ("F_mesh_max", "F_mesh_min", "contact_loss")}
+
+    def run(cmd, so, n, early):
+        r = subprocess.run([*cmd, str(d / "binaries" / so / "GearPair6.so"), md.guid, str(n),
+                            repr(TM), str(early), vrs], capture_output=True, text=True,
+                           timeout=1800)
+        assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-3000:]
+        lines = r.stdout.splitlines()
+        assert len(lines) == n + 1 and lines[-1].startswith("early ")
+        return lines[:-1], int(lines[-1].split()[1])
+
+    qemu = [QEMU, "-L", SYSROOT, str(tmp_path / "host3-a64")]
+    x86, n_x86 = run([str(tmp_path / "host3")], "x86_64-linux", 1000, 1)
+    arm, n_arm = run(qemu, "aarch64-linux", 1000, 1)
+    assert n_x86 == n_arm >= 1000
+    first = next((k for k in range(1000) if x86[k] != arm[k]), None)
+    assert first is None, f"aarch64 differs from x86-64 after step {first}"
+    plain_x86, n0 = run([str(tmp_path / "host3")], "x86_64-linux", 100, 0)
+    plain_arm, _ = run(qemu, "aarch64-linux", 100, 0)
+    assert n0 == 0 and plain_arm == plain_x86
+
+    def state(line):
+        return [x for i, x in enumerate(line.split()[1:]) if i not in per_step]
+    assert [state(x) for x in plain_x86] == [state(x) for x in x86[:100]]
 
 
 #: AArch64 instructions that round a multiply and an add once (scalar and vector forms)
