@@ -17,6 +17,8 @@ libm function but exact ones (floor, ceil, rint, nextafter, fmax).
 Also: the DLLs import KERNEL32.dll and msvcrt.dll only and export fmi2* only, fmpy
 validates the two-platform FMUs, the FMU sizes (printed with -s).
 
+The FMI 3.0 GearPair6 too, with early return, in the FMI 3.0 host ``tests/c_host/host3.c``.
+
 Skipped with the reason when the cross compiler (``x86_64-w64-mingw32-gcc``) or Wine is
 missing. Wine runs in a prefix of its own under the test's temporary directory
 (``WINEDEBUG=-all``); its wineserver is stopped at the end.
@@ -212,6 +214,48 @@ def test_win64_binary_under_wine_equals_linux64_and_states_cross_platforms(
     for measured in (step1, cross, last):
         assert max(measured.values()) == EXACT, measured
     assert lv == wv and lwc == lv[k:] and wlc == wv[k:]         # the same doubles, all of them
+
+
+HOST3_SOURCE = ROOT / "tests" / "c_host" / "host3.c"
+
+
+def test_fmi3_win64_binary_under_wine_equals_linux64_with_early_return(wine_env, tmp_path):
+    """The FMI 3.0 GearPair6 (binaries x86_64-linux and x86_64-windows) in the plain FMI 3.0
+    C host tests/c_host/host3.c, built with gcc and with mingw-w64 (run by Wine): 1000 mesh
+    periods with early return allowed (every return resumed towards the next communication
+    point; the nominal pair rattles), every Real output after every step the same on both
+    (EXACT: bit for bit, as the FMI 2.0 binaries above), the same number of early returns."""
+    from gearfmu.fmi.build import build_fmu
+
+    fmu = build_fmu("GearPair6", tmp_path / "fmi3", fmi=3,
+                    platforms=["linux64", "win64"], progress=False)
+    d = tmp_path / "fmu"
+    md, vr = unzip_fmu(fmu, d)
+    subprocess.run(["gcc", "-O1", "-Wall", "-Werror", "-std=gnu11", "-o",
+                    str(tmp_path / "host3"), str(HOST3_SOURCE), "-ldl"], check=True)
+    subprocess.run([MINGW, "-O1", "-Wall", "-Werror", "-std=gnu11",
+                    "-D__USE_MINGW_ANSI_STDIO=1", "-static-libgcc", "-o",
+                    str(tmp_path / "host3.exe"), str(HOST3_SOURCE)], check=True)
+    vrs = ",".join(str(v.valueReference) for v in md.modelVariables
+                   if v.causality == "output" and v.type == "Float64")
+    args = [md.guid, "1000", repr(TM), "1", vrs]
+
+    def run(cmd, env=None):
+        r = subprocess.run([*cmd, *args], capture_output=True, text=True, timeout=1800,
+                           env=env)
+        assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-3000:]
+        return r.stdout.splitlines()
+
+    lin = run([str(tmp_path / "host3"), str(d / "binaries" / "x86_64-linux" / "GearPair6.so")])
+    win = run([WINE, str(tmp_path / "host3.exe"),
+               _windows_path(d / "binaries" / "x86_64-windows" / "GearPair6.dll")], wine_env)
+    assert len(lin) == len(win) == 1001 and lin[-1].startswith("early ")
+    assert int(lin[-1].split()[1]) == int(win[-1].split()[1]) >= 1000
+
+    def values(line):       # the hex floats as numbers (mingw may normalise %a otherwise)
+        return [float.fromhex(x) for x in line.split()[1:]]
+    first = next((k for k in range(1000) if values(lin[k]) != values(win[k])), None)
+    assert EXACT == 0.0 and first is None, f"win64 differs from linux64 after step {first}"
 
 
 def test_dlls_import_kernel32_msvcrt_only_export_fmi2_only(fmu_path, tmp_path):
