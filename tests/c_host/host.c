@@ -30,19 +30,7 @@
  *   term | free          fmi2Terminate, fmi2FreeInstance
  * (FILE: a relative name, since ':' separates the arguments.)
  */
-#ifdef _WIN32
-#include <windows.h>
-#define OPEN_LIBRARY(path) ((void *)LoadLibraryA(path))
-#define LIBRARY_SYMBOL(lib, name) ((void *)GetProcAddress((HMODULE)(lib), name))
-#define CLOSE_LIBRARY(lib) FreeLibrary((HMODULE)(lib))
-#define LIBRARY_ERROR() "LoadLibrary failed"
-#else
-#include <dlfcn.h>
-#define OPEN_LIBRARY(path) dlopen(path, RTLD_NOW | RTLD_LOCAL)
-#define LIBRARY_SYMBOL(lib, name) dlsym(lib, name)
-#define CLOSE_LIBRARY(lib) dlclose(lib)
-#define LIBRARY_ERROR() dlerror()
-#endif
+#include "library.h"
 #include <math.h>
 #include <stdarg.h>
 #include <stdio.h>

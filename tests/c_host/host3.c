@@ -11,19 +11,7 @@
  * it prints "k HEX..." (C99 %a: every bit) of the Float64 variables VR, and at the end
  * "early COUNT". Exit 0 when every call returned fmi3OK, else 1 (2: usage, loading).
  */
-#ifdef _WIN32
-#include <windows.h>
-#define OPEN_LIBRARY(path) ((void *)LoadLibraryA(path))
-#define LIBRARY_SYMBOL(lib, name) ((void *)GetProcAddress((HMODULE)(lib), name))
-#define CLOSE_LIBRARY(lib) FreeLibrary((HMODULE)(lib))
-#define LIBRARY_ERROR() "LoadLibrary failed"
-#else
-#include <dlfcn.h>
-#define OPEN_LIBRARY(path) dlopen(path, RTLD_NOW | RTLD_LOCAL)
-#define LIBRARY_SYMBOL(lib, name) dlsym(lib, name)
-#define CLOSE_LIBRARY(lib) dlclose(lib)
-#define LIBRARY_ERROR() dlerror()
-#endif
+#include "library.h"
 #include <stdbool.h>
 #include <stdio.h>
 #include <stdlib.h>
