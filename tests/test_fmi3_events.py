@@ -186,15 +186,34 @@ def test_early_return_at_journal_contact_and_a_resumed_step_is_discarded(fmu):
     assert abs(t_c - t_ref) <= bound, (t_c, t_ref, bound)
 
 
-def test_resumed_run_ends_on_the_run_without_early_return_bit_for_bit(fmu):
-    """50 communication steps of T_M. With early return, every return is resumed by a
+@pytest.fixture(scope="module")
+def fmu5(tmp_path_factory):
+    from gearfmu.fmi.build import build_fmu
+    return build_fmu("GearPair5", tmp_path_factory.mktemp("fmi3ev5"), fmi=3,
+                     platforms=["linux64"], progress=False)
+
+
+@pytest.mark.parametrize("name", ["GearPair6", "GearPair5"])
+def test_resumed_run_ends_on_the_run_without_early_return_bit_for_bit(request, name):
+    """50 communication steps of T_M (GearPair5: its prescribed speed omega1 = 0.15 omega0,
+    the same T_M). With early return, every return is resumed by a
     doStep from lastSuccessfulTime to the next communication point. The state outputs at
     every communication point are those without early return, bit for bit: the early
     return stops DOP853 on the switching surface where the uninterrupted run truncates its
     step and restarts anyway, and the integrator's state (t, y, h) is carried in the work
     array, so the resumed run takes the same steps (dop853.integrate_to_switch); the
     communication point is reached exactly (t_e + (t_k - t_e) = t_k, Sterbenz: checked)."""
+    fmu = request.getfixturevalue("fmu" if name == "GearPair6" else "fmu5")
     a, b = Slave(fmu, early_return=False), Slave(fmu, early_return=True)
+    md = read_model_description(str(fmu))
+    # the Real outputs but the statistics over a communication step, which an early
+    # return splits (GearPair6: STATE_OUTPUTS)
+    outs = [v.name for v in md.modelVariables if v.causality == "output"
+            and v.type == "Float64" and v.name not in ("F_mesh_max", "F_mesh_min",
+                                                       "contact_loss")]
+    assert name == "GearPair5" or set(STATE_OUTPUTS) <= set(outs)
+    ints = [v.valueReference for v in md.modelVariables
+            if v.causality == "output" and v.type == "Int32"]
     n_early = 0
     try:
         t = 0.0
@@ -211,9 +230,9 @@ def test_resumed_run_ends_on_the_run_without_early_return_bit_for_bit(fmu):
                 n_early += 1
                 t = t_last
             t = t_k
-            assert bits(b.get(*STATE_OUTPUTS)) == bits(a.get(*STATE_OUTPUTS)), k
-            assert list(b.s.getInt32([b.vr["n_section"]])) == list(
-                a.s.getInt32([a.vr["n_section"]]))
+            assert bits(b.get(*outs)) == bits(a.get(*outs)), k
+            if ints:
+                assert list(b.s.getInt32(ints)) == list(a.s.getInt32(ints))
     finally:
         a.close(), b.close()
     # the pair rattles: at least one separation per mesh period after the first
