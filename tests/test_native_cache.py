@@ -70,3 +70,84 @@ def test_compile_child_gets_the_blas_threading_this_process_started_with(tmp_pat
     except Done:
         pass
     assert "OMP_NUM_THREADS" not in seen and seen["OPENBLAS_NUM_THREADS"] == "2"
+
+
+_HOLDER = """
+import json, sys, time
+from pathlib import Path
+from gearfmu.fmi.native import compile as C
+cache, signal = Path(sys.argv[1]), Path(sys.argv[2])
+with C._compile_locks(cache, ["k-shared"], 60.0):
+    print("locked", flush=True)
+    deadline = time.monotonic() + 60
+    while not signal.exists() and time.monotonic() < deadline:   # the other one waits now
+        time.sleep(0.05)
+    cache.mkdir(parents=True, exist_ok=True)
+    (cache / "k-shared.o").write_bytes(b"the first process's object")
+    (cache / "k-shared.json").write_text(json.dumps({"init": "sym-first"}))
+print("released", flush=True)
+"""
+
+
+def test_a_second_process_waits_for_the_compile_and_takes_the_object_the_first_filed(
+        tmp_path, monkeypatch):
+    """Two processes (two test workers, two builds) missing the same object on a cold cache:
+    the first holds the compile lock of its key (a real process, flock), the second finds no
+    object, waits for the lock, and then takes the object the first filed: compiled once.
+    The first files its object only once the second is waiting (the second's poll signals
+    it), so the second's first look into the cache found nothing."""
+    import subprocess
+    import sys
+    import time
+
+    cache, signal = tmp_path / "cache", tmp_path / "waiting"
+    monkeypatch.setenv("GEARFMU_CACHE_DIR", str(cache))
+    monkeypatch.setattr(C, "cache_key", lambda definition, plat="linux64": "k-shared")
+    calls = []
+    monkeypatch.setattr(C, "_compile_in_child", _fake_child(calls))
+    holder = subprocess.Popen([sys.executable, "-c", _HOLDER, str(cache), str(signal)],
+                              stdout=subprocess.PIPE, text=True)
+    try:
+        assert holder.stdout.readline().strip() == "locked"
+        waits = []
+        real_sleep = time.sleep
+
+        def sleep(s):                                  # the second process's poll
+            waits.append(s)
+            signal.touch()
+            real_sleep(s)
+
+        monkeypatch.setattr(time, "sleep", sleep)
+        symbols = C.compile_in_child(Path("X.py"), {"linux64": tmp_path / "b.o"})
+        monkeypatch.setattr(time, "sleep", real_sleep)
+        assert holder.stdout.readline().strip() == "released"
+    finally:
+        holder.kill()
+        holder.wait(60)
+    assert waits, "the second process did not wait for the lock"
+    assert calls == [] and symbols == {"init": "sym-first"}
+    assert (tmp_path / "b.o").read_bytes() == b"the first process's object"
+    # the lock files are next to the cache folder, not in it
+    assert sorted(p.name for p in cache.iterdir()) == ["k-shared.json", "k-shared.o"]
+    assert [p.name for p in C.lock_dir(cache).iterdir()] == ["k-shared.lock"]
+
+
+def test_the_compile_lock_excludes_other_processes(tmp_path):
+    import subprocess
+    import sys
+
+    probe = ("import fcntl, sys\n"
+             "f = open(sys.argv[1], 'a')\n"
+             "try:\n    fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)\n"
+             "except BlockingIOError:\n    print('held')\nelse:\n    print('free')\n")
+    cache = tmp_path / "cache"
+    lock = C.lock_dir(cache) / "k.lock"
+
+    def other():
+        return subprocess.run([sys.executable, "-c", probe, str(lock)], capture_output=True,
+                              text=True, check=True, timeout=60).stdout.strip()
+
+    with C._compile_locks(cache, ["k"], 60.0):
+        assert other() == "held"
+    assert other() == "free"
+    assert not cache.exists()                   # the lock made no file in the cache folder

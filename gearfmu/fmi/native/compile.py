@@ -36,7 +36,14 @@ but the link step's and of the FMU definitions, the definition, numba / llvmlite
 versions, the machine, the target CPU and the platform) in ``$GEARFMU_CACHE_DIR`` or
 ``~/.cache/gearfmu/native`` (``$XDG_CACHE_HOME``):
 a rebuild from the same sources, also from another environment, takes seconds instead of a
-minute. ``GEARFMU_CACHE_DIR=""`` turns the cache off.
+minute. ``GEARFMU_CACHE_DIR=""`` turns the cache off. Two processes missing the same object
+(two test workers, two builds on a cold cache) compile it once: the compile holds a lock per
+key in the folder next to the cache (:func:`lock_dir`), and the one that waited takes the
+object from the cache.
+
+What the child compiles: numba's optimised IR only, no machine code for its JIT
+(:func:`_without_machine_code`), and each model-id dispatcher of the integrators only for the
+models the FMU's kernels call it with (:func:`only_the_models_called`).
 
 The child imports the ``gearfmu`` this process imported (the one :func:`cache_key` hashed:
 its folder first on ``PYTHONPATH``, then this process's ``sys.path``) and runs in
@@ -59,7 +66,7 @@ import sys
 from pathlib import Path
 
 __all__ = ["compile_kernels", "compile_in_child", "kernel_signatures", "TARGET_CPU", "TRIPLES",
-           "retarget", "strict_fp", "cache_dir", "cache_key", "python_executable"]
+           "retarget", "strict_fp", "cache_dir", "cache_key", "lock_dir", "python_executable"]
 
 TARGET_CPU = {"x86_64": "x86-64", "aarch64": "generic"}
 """Baseline CPU of each architecture the objects are compiled for."""
@@ -115,8 +122,9 @@ _X86_ATOMIC_CC = re.compile(r"^(\s*)(%[\w.\"]+) = (?:tail )?call i8 @llvm\.x86\.
 
 
 def _portable_atomics(ir: str) -> str:
-    """`ir` without x86 atomic intrinsics. numba's IR is taken after its JIT compiled it
-    for x86-64, and LLVM's atomic expansion for x86 then rewrote NRT_decref's
+    """`ir` without x86 atomic intrinsics. Where numba's JIT compiled the IR for x86-64
+    before it is taken (a numba without the internals :func:`_without_machine_code`
+    replaces), LLVM's atomic expansion for x86 rewrote NRT_decref's
     ``atomicrmw sub`` + ``icmp`` into ``llvm.x86.atomic.sub.cc`` (a ``lock sub`` setting
     flags), which no other back end knows; put back as the generic ``atomicrmw sub``
     (sequentially consistent, as ``lock`` is) and the comparison its condition code
@@ -169,10 +177,11 @@ def compile_kernels(kernels: dict, objects: dict) -> dict:
         raise ValueError(f"unknown platforms {sorted(bad)} (known: {sorted(TRIPLES)})")
     cpu = os.environ.get("GEARFMU_NATIVE_CPU") or TARGET_CPU.get(platform.machine(), "generic")
     symbols, irs = {}, []
-    for name, fn in kernels.items():
-        c = cfunc(sigs[name], cache=False)(fn)
-        symbols[name] = c.native_name
-        irs.append(strict_fp(c._library.get_llvm_str()))
+    with _without_machine_code():
+        for name, fn in kernels.items():
+            c = cfunc(sigs[name], cache=False)(fn)
+            symbols[name] = c.native_name
+            irs.append(strict_fp(c._library.get_llvm_str()))
     if any(TRIPLES[p] and not TRIPLES[p].startswith("x86_64") for p in objects):
         llvm.initialize_all_targets()        # numba registers the x86 back end only
         llvm.initialize_all_asmprinters()
@@ -198,6 +207,154 @@ def compile_kernels(kernels: dict, objects: dict) -> dict:
         module.verify()
         Path(obj_path).write_bytes(tm.emit_object(module))
     return symbols
+
+
+#: numba internals :func:`_without_machine_code` replaces (numba 0.59-0.69)
+_JIT_HOOKS = (("JITCPUCodegen", "_add_module"), ("JITCPUCodegen", "set_env"),
+              ("JITCodeLibrary", "_finalize_specific"),
+              ("JITCodeLibrary", "get_pointer_to_function"))
+
+
+def _without_machine_code():
+    """A context in which numba compiles to optimised LLVM IR only, without emitting machine
+    code for its JIT. The objects need the IR alone; numba's JIT would otherwise emit machine
+    code for every library it finalises (each cfunc and each njit callee, its callees linked
+    in), about a sixth of the compile's CPU time, and its code generator would rewrite the
+    IR in place (x86 intrinsics such as ``llvm.x86.atomic.sub.cc``, :func:`_portable_atomics`).
+    Inside it a library is optimised as before, its module is not handed to the execution
+    engine, and function addresses are a placeholder: nothing compiled in the context can be
+    called, so it is used in the compile child only (:func:`main`), which exits after writing
+    the objects. numba's runtime (NRT) is initialised first, with real addresses. Where
+    numba lacks one of the replaced internals (:data:`_JIT_HOOKS`), nothing is replaced."""
+    import contextlib
+
+    from numba.core import codegen as cg
+
+    if not all(name in vars(getattr(cg, cls, object)) for cls, name in _JIT_HOOKS) or \
+            not hasattr(cg.JitEngine, "_load_defined_symbols"):
+        return contextlib.nullcontext()
+    from numba.core.registry import cpu_target
+    from numba.core.runtime import nrt
+
+    nrt.rtsys.initialize(cpu_target.target_context)
+
+    def add_module(self, module):           # the symbols recorded, the module kept here
+        self._engine._load_defined_symbols(module)
+
+    def address(self, name):                # a placeholder for a defined symbol, else 0
+        self._ensure_finalized()
+        return 0x10 if self._codegen._engine.is_symbol_defined(name) else 0
+
+    replacements = {("JITCPUCodegen", "_add_module"): add_module,
+                    ("JITCPUCodegen", "set_env"): lambda self, env_name, env: None,
+                    ("JITCodeLibrary", "_finalize_specific"): lambda self: None,
+                    ("JITCodeLibrary", "get_pointer_to_function"): address}
+
+    @contextlib.contextmanager
+    def context():
+        saved = {k: vars(getattr(cg, k[0]))[k[1]] for k in replacements}
+        try:
+            for (cls, name), fn in replacements.items():
+                setattr(getattr(cg, cls), name, fn)
+            yield
+        finally:
+            for (cls, name), fn in saved.items():
+                setattr(getattr(cg, cls), name, fn)
+    return context()
+
+
+#: modules whose jitted functions dispatch on a model id, their first argument ``model``
+#: (:mod:`gearfmu.physics.rhs`: every model's right-hand side by ``if model == ...``)
+MODEL_DISPATCH_MODULES = ("gearfmu.physics.rhs", "gearfmu.physics.jacobian")
+
+
+def only_the_models_called() -> int:
+    """Compile each model-id dispatcher (:data:`MODEL_DISPATCH_MODULES`) only for the models
+    the kernels call it with. The integrators call ``rhs(model, ...)`` with the FMU's model
+    id, a constant of the kernels (numba types it ``Literal[int]``), but numba prunes no
+    branch on a literal argument, so every FMU compiled every model's right-hand side (the
+    flexible train's and the chain's in GearPair6: about a quarter of its compile). Here each
+    dispatcher, in every loaded gearfmu module that holds it, is replaced by a function
+    overloaded on the model's type: a literal model gets the dispatcher's own source with
+    ``model`` a closure constant (numba then drops the other models' branches as dead code:
+    the branch taken calls the same kernel with the same arguments, so the same bits), any
+    other model the dispatcher's full body. For the compile child (:func:`main`), before the
+    adapter's ``kernels()`` runs; returns the number of dispatchers replaced."""
+    import ast
+    import importlib
+    import inspect
+    import textwrap
+
+    from numba.core import types
+    from numba.core.registry import CPUDispatcher
+    from numba.extending import overload
+
+    replaced = {}
+    for module_name in MODEL_DISPATCH_MODULES:
+        module = importlib.import_module(module_name)
+        for name, d in list(vars(module).items()):
+            if not isinstance(d, CPUDispatcher) or d.py_func.__module__ != module_name:
+                continue
+            params = list(inspect.signature(d.py_func).parameters)
+            tree = ast.parse(textwrap.dedent(inspect.getsource(d.py_func)))
+            fdef = tree.body[0]
+            if not params or params[0] != "model" or any(
+                    isinstance(n, ast.Name) and n.id == "model" and not isinstance(n.ctx, ast.Load)
+                    for n in ast.walk(fdef)):
+                continue
+            replaced[d] = _literal_model_overload(d, fdef, params, overload, types)
+    for module in list(sys.modules.values()):
+        if getattr(module, "__name__", "").startswith("gearfmu"):
+            for name, value in list(vars(module).items()):
+                if isinstance(value, CPUDispatcher) and value in replaced:
+                    setattr(module, name, replaced[value])
+    return len(replaced)
+
+
+def _literal_model_overload(d, fdef, params, overload, types):
+    """A stub of dispatcher `d`'s signature, overloaded: a literal model gets `d`'s body
+    (`fdef`, its ``def``) with ``model`` a closure constant, another model `d`'s body."""
+    import ast
+
+    fdef.decorator_list = []
+    for node in ast.walk(fdef):                    # the body's `model`: the factory's constant
+        if isinstance(node, ast.Name) and node.id == "model":   # (numba wants the overload's
+            node.id = "_model_id"                               # parameters named as d's)
+    factory = ast.FunctionDef(name="_factory", args=ast.arguments(
+        posonlyargs=[], args=[ast.arg("_model_id")], kwonlyargs=[], kw_defaults=[],
+        defaults=[]),
+        body=[fdef, ast.Return(ast.Name(fdef.name, ast.Load()))], decorator_list=[])
+    module = ast.fix_missing_locations(ast.Module(body=[factory], type_ignores=[]))
+    ns: dict = {}
+    exec(compile(module, d.py_func.__code__.co_filename, "exec"), d.py_func.__globals__, ns)
+    factory, pruned = ns["_factory"], {}
+    stub_ns: dict = {"_dispatcher": d}        # called from Python: the dispatcher itself
+    exec(f"def {fdef.name}({', '.join(params)}):\n    return _dispatcher({', '.join(params)})",
+         stub_ns)
+    stub = stub_ns[fdef.name]
+    options = {k: v for k, v in d.targetoptions.items()
+               if k in ("fastmath", "error_model", "boundscheck", "nogil")}
+
+    def typer(*args):
+        model = args[0]
+        if isinstance(model, types.IntegerLiteral):
+            value = model.literal_value
+            if value not in pruned:
+                pruned[value] = factory(value)
+            return pruned[value]
+        return d.py_func
+
+    overload(stub, jit_options=options, prefer_literal=True)(
+        _with_signature(typer, params))
+    return stub
+
+
+def _with_signature(fn, params):
+    """`fn(*args)` as a function of the parameters `params` (numba's overload typing function
+    must have the signature of the function it overloads)."""
+    ns = {"_fn": fn}
+    exec(f"def typing({', '.join(params)}):\n    return _fn({', '.join(params)})", ns)
+    return ns["typing"]
 
 
 def cache_dir() -> Path | None:
@@ -250,45 +407,115 @@ def compile_in_child(definition: Path, objects: dict, timeout: float = 900.0,
                      frozen: tuple = ()) -> dict:
     """The objects ``{platform: path}`` of `definition` (with the frozen parameters at the
     values `frozen`, see :func:`cache_key`): taken from the cache, the missing ones compiled
-    by :func:`main` in one fresh interpreter; returns ``{kernel: symbol}``."""
+    by :func:`main` in one fresh interpreter; returns ``{kernel: symbol}``.
+
+    One compile per object across processes: the missing objects are compiled under a lock
+    per key (:func:`_compile_locks`); a process that waited for another's lock takes the
+    objects that one filed, and compiles only what is still missing."""
+    cache = cache_dir()
+    extra = (tuple(frozen),) if frozen else ()
+    keys = {plat: cache_key(definition, plat, *extra) for plat in objects} if cache else {}
+    symbols, missing = _from_cache(cache, keys, dict(objects))
+    if not missing:
+        return symbols
+    with _compile_locks(cache, sorted(keys[p] for p in missing) if cache else [], timeout):
+        found, missing = _from_cache(cache, keys, missing)   # filed while this one waited
+        if not missing:
+            return found
+        symbols = _compile_in_child(definition, missing, timeout, *extra)
+        _file(cache, definition, missing, keys, extra, symbols)
+    return symbols
+
+
+def _from_cache(cache: Path | None, keys: dict, objects: dict) -> tuple:
+    """(symbols, the objects not in the cache): the cached objects of `objects` ``{platform:
+    path}`` copied to their paths."""
     import shutil
 
-    cache = cache_dir()
-    symbols, missing, keys = None, {}, {}
-    extra = (tuple(frozen),) if frozen else ()
+    symbols, missing = None, {}
     for plat, obj_path in objects.items():
         if cache is not None:
-            key = keys[plat] = cache_key(definition, plat, *extra)
             try:
-                symbols = json.loads((cache / f"{key}.json").read_text())
-                shutil.copyfile(cache / f"{key}.o", obj_path)
+                symbols = json.loads((cache / f"{keys[plat]}.json").read_text())
+                shutil.copyfile(cache / f"{keys[plat]}.o", obj_path)
                 continue
             except (OSError, ValueError):
                 pass
         missing[plat] = obj_path
-    if not missing:
-        return symbols
-    symbols = _compile_in_child(definition, missing, timeout, *extra)
-    if cache is not None:
-        for plat, obj_path in missing.items():
-            # stored under the key of the sources the child compiled, and only if they did not
-            # change meanwhile (a key computed after the compile from edited sources would
-            # file an object of the old sources under the new key: a stale build later)
-            key = keys[plat]
-            if cache_key(definition, plat, *extra) != key:
-                continue
-            obj_c, json_c = cache / f"{key}.o", cache / f"{key}.json"
-            try:
-                cache.mkdir(parents=True, exist_ok=True)
-                tmp_o = cache / f".{key}-{os.getpid()}.o"
-                tmp_j = cache / f".{key}-{os.getpid()}.json"
-                shutil.copyfile(obj_path, tmp_o)
-                os.replace(tmp_o, obj_c)
-                tmp_j.write_text(json.dumps(symbols))
-                os.replace(tmp_j, json_c)                     # the object first, then its index
-            except OSError:
-                pass                                          # no cache: still built
-    return symbols
+    return symbols, missing
+
+
+def _file(cache: Path | None, definition: Path, compiled: dict, keys: dict, extra: tuple,
+          symbols: dict) -> None:
+    """File the objects just compiled ``{platform: path}`` in the cache, each object before
+    its index, both written whole or not at all."""
+    import shutil
+
+    if cache is None:
+        return
+    for plat, obj_path in compiled.items():
+        # stored under the key of the sources the child compiled, and only if they did not
+        # change meanwhile (a key computed after the compile from edited sources would
+        # file an object of the old sources under the new key: a stale build later)
+        key = keys[plat]
+        if cache_key(definition, plat, *extra) != key:
+            continue
+        obj_c, json_c = cache / f"{key}.o", cache / f"{key}.json"
+        try:
+            cache.mkdir(parents=True, exist_ok=True)
+            tmp_o = cache / f".{key}-{os.getpid()}.o"
+            tmp_j = cache / f".{key}-{os.getpid()}.json"
+            shutil.copyfile(obj_path, tmp_o)
+            os.replace(tmp_o, obj_c)
+            tmp_j.write_text(json.dumps(symbols))
+            os.replace(tmp_j, json_c)                     # the object first, then its index
+        except OSError:
+            pass                                          # no cache: still built
+
+
+def lock_dir(cache: Path) -> Path:
+    """The folder of the compile locks of the object cache `cache`: next to it
+    (``<cache>.locks``), not in it, so that the cache folder holds objects, libraries and
+    their indexes only."""
+    return cache.with_name(cache.name + ".locks")
+
+
+def _compile_locks(cache: Path | None, keys: list, timeout: float):
+    """Exclusive locks on the compile of the objects `keys` (sorted: two processes take
+    shared keys in the same order), shared by every process using the cache: an
+    ``fcntl.flock`` on ``<key>.lock`` in :func:`lock_dir`, released when the context ends or
+    the process dies. Waits at most `timeout` seconds for a lock (the compile child's own
+    limit), then goes on without it; no lock without a cache, without ``fcntl`` (Windows)
+    or where the lock folder cannot be written."""
+    import contextlib
+    import time
+    try:
+        import fcntl
+    except ImportError:
+        fcntl = None
+
+    @contextlib.contextmanager
+    def held():
+        with contextlib.ExitStack() as stack:
+            for key in keys if cache is not None and fcntl is not None else ():
+                try:
+                    lock_dir(cache).mkdir(parents=True, exist_ok=True)
+                    f = stack.enter_context(open(lock_dir(cache) / f"{key}.lock", "a"))
+                except OSError:
+                    continue                       # not writable: compiled unlocked
+                deadline = time.monotonic() + timeout
+                while True:
+                    try:
+                        fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
+                        break
+                    except BlockingIOError:
+                        if time.monotonic() > deadline:
+                            break
+                        time.sleep(0.2)
+                    except OSError:
+                        break                      # a file system without locks
+            yield
+    return held()
 
 
 def python_executable() -> str:
@@ -354,6 +581,7 @@ def main(argv=None) -> int:
     definition, out, *targets = args
     objects = dict(t.split("=", 1) for t in targets)
     cls = load_definition(definition)
+    only_the_models_called()
     spec = adapter_for(cls, frozen)
     symbols = compile_kernels(spec.kernels(), {k: Path(v) for k, v in objects.items()})
     Path(out).write_text(json.dumps(symbols))
