@@ -10,11 +10,12 @@ average before and after. With ``--children``, each FMU's compile child of the d
 (``python -m gearfmu.fmi.native.compile``, the environment the build gives it) is run once
 more on its own for its CPU time.
 
-On a shared machine wall time follows the load; CPU time does not (much: it is inflated a
-little by other jobs on the same cores). The quiet-machine estimate of the first demo is
-``serial + max(lanes)``: the demo's CPU outside the compile children (imports, linking,
-packing, the run: one process) plus the longer of the two lanes on 2 cores (GearPair6's
-compile child on one, Motor's and Load's on the other, as ``build_all`` schedules them).
+On a shared machine wall time follows the load; CPU time much less (other jobs on the same
+cores inflate it too: the same ``pip install`` took 29 s CPU at load 7 and 42 s at load 18).
+The quiet-machine estimate of the first demo is its CPU time less the shorter of the two
+lanes on 2 cores (GearPair6's compile child on one, Motor's and Load's on the other, as
+``build_all`` schedules them): everything else, the parent's imports, links, packing and the
+run included, is counted as if on the first core.
 
     python bench/bench_first_run.py [--repo PATH] [--branch BRANCH] [--work DIR] [--children]
 """
@@ -103,10 +104,10 @@ def main() -> int:
     if len(children) > 1:
         demo_cpu = rows[2][2]
         lanes = (children["GearPair6"], children["Motor"] + children["Load"])
-        serial = demo_cpu - sum(children[n] for n in DEMO_FMUS)
-        print(f"\nquiet 2-core estimate of the first demo: serial {serial:.1f} s + longest lane "
-              f"{max(lanes):.1f} s = {serial + max(lanes):.1f} s "
-              f"(lanes: GearPair6 {lanes[0]:.1f} s, Motor + Load {lanes[1]:.1f} s CPU)")
+        print(f"\nquiet 2-core estimate of the first demo: its CPU {demo_cpu:.1f} s less the "
+              f"shorter lane, which the second core takes, {min(lanes):.1f} s = "
+              f"{demo_cpu - min(lanes):.1f} s (lanes: GearPair6 {lanes[0]:.1f} s, Motor + Load "
+              f"{lanes[1]:.1f} s CPU)")
     return 0
 
 
