@@ -100,16 +100,59 @@ def _unit_definitions(names) -> ET.Element:
     return defs
 
 
+def _quantity_attributes(name: str) -> dict:
+    """The attributes of the real type of quantity `name` (FMI 2.0: on ``SimpleType/Real``;
+    FMI 3.0: on ``Float64Type``, after its name)."""
+    q = quantity_of(name)
+    attrib = {"quantity": q.name, "unit": q.unit}
+    if q.display_unit:
+        attrib["displayUnit"] = q.display_unit
+    return attrib
+
+
 def _type_definitions(quantities) -> ET.Element:
     defs = ET.Element("TypeDefinitions")
     for name in sorted(quantities):
-        q = quantity_of(name)
-        el = ET.SubElement(defs, "SimpleType", {"name": q.name})
-        attrib = {"quantity": q.name, "unit": q.unit}
-        if q.display_unit:
-            attrib["displayUnit"] = q.display_unit
-        ET.SubElement(el, "Real", attrib)
+        el = ET.SubElement(defs, "SimpleType", {"name": quantity_of(name).name})
+        ET.SubElement(el, "Real", _quantity_attributes(name))
     return defs
+
+
+def _header(cls, fmi_version: str, token: tuple, tool: str, generation_date=None) -> ET.Element:
+    """The root element of both versions: `token` is ``("guid", ...)`` (FMI 2.0) or
+    ``("instantiationToken", ...)`` (FMI 3.0); empty attributes are left out."""
+    return ET.Element("fmiModelDescription", {k: v for k, v in (
+        ("fmiVersion", fmi_version), ("modelName", cls.__name__), token,
+        ("description", cls.description or (cls.__doc__ or "").strip().split("\n")[0]),
+        ("author", cls.author), ("version", cls.version), ("copyright", cls.copyright),
+        ("license", cls.license),
+        ("generationTool", tool),
+        ("generationDateAndTime", generation_date),
+        ("variableNamingConvention", "structured")) if v})
+
+
+def _log_and_experiment(root: ET.Element, cls, default_experiment_keys: tuple,
+                        describe=lambda text: text) -> None:
+    """``LogCategories`` (each category's text through `describe`) and ``DefaultExperiment``
+    (its attributes in the order `default_experiment_keys`), both versions."""
+    if cls.log_categories:
+        cats = ET.SubElement(root, "LogCategories")
+        for name, text in cls.log_categories.items():
+            ET.SubElement(cats, "Category", {"name": name, "description": describe(text)})
+    de = cls.default_experiment
+    if de is not None:
+        values = {"startTime": de.start_time, "stopTime": de.stop_time,
+                  "stepSize": de.step_size, "tolerance": de.tolerance}
+        ET.SubElement(root, "DefaultExperiment", {k: _num(values[k]) for k in
+                                                  default_experiment_keys
+                                                  if values[k] is not None})
+
+
+def _initial_unknowns(table) -> list:
+    """The initial unknowns (both versions): outputs computed during initialisation and
+    calculated parameters."""
+    return [v for v in table if v.causality == "calculatedParameter" or (
+        v.causality == "output" and v.initial in ("approx", "calculated"))]
 
 
 _GUID_PLACEHOLDER = "{00000000-0000-0000-0000-000000000000}"
@@ -149,14 +192,7 @@ def build_model_description(cls, *, guid: str | None = None, generation_date: st
             if backend == "native" else f"gearfmu {_gearfmu_version} (PythonFMU {_pythonfmu_version})")
     table = cls.table
     model = cls.__name__
-    root = ET.Element("fmiModelDescription", {k: v for k, v in (
-        ("fmiVersion", "2.0"), ("modelName", model), ("guid", guid or _GUID_PLACEHOLDER),
-        ("description", cls.description or (cls.__doc__ or "").strip().split("\n")[0]),
-        ("author", cls.author), ("version", cls.version), ("copyright", cls.copyright),
-        ("license", cls.license),
-        ("generationTool", tool),
-        ("generationDateAndTime", generation_date),
-        ("variableNamingConvention", "structured")) if v})
+    root = _header(cls, "2.0", ("guid", guid or _GUID_PLACEHOLDER), tool, generation_date)
     ET.SubElement(root, "CoSimulation", {
         "modelIdentifier": model,
         "needsExecutionTool": "false",
@@ -179,15 +215,8 @@ def build_model_description(cls, *, guid: str | None = None, generation_date: st
     quantities = {v.quantity for v in reals if v.quantity}
     if quantities:
         root.append(_type_definitions(quantities))
-    if cls.log_categories:
-        cats = ET.SubElement(root, "LogCategories")
-        for name, text in cls.log_categories.items():
-            ET.SubElement(cats, "Category", {"name": name, "description": text})
-    de = cls.default_experiment
-    if de is not None:
-        ET.SubElement(root, "DefaultExperiment", {k: _num(x) for k, x in (
-            ("startTime", de.start_time), ("stopTime", de.stop_time),
-            ("stepSize", de.step_size), ("tolerance", de.tolerance)) if x is not None})
+    # the order of the attributes is kept as it was written first (it enters the GUID)
+    _log_and_experiment(root, cls, ("startTime", "stopTime", "stepSize", "tolerance"))
     mv = ET.SubElement(root, "ModelVariables")
     for vr, v in enumerate(table):
         mv.append(_scalar_variable(v, vr))
@@ -207,8 +236,7 @@ def build_model_description(cls, *, guid: str | None = None, generation_date: st
     # Initial unknowns: outputs computed during initialisation and calculated parameters.
     # They may depend on the inputs they feed through and on every exact parameter.
     params = {index[v.name] for v in table if v.causality == "parameter"}
-    unknowns = [v for v in table if v.causality == "calculatedParameter" or (
-        v.causality == "output" and v.initial in ("approx", "calculated"))]
+    unknowns = _initial_unknowns(table)
     if unknowns:
         node = ET.SubElement(structure, "InitialUnknowns")
         for v in unknowns:
@@ -284,14 +312,8 @@ def build_model_description3(cls, *, guid: str) -> bytes:
     reference after the table's."""
     table = cls.table
     model = cls.__name__
-    root = ET.Element("fmiModelDescription", {k: v for k, v in (
-        ("fmiVersion", "3.0"), ("modelName", model), ("instantiationToken", guid),
-        ("description", cls.description or (cls.__doc__ or "").strip().split("\n")[0]),
-        ("author", cls.author), ("version", cls.version), ("copyright", cls.copyright),
-        ("license", cls.license),
-        ("generationTool", f"gearfmu {_gearfmu_version} (native: numba kernels compiled "
-                           f"ahead of time)"),
-        ("variableNamingConvention", "structured")) if v})
+    root = _header(cls, "3.0", ("instantiationToken", guid),
+                   f"gearfmu {_gearfmu_version} (native: numba kernels compiled ahead of time)")
     ET.SubElement(root, "CoSimulation", {
         "modelIdentifier": model,
         "needsExecutionTool": "false",
@@ -319,21 +341,10 @@ def build_model_description3(cls, *, guid: str) -> bytes:
     if quantities:
         defs = ET.SubElement(root, "TypeDefinitions")
         for name in quantities:
-            q = quantity_of(name)
-            attrib = {"name": q.name, "quantity": q.name, "unit": q.unit}
-            if q.display_unit:
-                attrib["displayUnit"] = q.display_unit
-            ET.SubElement(defs, "Float64Type", attrib)
-    if cls.log_categories:
-        cats = ET.SubElement(root, "LogCategories")
-        for name, text in cls.log_categories.items():
-            ET.SubElement(cats, "Category", {"name": name,
-                                             "description": text.replace("fmi2", "fmi3")})
-    de = cls.default_experiment
-    if de is not None:
-        ET.SubElement(root, "DefaultExperiment", {k: _num(x) for k, x in (
-            ("startTime", de.start_time), ("stopTime", de.stop_time),
-            ("tolerance", de.tolerance), ("stepSize", de.step_size)) if x is not None})
+            ET.SubElement(defs, "Float64Type", {"name": quantity_of(name).name,
+                                                **_quantity_attributes(name)})
+    _log_and_experiment(root, cls, ("startTime", "stopTime", "tolerance", "stepSize"),
+                        describe=lambda text: text.replace("fmi2", "fmi3"))
     mv = ET.SubElement(root, "ModelVariables")
     inter = set(getattr(cls, "intermediate_outputs", ()))
     for vr, v in enumerate(table):
@@ -362,9 +373,7 @@ def build_model_description3(cls, *, guid: str) -> bytes:
     for v in table.of("output"):
         unknown("Output", v, {vref[d] for d in v.depends_on})
     params = {vref[v.name] for v in table if v.causality == "parameter"}
-    for v in table:
-        if v.causality == "calculatedParameter" or (
-                v.causality == "output" and v.initial in ("approx", "calculated")):
-            unknown("InitialUnknown", v, {vref[d] for d in v.depends_on or ()} | params)
+    for v in _initial_unknowns(table):
+        unknown("InitialUnknown", v, {vref[d] for d in v.depends_on or ()} | params)
     ET.indent(root, space="  ")
     return b'<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="utf-8") + b"\n"
