@@ -383,6 +383,15 @@ def _connections(ck, raw, fmus, infos) -> list[Connection]:
     return out
 
 
+def _array_items(ck, value, key: str, what: str) -> list:
+    """``[(key[i], item), ...]`` of the TOML array `value` at `key`, which must be a non-empty
+    array (of `what`, for the message)."""
+    if not isinstance(value, list) or not value:
+        ck.fail(ScenarioTypeError, key, f"must be a non-empty array of {what}, got "
+                f"{tname(value)} {value!r}")
+    return [(f"{key}[{i}]", item) for i, item in enumerate(value)]
+
+
 def _run(ck, t, fmus, infos, main, connections) -> RunConfig:
     ck.keys(t, RUN_KEYS, "run")
     start = ck.number(t, "start", "run", default=0.0)
@@ -415,13 +424,8 @@ def _run(ck, t, fmus, infos, main, connections) -> RunConfig:
     every = ck.integer(t, "record_every", "run", default=1, minimum=1)
     compiled = ck.string(t, "compiled_loop", "run", default="auto", choices=COMPILED_LOOP)
     if "record" in t:
-        rec = t["record"]
-        if not isinstance(rec, list) or not rec:
-            ck.fail(ScenarioTypeError, "run.record", f"must be a non-empty array of "
-                    f"'component.variable' strings, got {tname(rec)} {rec!r}")
         names = []
-        for i, n in enumerate(rec):
-            key = f"run.record[{i}]"
+        for key, n in _array_items(ck, t["record"], "run.record", "'component.variable' strings"):
             cname, vname, var = _variable(ck, n, key, fmus, infos)
             if var is not None and var.type not in EXCHANGE_TYPES + ("Enumeration",):
                 ck.fail(ScenarioTypeError, key, f"{cname}.{vname} is a {var.type}; only "
@@ -497,15 +501,10 @@ def _sweep(ck, t, fmus, infos, connections=()) -> SweepConfig:
         ck.fail(ScenarioValueError, "sweep", f"give either 'values' or start/stop/num, not both "
                 f"(found values and {', '.join(has_range)})")
     if has_values:
-        vals = t["values"]
-        if not isinstance(vals, list) or not vals:
-            ck.fail(ScenarioTypeError, "sweep.values", f"must be a non-empty array of numbers, "
-                    f"got {tname(vals)} {vals!r}")
         out = []
-        for i, v in enumerate(vals):
+        for key, v in _array_items(ck, t["values"], "sweep.values", "numbers"):
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-                ck.fail(ScenarioTypeError, f"sweep.values[{i}]", f"must be a finite number, got "
-                        f"{tname(v)} {v!r}")
+                ck.fail(ScenarioTypeError, key, f"must be a finite number, got {tname(v)} {v!r}")
             out.append(v)
     elif has_range:
         missing = [k for k in ("start", "stop", "num") if k not in t]
