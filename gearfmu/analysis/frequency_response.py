@@ -74,21 +74,14 @@ class Branch:
     label: str = "n=1"
 
     # ---------------------------------------------------------------- arrays
-    @property
-    def lam(self) -> np.ndarray:
-        return np.array([p.orbit.lam for p in self.points])
+    # the orbits' lam, Omega1, stability and largest |multiplier|, one per point (PeriodicOrbit)
+    lam = property(lambda self: self._orbit_column("lam"))
+    Omega1 = property(lambda self: self._orbit_column("Omega1"))
+    stable = property(lambda self: self._orbit_column("stable"))
+    max_abs_multiplier = property(lambda self: self._orbit_column("max_abs_multiplier"))
 
-    @property
-    def Omega1(self) -> np.ndarray:
-        return np.array([p.orbit.Omega1 for p in self.points])
-
-    @property
-    def stable(self) -> np.ndarray:
-        return np.array([p.orbit.stable for p in self.points])
-
-    @property
-    def max_abs_multiplier(self) -> np.ndarray:
-        return np.array([p.orbit.max_abs_multiplier for p in self.points])
+    def _orbit_column(self, name: str) -> np.ndarray:
+        return np.array([getattr(p.orbit, name) for p in self.points])
 
     def measure(self, name: str) -> np.ndarray:
         """A column of the measures (``"U1_amp"``, ``"V1_amp"``, ``"F_mesh_max"``, ...)."""
