@@ -74,6 +74,10 @@ class Run:
         self.vr = {v.name: v.valueReference for v in self.md.modelVariables}
         self.outputs = [v.valueReference for v in self.md.modelVariables
                         if v.causality == "output" and v.type in ("Real", "Float64")]
+        # the values of the outputs (an FMI 3.0 array counts its elements): FlexibleTrain's
+        # q and q_dot are FMI 3.0 arrays, the FMI 2.0 scalars q[k] in the same order
+        self.n_outputs = sum(math.prod(v.shape) if v.shape else 1 for v in self.md.modelVariables
+                             if v.valueReference in set(self.outputs))
         self.int_outputs = [v.valueReference for v in self.md.modelVariables
                             if v.causality == "output" and v.type in ("Integer", "Int32")]
         d = extract(str(path))
@@ -107,7 +111,10 @@ class Run:
         (self.s.setReal if self.fmi == 2 else self.s.setFloat64)([self.vr[name]], [x])
 
     def reals(self, vrs=None):
-        vrs = self.outputs if vrs is None else vrs
+        if vrs is None:
+            vrs = self.outputs
+            if self.fmi == 3:
+                return list(self.s.getFloat64(vrs, nValues=self.n_outputs))
         return list((self.s.getReal if self.fmi == 2 else self.s.getFloat64)(vrs))
 
     def ints(self):
@@ -165,8 +172,11 @@ def test_fmi3_fmu_validates_and_has_the_fmi2_guid(built, name):
     md3, md2 = read_model_description(str(f3)), read_model_description(str(f2))
     assert md3.fmiVersion == "3.0" and md3.guid == md2.guid
     v3 = [(v.valueReference, v.name, v.causality) for v in md3.modelVariables]
-    v2 = [(v.valueReference, v.name, v.causality) for v in md2.modelVariables]
-    assert v3 == v2 + [(len(v2), "time", "independent")]
+    # FMI 2.0 array elements a[1] .. a[n] are one FMI 3.0 array a of a[1]'s value reference
+    # (FlexibleTrain's q and q_dot: tests/test_fmi3_arrays.py)
+    v2 = [(v.valueReference, v.name.partition("[")[0], v.causality)
+          for v in md2.modelVariables if not v.name.endswith("]") or v.name.endswith("[1]")]
+    assert v3 == v2 + [(len(md2.modelVariables), "time", "independent")]
     assert md3.coSimulation.canGetAndSetFMUstate and md3.coSimulation.canSerializeFMUstate
 
 
@@ -263,7 +273,7 @@ def test_fmi3_state_machine_and_bad_calls(built):
     no set of a fixed parameter or an out-of-range input in step mode, no step after
     fmi3Terminate, fmi3Reset back to a run with the same bits; a wrong instantiationToken and
     eventModeUsed (the FMU has no event mode) give no instance; nValues != the number of
-    value references is refused. Every refusal: fmi3Error and a message."""
+    values of the value references is refused. Every refusal: fmi3Error and a message."""
     path = built("Motor", 3)
     run = Run(path, 3)
     try:
@@ -281,7 +291,7 @@ def test_fmi3_state_machine_and_bad_calls(built):
         assert run.log[-1][1].startswith("fmi3SetFloat64 refused: input 'omega' = nan")
         with pytest.raises(FMICallException):
             run.s.fmi3GetFloat64(run.s.component, _vrs([0, 1]), 2, _doubles(3), 3)
-        assert "nValues = 3 for 2 value references" in run.log[-1][1]
+        assert "nValues = 3, but the 2 value references hold 2 values" in run.log[-1][1]
         run.s.terminate()
         with pytest.raises(FMICallException):
             run.step(0.001)

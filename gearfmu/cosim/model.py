@@ -94,12 +94,18 @@ class FMUInfo:
             raise ConfigurationError(where, f"FMI version {md.fmiVersion!r}; the master runs "
                                      f"FMI 2.0 and FMI 3.0")
         self.fmi_version = 3 if md.fmiVersion == "3.0" else 2
+        self.arrays = {}
         if self.fmi_version == 3:
             # FMI 3.0's scalar types under the names the master exchanges them by (Float64
             # as Real, Int32 as Integer); the independent variable is no variable to connect
             for v in md.modelVariables:
                 v.type = _FMI3_TYPES.get(v.type, v.type)
             md.modelVariables = [v for v in md.modelVariables if v.causality != "independent"]
+            # the master exchanges scalars: an array variable (FlexibleTrain's q, q_dot) is
+            # neither connected nor recorded (the FMI 2.0 FMU has its elements q[k])
+            self.arrays = {v.name: v.shape for v in md.modelVariables if v.shape}
+            md.modelVariables = [v for v in md.modelVariables if not v.shape]
+            md.outputs = [u for u in md.outputs if not u.variable.shape]
         if md.coSimulation is None:
             raise ConfigurationError(where, "the FMU has no co-simulation interface")
         self.model_description = md
@@ -146,6 +152,13 @@ class FMUInfo:
         try:
             return self.variables[name]
         except KeyError:
+            array = name.partition("[")[0]
+            if array in self.arrays:
+                raise ConfigurationError(
+                    where, f"{self.model_name} ({self.path.name}): {array!r} is an FMI 3.0 "
+                    f"array of {math.prod(self.arrays[array])} values; the master exchanges "
+                    f"scalars: use the FMI 2.0 FMU's elements {array}[1] ...",
+                    "unknown") from None
             raise ConfigurationError(
                 where, f"{self.model_name} ({self.path.name}) has no variable {name!r}"
                 + did_you_mean(name, self.variables), "unknown") from None

@@ -134,23 +134,37 @@ def equation_references(text: str) -> dict:
     return dict(sorted(refs.items(), key=lambda kv: (int(re.match(r"\d+", kv[0])[0]), kv[0])))
 
 
-def _table_rows(cls) -> str:
+def _variables(cls, fmi: int):
+    """``(value reference, variable, name, type, description)`` of the FMU's variables:
+    FMI 2.0 every scalar of the table, FMI 3.0 an array's elements as one array variable
+    (its type ``Real[n]``, its description followed by its elements')."""
+    table = cls.table
+    for vr, v in enumerate(table):
+        a = v.array
+        if fmi == 2 or a is None:
+            yield vr, v, v.name, v.type, v.description
+        elif a.index == 1:
+            elements = "; ".join(table[vr + k].description for k in range(a.size))
+            yield vr, v, a.name, f"{v.type}[{a.size}]", f"{a.description}. {elements}"
+
+
+def _table_rows(cls, fmi: int = 2) -> str:
     rows = []
-    for vr, v in enumerate(cls.table):
+    for vr, v, name, type_, description in _variables(cls, fmi):
         unit = "" if v.type != "Real" else (v.unit or "")
         rng = v.valid_range if v.causality in ("parameter", "input") or v.min is not None \
             or v.max is not None else ""
         rows.append(
-            f'<tr id="var-{_esc(v.name)}"><td><code>{_esc(v.name)}</code></td>'
+            f'<tr id="var-{_esc(name)}"><td><code>{_esc(name)}</code></td>'
             f"<td>{vr}</td><td>{_esc(v.causality)}</td><td>{_esc(v.variability)}</td>"
-            f"<td>{_esc(v.type)}</td><td>{_esc(unit)}</td><td>{_esc(rng)}</td>"
-            f"<td>{_esc(_num(v.start))}</td><td>{_esc(v.description)}</td></tr>")
+            f"<td>{_esc(type_)}</td><td>{_esc(unit)}</td><td>{_esc(rng)}</td>"
+            f"<td>{_esc(_num(v.start))}</td><td>{_esc(description)}</td></tr>")
     return "\n".join(rows)
 
 
-def _connect(cls) -> str:
+def _connect(cls, fmi: int = 2) -> str:
     items = []
-    for v in cls.table:
+    for _, v, name, _, _ in _variables(cls, fmi):
         if v.causality not in ("input", "output"):
             continue
         if v.causality == "output":
@@ -161,7 +175,9 @@ def _connect(cls) -> str:
             feed = f"held over each communication step; start {_num(v.start)}"
             to = "an output"
         what = f"{v.quantity} [{v.unit}]" if v.type == "Real" else v.type
-        items.append(f"<li><code>{_esc(v.name)}</code> ({v.causality}, {_esc(what)}): "
+        if name != v.name:
+            what += f", an array of {v.array.size} values"
+        items.append(f"<li><code>{_esc(name)}</code> ({v.causality}, {_esc(what)}): "
                      f"{_esc(feed)}; connect to {to} of the same quantity and unit</li>")
     return "\n".join(items)
 
@@ -201,6 +217,7 @@ _FMI3_WORDS = (
     ("fmi2SetFMUstate / fmi2DeSerializeFMUstate", "fmi3SetFMUState / fmi3DeserializeFMUState"),
     ("another FMU (GUID)", "another FMU (instantiationToken)"),
     ("<td>Real</td>", "<td>Float64</td>"), ("<td>Integer</td>", "<td>Int32</td>"),
+    ("<td>Real[", "<td>Float64["),
     ("fmi2", "fmi3"),
 )
 
@@ -264,7 +281,7 @@ def _html(cls, backend, definition, fmi) -> str:
     # where they mean them, e.g. the input derivatives)
     text = {"\0P\0": paragraphs, "\0E\0": eq_rows}
     html = _template(cls, model, backend_text, "\0P\0", experiment, source, corrections,
-                     "\0E\0")
+                     "\0E\0", fmi)
     if fmi == 3:
         for a, b in _FMI3_WORDS:
             html = html.replace(a, b)
@@ -275,7 +292,7 @@ def _html(cls, backend, definition, fmi) -> str:
 
 
 def _template(cls, model, backend_text, paragraphs, experiment, source, corrections,
-              eq_rows) -> str:
+              eq_rows, fmi) -> str:
     return f"""<!DOCTYPE html>
 <html lang="en">
 <head><meta charset="utf-8"><title>{_esc(model)} (gearfmu)</title>
@@ -298,11 +315,11 @@ vertical-align:top}}code{{white-space:nowrap}}</style></head>
 <p>SI units. Range: the valid values (a value outside is refused with fmi2Error).</p>
 <table><tr><th>name</th><th>index</th><th>causality</th><th>variability</th><th>type</th>
 <th>unit</th><th>range</th><th>start</th><th>description</th></tr>
-{_table_rows(cls)}
+{_table_rows(cls, fmi)}
 </table>
 <h2 id="connect">How to connect it</h2>
 <ul>
-{_connect(cls)}
+{_connect(cls, fmi)}
 </ul>
 <p>Set parameters before fmi2ExitInitializationMode; inputs before each fmi2DoStep.</p>
 <h2 id="errors">Errors on bad input</h2>

@@ -16,7 +16,9 @@ ModelStructure.
 native FMI 3.0 FMUs, ``gearfmu build --fmi 3``): the same variables, value references,
 units, start values and dependencies, in FMI 3.0's elements (``Float64``, ``Int32``,
 ``Boolean``; ``Float64Type``; ``Output`` / ``InitialUnknown`` by value reference) and
-the GUID as ``instantiationToken``.
+the GUID as ``instantiationToken``; the elements ``q[1]`` .. ``q[n]`` of an array of the
+table (:class:`gearfmu.fmi.variables.ArrayOf`) are one array variable ``q`` with
+``<Dimension start="n"/>`` and the value reference of ``q[1]``.
 """
 from __future__ import annotations
 
@@ -348,7 +350,15 @@ def build_model_description3(cls, *, guid: str) -> bytes:
     mv = ET.SubElement(root, "ModelVariables")
     inter = set(getattr(cls, "intermediate_outputs", ()))
     for vr, v in enumerate(table):
+        if v.array is not None and v.array.index > 1:
+            continue                    # an element of the array written at its first
         el = _variable3(v, vr)
+        if v.array is not None:
+            # one array variable of the elements name[1] .. name[n] (FMI 3.0 section
+            # 2.4.7.3: a Dimension of fixed size; values serialized in element order)
+            el.set("name", v.array.name)
+            el.set("description", v.array.description)
+            ET.SubElement(el, "Dimension", {"start": str(v.array.size)})
         if v.name in inter:
             el.set("intermediateUpdate", "true")
         mv.append(el)
@@ -370,10 +380,14 @@ def build_model_description3(cls, *, guid: str) -> bytes:
             attrib["dependencies"] = ""
         ET.SubElement(structure, tag, attrib)
 
-    for v in table.of("output"):
-        unknown("Output", v, {vref[d] for d in v.depends_on})
+    # an array is one unknown (its first element's value reference): the dependencies are
+    # those of whole variables (FMI 3.0 section 2.4.8)
+    whole = [v for v in table if v.array is None or v.array.index == 1]
+    for v in whole:
+        if v.causality == "output":
+            unknown("Output", v, {vref[d] for d in v.depends_on})
     params = {vref[v.name] for v in table if v.causality == "parameter"}
-    for v in _initial_unknowns(table):
+    for v in _initial_unknowns(whole):
         unknown("InitialUnknown", v, {vref[d] for d in v.depends_on or ()} | params)
     ET.indent(root, space="  ")
     return b'<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="utf-8") + b"\n"

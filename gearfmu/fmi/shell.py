@@ -47,6 +47,7 @@ from typing import ClassVar
 
 import numpy as np
 
+from gearfmu.errors import ParameterError
 from gearfmu.fmi import kernel_state
 from gearfmu.fmi.slave import FmuSlave
 from gearfmu.fmi.variables import Mode, settable
@@ -271,7 +272,12 @@ class KernelSlave(FmuSlave):
         if problems:
             self.mode = Mode.ERROR
             return
-        self._compile_for_parameters()
+        try:
+            self._compile_for_parameters()
+        except ParameterError as e:      # values the definition cannot build kernels for
+            self.mode = Mode.ERROR
+            self.log_error(f"{model}: {e}")
+            return
         self._info[:] = 0.0
         st = self._call("init", float(self.start_time))
         if st == _OK:

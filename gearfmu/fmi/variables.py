@@ -30,14 +30,14 @@ import hashlib
 import keyword
 import math
 import re
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace as dataclass_replace
 from collections.abc import Iterable, Sequence
 
 from gearfmu.errors import ParameterError, range_text, within
 from gearfmu.fmi.units import QUANTITIES, quantity_of, unit_of
 
 __all__ = ["Variable", "VariableTable", "Mode", "settable", "parameter", "input_", "output", "local",
-           "TableError"]
+           "output_array", "ArrayOf", "TableError"]
 
 TYPES = ("Real", "Integer", "Boolean", "String")
 CAUSALITIES = ("parameter", "calculatedParameter", "input", "output", "local")
@@ -70,6 +70,34 @@ _PLACEHOLDER = {"Real": 0.0, "Integer": 0, "Boolean": False, "String": ""}
 
 class TableError(ValueError):
     """A variable table is inconsistent (raised when an FMU class is defined)."""
+
+
+@dataclass(frozen=True)
+class ArrayOf:
+    """The FMI 3.0 array variable a scalar of the table is an element of.
+
+    FMI 2.0 has scalars only: an array ``q`` of ``size`` values is its elements ``q[1]`` ..
+    ``q[size]`` (the structured naming convention, as Modelica tools export arrays), one row
+    of the table each, with consecutive value references. FMI 3.0 has one variable ``q``
+    with a ``<Dimension start="size"/>`` and the value reference of ``q[1]``
+    (:func:`gearfmu.fmi.model_description.build_model_description3`).
+
+    Attributes
+    ----------
+    name : str
+        The array's name (``q``).
+    index : int
+        This element's 1-based index.
+    size : int
+        The number of elements, fixed when the FMU is built.
+    description : str
+        The array's description (FMI 3.0); each element has its own (FMI 2.0).
+    """
+
+    name: str
+    index: int
+    size: int
+    description: str
 
 
 @dataclass(frozen=True)
@@ -111,6 +139,8 @@ class Variable:
     attr : str or None
         Python attribute holding the value; default: `name` with non-identifier characters
         replaced by ``_``.
+    array : ArrayOf or None
+        The FMI 3.0 array this scalar is an element of (:func:`output_array`).
     """
 
     name: str
@@ -130,6 +160,7 @@ class Variable:
     description: str = ""
     depends_on: tuple | None = None
     attr: str | None = None
+    array: ArrayOf | None = None
 
     def __post_init__(self):
         # Derived attributes are filled in here so that every Variable is complete and
@@ -205,6 +236,11 @@ class Variable:
             problem = self.problem(self.start)
             if problem:
                 self._fail(f"start value: {problem}")
+        a = self.array
+        if a is not None and (not 1 <= a.index <= a.size
+                              or self.name != f"{a.name}[{a.index}]"):
+            self._fail(f"an element of array {a.name!r} ({a.size} elements) must be named "
+                       f"{a.name}[k], 1 <= k <= {a.size}")
 
     # -- runtime ------------------------------------------------------------------------
     @property
@@ -292,6 +328,21 @@ def output(name: str, kind: str, *, depends_on: Sequence[str], description: str,
                  else "continuous", depends_on=depends_on, description=description, **kw)
 
 
+def output_array(name: str, kind: str, elements: Sequence[str], *, depends_on: Sequence[str],
+                 description: str, **kw) -> tuple[Variable, ...]:
+    """An output vector of ``len(elements)`` values: its scalars ``name[1]`` ..
+    ``name[n]`` (FMI 2.0), one FMI 3.0 array variable ``name`` (:class:`ArrayOf`).
+    `elements` describes each element (its own description in FMI 2.0); `description` the
+    whole array; the other arguments are :func:`output`'s, the same for every element."""
+    n = len(elements)
+    if n < 1:
+        raise TableError(f"array {name!r}: at least one element")
+    return tuple(output(f"{name}[{k + 1}]", kind, depends_on=depends_on,
+                        description=f"{name}[{k + 1}]: {what}",
+                        array=ArrayOf(name, k + 1, n, description), **kw)
+                 for k, what in enumerate(elements))
+
+
 def local(name: str, kind: str, *, description: str, discrete: bool = False,
           **kw) -> Variable:
     """A local (exposed for inspection, never set by the master)."""
@@ -330,12 +381,43 @@ class VariableTable(Sequence):
                 raise TableError(f"attribute {v.attr!r} (variable {v.name!r}) is used twice")
             self._index[v.name] = i
             attrs.add(v.attr)
+        self._check_arrays()
         inputs = {v.name for v in self._vars if v.causality == "input"}
         for v in self._vars:
             for dep in v.depends_on or ():
                 if dep not in inputs:
                     raise TableError(f"output {v.name!r} depends on {dep!r}, which is not "
                                      f"an input of this table (inputs: {sorted(inputs)})")
+
+    def _check_arrays(self):
+        """The elements of each array: consecutive, in order, alike but for the index."""
+        same = ("causality", "variability", "type", "quantity", "unit", "initial",
+                "depends_on", "min", "max", "nominal")
+        for name, (first, size) in self.arrays.items():
+            if name in self._index:
+                raise TableError(f"array {name!r}: a scalar variable has the array's name")
+            head = self._vars[first]
+            for k in range(size):
+                v = self._vars[first + k] if first + k < len(self._vars) else None
+                if v is None or v.array is None or v.array.name != name or \
+                        v.array.index != k + 1 or v.array.size != size:
+                    raise TableError(f"array {name!r}: its {size} elements must be "
+                                     f"consecutive rows {name}[1] .. {name}[{size}]")
+                if v.array != dataclass_replace(head.array, index=k + 1) or any(
+                        getattr(v, f) != getattr(head, f) for f in same):
+                    raise TableError(f"array {name!r}: element {v.name!r} differs from "
+                                     f"{head.name!r} in more than its index")
+
+    @functools.cached_property
+    def arrays(self) -> dict:
+        """``{array name: (value reference of its first element, size)}`` in table order
+        (:class:`ArrayOf`; FMI 3.0 names the array by its first element's value
+        reference)."""
+        out = {}
+        for vr, v in enumerate(self._vars):
+            if v.array is not None and v.array.name not in out:
+                out[v.array.name] = (vr, v.array.size)
+        return out
 
     def __getitem__(self, key):
         if isinstance(key, str):

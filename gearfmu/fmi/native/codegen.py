@@ -145,6 +145,13 @@ def model_header(cls, spec: NativeSpec, symbols: dict, guid: str) -> str:
         _array("unsigned char", "VAR_INTERMEDIATE",
                [int(v.name in inter) for v in table]),
         f"#define N_INTERMEDIATE {len(inter)}",
+        # FMI 3.0 variables: the values of the variable of each value reference (an
+        # array's at its first element; 0: a later element, no FMI 3.0 variable) and its name
+        _array("unsigned int", "VAR_NVALUES3", [1 if v.array is None else
+                                                v.array.size if v.array.index == 1 else 0
+                                                for v in table]),
+        _array("char *const", "VAR_NAME3", [v.name if v.array is None else v.array.name
+                                            for v in table], c_string),
         f"#define FROZEN_REASON {c_string(spec.frozen_reason or 'fixed at build time')}",
         "static const unsigned char VAR_SETTABLE[3][NV] = {"
         + ", ".join("{" + ", ".join(map(str, row)) + "}" for row in settable_rows) + "};",

@@ -6,7 +6,8 @@
  * instantiated -> initialization mode (fmi3EnterInitializationMode takes the experiment:
  * tolerance, start and stop time) -> step mode (fmi3ExitInitializationMode) -> terminated;
  * fmi3Reset goes back to instantiated from any state, a failed call to the error state.
- * Scalar variables only: nValues must equal nValueReferences. The FMU state is the one
+ * Scalars and arrays (the table's elements q[1] .. q[n] are one FMI 3.0 variable q of the
+ * value reference of q[1]): nValues counts the values (values_of). The FMU state is the one
  * "GFMUSTAT" format of both faces (docs/fmu-state.md): a state serialized by the FMI 2.0
  * FMU of the same definition and sources (same GUID = instantiationToken) restores here.
  * Model exchange, scheduled execution, clocks and the other types: present (hosts bind
@@ -153,26 +154,99 @@ fmi3Status fmi3Reset(fmi3Instance instance) {
 }
 
 /* ------------------------------------------------------------------ get / set */
-/* nValues: scalars only, one value per value reference. */
-INTERNAL int scalar_count(Instance *c, const char *fn, size_t nvr, size_t nValues) {
-    if (nValues == nvr) return 1;
-    log_msg(c, fmi2Error, "%s: nValues = %zu for %zu value references: the variables of this "
-            "FMU are scalars (nValues = nValueReferences)", fn, nValues, nvr);
+/* The values of the value references vr (FMI 3.0 section 2.2.6.2): a scalar has one, an
+ * array (VAR_NVALUES3) its elements, serialized in order; nValues must be their total. A
+ * value reference of an array's later element is no FMI 3.0 variable. On success *list is
+ * the value references of the values, one per value (vr itself when all are scalars; else
+ * an allocation the caller frees with mem_free) and *n their number. */
+INTERNAL int values_of(Instance *c, const char *fn, const fmi3ValueReference vr[], size_t nvr,
+                       size_t nValues, const unsigned int **list, size_t *n) {
+    size_t k, j, total = 0, arrays = 0;
+    unsigned int *own;
+    *list = vr, *n = nvr;
+    if (nvr && !vr) return 1;                          /* the core refuses it */
+    for (k = 0; k < nvr; ++k) {
+        unsigned int v = vr[k];
+        if (v < NV && VAR_NVALUES3[v] == 0) {
+            log_msg(c, fmi2Error, "%s: no variable with value reference %u (it is element "
+                    "'%s' of the array '%s', whose value reference is that of its first "
+                    "element)", fn, v, VAR_NAME[v], VAR_NAME3[v]);
+            return 0;
+        }
+        total += v < NV ? VAR_NVALUES3[v] : 1;
+        arrays += v < NV && VAR_NVALUES3[v] > 1;
+    }
+    if (total != nValues) {
+        char names[512];
+        size_t m = 0;
+        names[0] = 0;
+        for (k = 0; k < nvr && m < sizeof names; ++k)
+            if (vr[k] < NV && VAR_NVALUES3[vr[k]] > 1)
+                m += (size_t)snprintf(names + m, sizeof names - m, "%s'%s' (%u values)",
+                                      m ? ", " : "; arrays: ", VAR_NAME3[vr[k]],
+                                      VAR_NVALUES3[vr[k]]);
+        log_msg(c, fmi2Error, "%s: nValues = %zu, but the %zu value reference%s hold%s %zu "
+                "value%s (an array counts its elements)%s", fn, nValues, nvr,
+                nvr == 1 ? "" : "s", nvr == 1 ? "s" : "", total, total == 1 ? "" : "s", names);
+        return 0;
+    }
+    if (!arrays) return 1;
+    own = (unsigned int *)mem_alloc(c, NULL, total * sizeof *own);
+    if (!own) {
+        log_msg(c, fmi2Error, "%s: out of memory", fn);
+        return 0;
+    }
+    for (k = 0, j = 0; k < nvr; ++k) {
+        unsigned int v = vr[k], e, size = v < NV ? VAR_NVALUES3[v] : 1;
+        for (e = 0; e < size; ++e) own[j++] = v + e;
+    }
+    *list = own, *n = total;
+    return 1;
+}
+
+/* An array that may not be set now: refused with its name (the core would name each
+ * element). */
+INTERNAL int array_not_settable(Instance *c, const char *fn, const fmi3ValueReference vr[],
+                                size_t nvr) {
+    size_t k;
+    for (k = 0; vr && k < nvr; ++k) {
+        unsigned int v = vr[k];
+        if (v < NV && VAR_NVALUES3[v] > 1 && (c->mode > M_STEP || !VAR_SETTABLE[c->mode][v])) {
+            log_msg(c, fmi2Error, "%s refused: %s '%s' (an array of %u values) cannot be set "
+                    "in %s", fn, VAR_CAUSALITY[v], VAR_NAME3[v], VAR_NVALUES3[v],
+                    GF_MODE_NAME[c->mode]);
+            return 1;
+        }
+    }
     return 0;
 }
 
 #define GETSET(Name, T, CT)                                                                    \
     fmi3Status fmi3Get##Name(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr, \
                              CT values[], size_t nValues) {                                    \
+        const unsigned int *list;                                                              \
+        size_t n;                                                                              \
+        fmi2Status st;                                                                         \
         FMI3_INSTANCE(instance, c);                                                            \
-        if (!scalar_count(c, "fmi3Get" #Name, nvr, nValues)) return fmi3Error;                 \
-        return (fmi3Status)gf_get(c, T, vr, nvr, values);                                      \
+        if (!values_of(c, "fmi3Get" #Name, vr, nvr, nValues, &list, &n)) return fmi3Error;     \
+        st = gf_get(c, T, list, n, values);                                                    \
+        if (list != vr) mem_free(c, (void *)list);                                             \
+        return (fmi3Status)st;                                                                 \
     }                                                                                          \
     fmi3Status fmi3Set##Name(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr, \
                              const CT values[], size_t nValues) {                              \
+        const unsigned int *list;                                                              \
+        size_t n;                                                                              \
+        fmi2Status st;                                                                         \
         FMI3_INSTANCE(instance, c);                                                            \
-        if (!scalar_count(c, "fmi3Set" #Name, nvr, nValues)) return fmi3Error;                 \
-        return (fmi3Status)gf_set(c, T, vr, nvr, values);                                      \
+        if (!values_of(c, "fmi3Set" #Name, vr, nvr, nValues, &list, &n)) return fmi3Error;     \
+        if (list != vr && array_not_settable(c, "fmi3Set" #Name, vr, nvr)) {                   \
+            mem_free(c, (void *)list);                                                         \
+            return fmi3Error;                                                                  \
+        }                                                                                      \
+        st = gf_set(c, T, list, n, values);                                                    \
+        if (list != vr) mem_free(c, (void *)list);                                             \
+        return (fmi3Status)st;                                                                 \
     }
 GETSET(Float64, T_REAL, fmi3Float64)
 GETSET(Int32, T_INTEGER, fmi3Int32)
@@ -327,8 +401,15 @@ fmi3Status fmi3GetOutputDerivatives(fmi3Instance instance, const fmi3ValueRefere
                                     size_t nvr, const fmi3Int32 orders[], fmi3Float64 values[],
                                     size_t nValues) {
     static const char fn[] = "fmi3GetOutputDerivatives";
+    const unsigned int *list;
+    size_t n;
     FMI3_INSTANCE(instance, c);
-    if (!scalar_count(c, fn, nvr, nValues)) return fmi3Error;
+    if (!values_of(c, fn, vr, nvr, nValues, &list, &n)) return fmi3Error;
+    if (list != vr) {                  /* no array has output derivatives (VAR_HAS_DY) */
+        mem_free(c, (void *)list);
+        log_msg(c, fmi2Error, "%s: an array variable has no output derivatives", fn);
+        return fmi3Error;
+    }
     return (fmi3Status)gf_output_derivatives(c, fn, vr, nvr, orders, values);
 }
 
