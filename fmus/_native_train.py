@@ -93,6 +93,32 @@ def _static_parts(m):
     return F, parts
 
 
+def coordinates(cls, m):
+    """Where the coordinate vectors q, q_dot are in the value arrays (value references of
+    ``q[1]``, ``q_dot[1]``) and the factors of ``q_k = w_k (Q_kk z_k + Q_kJ z_J)``, ``k !=
+    J``, ``q_J = w_J Q_JJ z_J`` (z the kernel coordinates, J the pinion torsion): the
+    diagonal of Q (0 at J), its column J, the length weights w (0.1 m on the gear torsions).
+    The model's coordinates must be the table's (the arrays' length is fixed with the table;
+    a parameter set that changes it has no kernels: ParameterError)."""
+    from gearfmu.errors import ParameterError
+    from gearfmu.fmus._train import N_RIGID, coordinate_names
+    from gearfmu.models.train import BOUNDARY
+
+    names = tuple(m.A.coord_names + m.C.coord_names)
+    first, size = cls.table.arrays["q"]
+    built = size // 2 - N_RIGID - len(BOUNDARY)          # the n_modes of the table
+    if names != coordinate_names(built):
+        raise ParameterError("n_modes", m.n_modes,
+                             f"{built}: the outputs q and q_dot of this FMU have {size} "
+                             f"elements each (fixed when it was built); the reduction has "
+                             f"{m.n_q} coordinates {names[:3]} ...")
+    diag = np.diag(m.Q).copy()
+    diag[m.j] = 0.0
+    weight = np.concatenate([m.A.coord_weight, m.C.coord_weight])
+    return (first, cls.table.arrays["q_dot"][0], diag, np.ascontiguousarray(m.Q[:, m.j]),
+            np.ascontiguousarray(weight, dtype=float))
+
+
 def train_adapter(cls) -> NativeSpec:
     from gearfmu.physics.train import kernels as TK
 
@@ -139,6 +165,9 @@ def train_adapter(cls) -> NativeSpec:
     PORT_SCALE = tuple(AUX[p][1] for p in FROM_OUTPUTS)
     OM1_VR, F_VR = L["omega1"], L["F_mesh"]
     JD = nq + J                      # phi1' in y
+    # the coordinates q, q_dot (fmus/_train.py coordinate_outputs): x = Q z, x' = Q z' omega0
+    # with Q = diag(ell) + r e_J^T (TrainModel._assemble; ell_J = 0), q = w x
+    Q_VR, QD_VR, Q_DIAG, Q_COL, Q_W = coordinates(cls, m)
     # step statistics and section outputs (GearPair6's, fmus/_gearpair.py)
     FMAX, FMIN, CLOSS, MSAMP = (L["F_mesh_max"], L["F_mesh_min"], L["contact_loss"],
                                 L["mesh_samples"])
@@ -213,6 +242,11 @@ def train_adapter(cls) -> NativeSpec:
             for k in range(len(PORT_VR)):
                 r[PORT_VR[k]] = out[0, PORT_AUX[k]] * PORT_SCALE[k]
             r[OM1_VR] = w[W_Y + JD] * W0
+            zj = w[W_Y + J]
+            zdj = w[W_Y + JD]
+            for k in range(nq):
+                r[Q_VR + k] = Q_W[k] * (Q_DIAG[k] * w[W_Y + k] + Q_COL[k] * zj)
+                r[QD_VR + k] = Q_W[k] * ((Q_DIAG[k] * w[W_Y + nq + k] + Q_COL[k] * zdj) * W0)
             return OK
 
         @njit

@@ -15,6 +15,8 @@ and the Poincare section on the mesh angle ``n1 phi1 = 0 (mod 2 pi)``, phi1 incr
 located by the integrator inside doStep (:meth:`TrainModel.mesh_section_event`), with the
 gear-centre displacements ``u1 .. v2`` and the pinion speed ``omega1`` at the last two
 crossings. So the train steps once per mesh period as the gear pair does.
+And the train's generalised coordinates and their rates, the vectors ``q`` and ``q_dot``
+(:func:`coordinate_outputs`: FMI 2.0 scalars ``q[1]`` .. ``q[n]``, FMI 3.0 arrays).
 Same state handling (the integrator state in the kernels' work array), error control and
 bad-input behaviour as the gear-pair FMUs.
 """
@@ -23,7 +25,7 @@ from __future__ import annotations
 import dataclasses
 
 from gearfmu.fmus._gearpair import params_from_values, parameter_table, ranged_parameter
-from gearfmu.fmi.variables import output, parameter
+from gearfmu.fmi.variables import output, output_array, parameter
 
 #: TrainGeometry fields exposed as FMU parameters: their quantity (the ranges are the
 #: fields' rules, gearfmu.physics.train.shaft.GEOMETRY_BOUNDS)
@@ -96,10 +98,66 @@ def train_params_from_values(values: dict):
 
 def train_outputs():
     """The ports, then GearPair6's step statistics and section outputs (same names and
-    meaning: :mod:`gearfmu.fmus._gearpair`)."""
+    meaning: :mod:`gearfmu.fmus._gearpair`), then the coordinates ``q``, ``q_dot``."""
     from gearfmu.fmus._gearpair import OUT_DESC, section_table, step_statistics_table
     out = []
     for n in PORTS:
         kind, desc = _PORT_KIND.get(n) or OUT_DESC[n]
         out.append(output(n, kind, depends_on=(), description=desc))
-    return tuple(out) + step_statistics_table() + section_table()
+    return tuple(out) + step_statistics_table() + section_table() + coordinate_outputs()
+
+
+#: rigid-body modes of each component (free-free lateral pivot about its elastic support
+#: in x and y, and the torsion): gearfmu.physics.train.cms detects them; the native
+#: adapter checks that the reduction has these coordinates (fmus/_native_train.py)
+N_RIGID = 3
+#: the start value of n_modes: the elastic modes kept per component, which fixes the
+#: length of q and q_dot when the FMU is built
+N_MODES = 5
+#: each component's boundary coordinates, in the order of u_b
+#: (gearfmu.models.train.BOUNDARY): their name and what they are in component A and C
+_BOUNDARY = (("bearing.x", "x of journal {j}'s centre"), ("bearing.y", "y of journal {j}'s centre"),
+             ("gear.x", "x of the {gear}'s centre ({u})"), ("gear.y", "y of the {gear}'s centre ({v})"),
+             ("gear.tz", "torsion of the {gear} x 0.1 m ({sense}; the rigid rotation included)"))
+_COMPONENT = {"A": dict(j=1, gear="pinion", u="u1", v="v1", sense="about +z, phi1's sense",
+                        what="component A (motor, driving shaft, pinion)"),
+              "C": dict(j=2, gear="driven gear", u="u2", v="v2",
+                        sense="about -z, the driven gear's sense of rotation",
+                        what="component C (driven gear, driven shaft, load)")}
+
+
+def coordinate_names(n_modes: int = N_MODES) -> tuple:
+    """The names of the train's generalised coordinates, as
+    :attr:`gearfmu.models.train.TrainModel.state_names`: per component A, C the rigid-body
+    ``qR1..3``, elastic ``qE1..n_modes`` and boundary coordinates."""
+    return tuple(f"{c}.{x}" for c in "AC" for x in (
+        [f"qR{k + 1}" for k in range(N_RIGID)] + [f"qE{k + 1}" for k in range(n_modes)]
+        + [b for b, _ in _BOUNDARY]))
+
+
+def coordinate_outputs(n_modes: int = N_MODES):
+    """The vectors ``q`` [m] and ``q_dot`` [m/s] of the CMS coordinates
+    (:class:`gearfmu.models.train.ReducedTrain`, Craig-Chang, paper eqs. 22-24) in SI:
+    ``q_k = w_k x_k`` with ``x`` the model's SI state and ``w_k`` the coordinate's length
+    weight (0.1 m on the two gear torsions, in rad in the model; 1 elsewhere), so that every
+    entry is a length: the modal amplitudes in metres of the mode's largest displacement
+    (rotations weighted by 0.1 m, gearfmu.models.train.ROT_LENGTH), the boundary
+    coordinates the physical displacements."""
+    elements = []
+    for c in "AC":
+        d = _COMPONENT[c]
+        elements += [f"{c}.qR{k + 1}, rigid-body mode {k + 1} of {d['what']} [m of its largest "
+                     f"displacement, rotations x 0.1 m]" for k in range(N_RIGID)]
+        elements += [f"{c}.qE{k + 1}, elastic free-interface mode {k + 1} of {d['what']} [m of "
+                     f"its largest displacement, rotations x 0.1 m]" for k in range(n_modes)]
+        elements += [f"{c}.{b}, boundary coordinate: {what.format(**d)} [m]"
+                     for b, what in _BOUNDARY]
+    n = len(elements)
+    what = (f"Craig-Chang coordinates of the reduced train, {n // 2} per component (A: 1 .. "
+            f"{n // 2}, C: {n // 2 + 1} .. {n}): {N_RIGID} rigid-body, {n_modes} elastic modal, 5 "
+            f"boundary (journal x, y; gear x, y, torsion x 0.1 m), all as lengths")
+    return (output_array("q", "Length", elements, depends_on=(), description=what)
+            + output_array("q_dot", "Velocity",
+                           [f"rate of q[{k + 1}] ({e.split(',')[0]}) [m/s]"
+                            for k, e in enumerate(elements)],
+                           depends_on=(), description=f"rates of q: {what}"))

@@ -290,7 +290,8 @@ def test_direct_mode_gives_the_fmu_columns(fmu_path, backend, tmp_path):
     load = f"{{ M20 = {P.M2.M0!r}, a = 0.0 }}"
     a = _cosim(fmu_path, tmp_path, "const-cosim", 1, motor, load, record=False)
     b = _cosim(fmu_path, tmp_path, "const-direct", 1, motor, load, mode="direct", record=False)
-    assert set(a.names) == set(b.names) and len(a.names) == 32   # 30 outputs, M1, M2
+    # 30 outputs, the 2 x 26 coordinates q[k], q_dot[k], M1, M2
+    assert set(a.names) == set(b.names) and len(a.names) == 32 + 52
     np.testing.assert_allclose(a.time, b.time, rtol=0, atol=1e-12 * TM)
     np.testing.assert_array_equal(a["train.n_section"], b["train.n_section"])
     assert a["train.n_section"][-1] >= COSIM_PERIODS - 1
@@ -299,6 +300,18 @@ def test_direct_mode_gives_the_fmu_columns(fmu_path, backend, tmp_path):
             if name in a.names:
                 np.testing.assert_allclose(a[name], b[name], rtol=0, atol=1e-7 * CR,
                                            err_msg=name)
+    # the coordinates q_k = w_k (l_k z_k + r_k phi1): the displacements' bound, plus the
+    # rigid rotation's share r_k w_k of phi1's error (atol 1e-9 rad, absolute) and of
+    # omega1's (its bound above) for the rates, the rest of the rates 1e-7 Cr omega0
+    m = ReducedTrain(TP)
+    rw = np.abs(m.Q[:, m.j]) * np.concatenate([m.A.coord_weight, m.C.coord_weight])
+    for k in range(m.n_q):
+        name = f"train.q[{k + 1}]"
+        np.testing.assert_allclose(a[name], b[name], rtol=0, atol=1e-7 * CR + rw[k] * 1e-9,
+                                   err_msg=name)
+        name = f"train.q_dot[{k + 1}]"
+        np.testing.assert_allclose(a[name], b[name], rtol=0, err_msg=name,
+                                   atol=1e-7 * CR * P.omega0 + rw[k] * 1e-8 * OMEGA1)
     for name in ("train.omega1", "train.omega_motor", "train.omega1_section"):
         np.testing.assert_allclose(a[name], b[name], rtol=0, atol=1e-8 * OMEGA1, err_msg=name)
     for name in ("train.t_section", "train.t_section_prev"):

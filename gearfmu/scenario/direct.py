@@ -239,7 +239,8 @@ def _run_direct_train(scenario, train, *, progress: bool = True):
     """:func:`run_direct` for a FlexibleTrain drivetrain: one ReducedTrain integration with
     the motor law on the motor node's speed and the load law on the load node's (the
     co-simulation's connections ``train.omega_motor -> motor.omega`` and ``train.omega_load
-    -> load.omega``), the FMU's columns: its ports, the mesh-force extremes over each record
+    -> load.omega``), the FMU's columns: its ports, its coordinates q and q_dot, the
+    mesh-force extremes over each record
     step (its start and ``round(mesh_samples h / T_M)`` points, T_M at the start speed) and
     the section ``n1 phi1 = 0 (mod 2 pi)`` from the integrator's event location.
 
@@ -277,6 +278,13 @@ def _run_direct_train(scenario, train, *, progress: bool = True):
     o_all["omega1"] = sol.x[:, jd]
     at = np.searchsorted(sol.t, t_eval)
     cols = {k: o_all[k][at] for k in TRAIN_PORTS}
+    # the coordinate vectors q, q_dot (the FMU's q[k], q_dot[k]: each coordinate times its
+    # length weight, gearfmu.fmus._train.coordinate_outputs)
+    weight = np.concatenate([model.A.coord_weight, model.C.coord_weight])
+    nq = model.n_q
+    for k in range(nq):
+        cols[f"q[{k + 1}]"] = weight[k] * sol.x[at, k]
+        cols[f"q_dot[{k + 1}]"] = weight[k] * sol.x[at, nq + k]
     extra = _step_stats(cols["F_mesh"], o_all["F_mesh"], sol.t, samples)
     te, xe = sol.t_events, sol.x_events
     oe = model.outputs(te, xe) if len(te) else {}
@@ -292,7 +300,8 @@ def _run_direct_train(scenario, train, *, progress: bool = True):
     extra["M1"] = np.array([M1(t, 0.0, w) for t, w in zip(t_rec, cols["omega_motor"])])
     extra["M2"] = np.array([M2(t, 0.0, w) for t, w in zip(t_rec, cols["omega_load"])])
     record = r.record or (tuple(f"{train.name}.{p}" for p in TRAIN_PORTS)
-                          + tuple(f"{train.name}.{p}" for p in extra))
+                          + tuple(f"{train.name}.{p}" for p in extra)
+                          + tuple(f"{train.name}.{p}" for p in cols if p not in TRAIN_PORTS))
     values = _recorded(scenario, train.name, "train", record,
                        lambda var: extra[var] if var in extra else cols.get(var))
     return _result(scenario, float(grid[-1]), wall, sol, t_rec, values, progress)
