@@ -140,16 +140,18 @@ def coordinate_outputs(n_modes: int = N_MODES):
     (:class:`gearfmu.models.train.ReducedTrain`, Craig-Chang, paper eqs. 22-24) in SI:
     ``q_k = w_k x_k`` with ``x`` the model's SI state and ``w_k`` the coordinate's length
     weight (0.1 m on the two gear torsions, in rad in the model; 1 elsewhere), so that every
-    entry is a length: the modal amplitudes in metres of the mode's largest displacement
-    (rotations weighted by 0.1 m, gearfmu.models.train.ROT_LENGTH), the boundary
+    entry is a length: the modal amplitudes in metres of the largest displacement of their
+    column of the Craig-Chang basis T (the free-interface mode less its boundary part,
+    rotations weighted by 0.1 m, gearfmu.models.train.ROT_LENGTH), the boundary
     coordinates the physical displacements."""
     elements = []
     for c in "AC":
         d = _COMPONENT[c]
-        elements += [f"{c}.qR{k + 1}, rigid-body mode {k + 1} of {d['what']} [m of its largest "
-                     f"displacement, rotations x 0.1 m]" for k in range(N_RIGID)]
-        elements += [f"{c}.qE{k + 1}, elastic free-interface mode {k + 1} of {d['what']} [m of "
-                     f"its largest displacement, rotations x 0.1 m]" for k in range(n_modes)]
+        col = "[m of its basis column's largest displacement, rotations x 0.1 m]"
+        elements += [f"{c}.qR{k + 1}, rigid-body mode {k + 1} of {d['what']} (Craig-Chang basis "
+                     f"column: the mode less its boundary part) {col}" for k in range(N_RIGID)]
+        elements += [f"{c}.qE{k + 1}, elastic free-interface mode {k + 1} of {d['what']} "
+                     f"(Craig-Chang basis column) {col}" for k in range(n_modes)]
         elements += [f"{c}.{b}, boundary coordinate: {what.format(**d)} [m]"
                      for b, what in _BOUNDARY]
     n = len(elements)
