@@ -67,8 +67,9 @@ DENSE_RADAU = 1     # RADAU5's CONTR5: the collocation polynomial in 4 rows (Rad
 
 # --- step bookkeeping -------------------------------------------------------------------------
 
-#: verdicts of :func:`begin_step`
-STEP, ARRIVED, TOO_SMALL = 0, 1, 2
+#: the verdict of :func:`begin_step` that lets the step be tried; its other verdicts are the
+#: status a loop returns (``OK``: arrived, ``STEP_TOO_SMALL``)
+STEP = -1
 
 
 @jit
@@ -77,9 +78,10 @@ def begin_step(t, h, t_end, y, t_out, y_out, k_out, n):
     ``h`` cut to end at ``t_end`` (``clipped``), ``h_prop`` the size proposed before the cut
     and ``min_step`` ten ulp of ``t``. A step below ``min_step`` is not taken: when it was cut,
     ``t_end`` lies within a few ulp of ``t`` (the rounding of a sum of steps) and the run has
-    arrived (verdict ``ARRIVED``: ``t`` becomes ``t_end``, the outputs there are captured from
-    ``y``); otherwise the step size has collapsed (``TOO_SMALL``). In both cases ``h`` is
-    ``h_prop``, the step to continue with."""
+    arrived (verdict ``OK``: ``t`` becomes ``t_end``, the outputs there are captured from
+    ``y``); otherwise the step size has collapsed (``STEP_TOO_SMALL``). Either verdict other
+    than ``STEP`` is the status the loop returns; in both cases ``h`` is ``h_prop``, the step
+    to continue with."""
     min_step = 10.0 * abs(np.nextafter(t, np.inf) - t)
     h_prop = h
     clipped = False
@@ -90,11 +92,11 @@ def begin_step(t, h, t_end, y, t_out, y_out, k_out, n):
     if h < min_step:
         h = h_prop
         if clipped:
-            verdict = ARRIVED
+            verdict = OK
             t = t_end
             k_out = capture_at(t, y, t_out, y_out, k_out, n)
         else:
-            verdict = TOO_SMALL
+            verdict = STEP_TOO_SMALL
     return t, h, h_prop, clipped, min_step, k_out, verdict
 
 

@@ -30,7 +30,7 @@ import numpy as np
 
 from gearfmu._jit import jit
 from gearfmu.integrate import _dop853_coefficients as _co
-from gearfmu.integrate.core import (ARRIVED, CONTACT1, CONTACT2, DENSE_DOP853, EVENT_STOP,
+from gearfmu.integrate.core import (CONTACT1, CONTACT2, DENSE_DOP853, EVENT_STOP,
                                     GRAZE_TOL, MAX_STEPS, N_SCAN, NONFINITE, OK, STATUS_TEXT,
                                     STEP, STEP_TOO_SMALL, SWITCHED, begin_step, capture_at,
                                     capture_dense, dense_eval, dot, step_event_levels, initial_step,
@@ -327,9 +327,7 @@ def _integrate(model, p, t0, y, t_end, h, atol, rtol, hmax, max_steps,
         t, h, h_prop, clipped, min_step, k_out, go = begin_step(t, h, t_end, y, t_out, y_out,
                                                                 k_out, n)
         if go != STEP:
-            if go == ARRIVED:
-                break
-            return STEP_TOO_SMALL, t, h, nacc, nrej, nfev, k_out, n_ev
+            return go, t, h, nacc, nrej, nfev, k_out, n_ev
         rejected = False
         verdict = RETRY
         while verdict == RETRY:

@@ -48,8 +48,8 @@ import math
 import numpy as np
 
 from gearfmu._jit import jit
-from gearfmu.integrate.core import (ARRIVED, DENSE_DOP853, GRAZE_TOL, MAX_STEPS, NONFINITE,
-                                    OK, STEP, STEP_TOO_SMALL, begin_step, capture_at,
+from gearfmu.integrate.core import (DENSE_DOP853, GRAZE_TOL, MAX_STEPS, NONFINITE,
+                                    OK, STEP, begin_step, capture_at,
                                     capture_dense, dense_eval, initial_step, next_step,
                                     switch_step)
 from gearfmu.integrate.dop853 import (ACCEPT, C, N_EXT, N_STAGES, RETRY, dense_rows,
@@ -240,7 +240,7 @@ def _integrate_variational(model, p, t0, y0, Phi, t_end, h, atol, rtol, hmax, ma
         t, h, h_prop, clipped, min_step, k_out, go = begin_step(t, h, t_end, y, t_out, Y_out,
                                                                 k_out, N)
         if go != STEP:
-            status = OK if go == ARRIVED else STEP_TOO_SMALL
+            status = go
             break
         rejected = False
         verdict = RETRY

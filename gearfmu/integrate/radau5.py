@@ -51,7 +51,7 @@ import numpy as np
 from gearfmu._jit import jit
 from gearfmu.integrate import _radau5_coefficients as _co
 from gearfmu.integrate import _radau5_linalg as _la
-from gearfmu.integrate.core import (ARRIVED, DENSE_RADAU, GRAZE_TOL, MAX_STEPS, NONFINITE, OK,
+from gearfmu.integrate.core import (DENSE_RADAU, GRAZE_TOL, MAX_STEPS, NONFINITE, OK,
                                     STEP, STEP_TOO_SMALL, at_switch, begin_step, capture_at,
                                     capture_dense, dense_eval, dot, step_event_levels, event_root,
                                     locate_events, next_step, switch_root)
@@ -290,9 +290,7 @@ def _integrate(model, p, t0, y, t_end, h, atol_in, rtol_in, hmax, max_steps,
         t, h, h_prop, clipped, min_step, k_out, go = begin_step(t, h, t_end, y, t_out, y_out,
                                                                 k_out, n)
         if go != STEP:
-            if go == ARRIVED:
-                break
-            return STEP_TOO_SMALL, t, h, nacc, nrej, nfev, k_out, n_ev
+            return go, t, h, nacc, nrej, nfev, k_out, n_ev
         # ---- attempts of one step, until accepted
         while True:
             if nacc + nrej >= max_steps:
