@@ -62,10 +62,11 @@ from gearfmu.physics.rhs import GEARPAIR5, GEARPAIR6, LINEAR, TRAIN, clear_mode,
 C1, C2, C1M1, C2M1, C1MC2 = _co.C1, _co.C2, _co.C1M1, _co.C2M1, _co.C1MC2
 DD1, DD2, DD3 = _co.DD1, _co.DD2, _co.DD3
 U1, ALPH, BETA = _co.GAMMA, _co.ALPHA, _co.BETA
-T11, T12, T13, T21, T22, T23, T31, T32, T33 = (_co.T11, _co.T12, _co.T13, _co.T21, _co.T22,
-                                               _co.T23, _co.T31, _co.T32, _co.T33)
 TI11, TI12, TI13, TI21, TI22, TI23, TI31, TI32, TI33 = (
     _co.TI11, _co.TI12, _co.TI13, _co.TI21, _co.TI22, _co.TI23, _co.TI31, _co.TI32, _co.TI33)
+#: T and T^-1 by rows, for :func:`_set_pair`
+T_ROWS = (_co.T11, _co.T12, _co.T13, _co.T21, _co.T22, _co.T23, _co.T31, _co.T32, _co.T33)
+TI_ROWS = (TI11, TI12, TI13, TI21, TI22, TI23, TI31, TI32, TI33)
 
 UROUND = 2.220446049250313e-16
 NIT = 7             # Newton iterations per step at most (RADAU5 IWORK(3))
@@ -86,6 +87,19 @@ H_START = 1e-6      # RADAU5's first step when none is given (kernel time units)
 X_NEAR = 0.02       # a branch leaving the step within this fraction of its end is cut there
 #: statistics returned by :func:`integrate_stats` (indices)
 ST_JAC, ST_LU, ST_NEWTON, ST_SWITCH_REDO = 0, 1, 2, 3
+
+
+@jit(inline="always")
+def _set_pair(X, Y, M, i, x1, x2, x3):
+    """Column ``i`` of a pair of stage blocks related by the transformation ``T`` (HW II,
+    section IV.8: ``W = T^-1 Z``): ``X[:, i] = x`` and ``Y[:, i] = M x``, ``M`` by rows
+    (``TI_ROWS`` for ``(X, Y) = (Z, W)``, ``T_ROWS`` for ``(W, Z)``)."""
+    X[0, i] = x1
+    X[1, i] = x2
+    X[2, i] = x3
+    Y[0, i] = M[0] * x1 + M[1] * x2 + M[2] * x3
+    Y[1, i] = M[3] * x1 + M[4] * x2 + M[5] * x3
+    Y[2, i] = M[6] * x1 + M[7] * x2 + M[8] * x3
 
 
 @jit
@@ -341,12 +355,7 @@ def _integrate(model, p, t0, y, t_end, h, atol_in, rtol_in, hmax, max_steps,
                     z1 = c1q * (ak1 + (c1q - C2M1) * (ak2 + (c1q - C1M1) * ak3))
                     z2 = c2q * (ak1 + (c2q - C2M1) * (ak2 + (c2q - C1M1) * ak3))
                     z3 = c3q * (ak1 + (c3q - C2M1) * (ak2 + (c3q - C1M1) * ak3))
-                    Z[0, i] = z1
-                    Z[1, i] = z2
-                    Z[2, i] = z3
-                    W[0, i] = TI11 * z1 + TI12 * z2 + TI13 * z3
-                    W[1, i] = TI21 * z1 + TI22 * z2 + TI23 * z3
-                    W[2, i] = TI31 * z1 + TI32 * z2 + TI33 * z3
+                    _set_pair(Z, W, TI_ROWS, i, z1, z2, z3)
             # ---- simplified Newton iteration
             faccon = _root(ipow(max(faccon, UROUND), 4), 5)        # faccon^0.8
             theta = THET
@@ -407,12 +416,7 @@ def _integrate(model, p, t0, y, t_end, h, atol_in, rtol_in, hmax, max_steps,
                     f1i = W[0, i] + ytmp[i]
                     f2i = W[1, i] + cr[i]
                     f3i = W[2, i] + ci[i]
-                    W[0, i] = f1i
-                    W[1, i] = f2i
-                    W[2, i] = f3i
-                    Z[0, i] = T11 * f1i + T12 * f2i + T13 * f3i
-                    Z[1, i] = T21 * f1i + T22 * f2i + T23 * f3i
-                    Z[2, i] = T31 * f1i + T32 * f2i + T33 * f3i
+                    _set_pair(W, Z, T_ROWS, i, f1i, f2i, f3i)
                 if faccon * dyno <= fnewt:
                     outcome = 1
             if outcome != 1:
