@@ -47,8 +47,8 @@ from gearfmu.physics.rhs import GEARPAIR5, GEARPAIR6
 from gearfmu.fmus._gearpair import N_HARMONICS, SECTION_STATES
 from gearfmu.fmi.native.spec import (DISCARD, EARLY, ERROR, OK, STEP_EARLY_RETURN,
                                      STEP_SECTIONS, Layout, NativeSpec)
-from gearfmu.fmus._native_helpers import (harmonic_length, sample_times, set_message,
-                                          step_statistics, stiffness_sum)
+from gearfmu.fmus._native_helpers import (harmonic_length, pack_mesh_harmonics, sample_times,
+                                          set_message, step_statistics, stiffness_sum)
 
 __all__ = ["gearpair6_adapter", "gearpair5_adapter", "MESSAGES", "MAX_SAMPLES_PER_STEP",
            "MAX_SECTIONS_PER_STEP", "check_derived_values", "check_work_values",
@@ -142,12 +142,13 @@ MESSAGES = (
 def compiled_helpers():
     """The helpers the gear-pair and the train kernels share, compiled by numba (in the
     compile step): check_derived_values, check_work_values, set_message, harmonic_length,
-    stiffness_sum, the STIFFNESS_SUM predicate, step_statistics, work_of_step and
-    sample_times."""
+    stiffness_sum, the STIFFNESS_SUM predicate, step_statistics, work_of_step, sample_times
+    and pack_mesh_harmonics."""
     from numba import njit
     return tuple(njit(f) for f in (check_derived_values, check_work_values, set_message,
                                    harmonic_length, stiffness_sum, stiffness_sum_fits,
-                                   step_statistics, work_of_step, sample_times))
+                                   step_statistics, work_of_step, sample_times,
+                                   pack_mesh_harmonics))
 
 
 def work_of_step(msamp, h, omega1, n1, stats, section, info):
@@ -283,6 +284,7 @@ def _gearpair_adapter(cls, six: bool) -> NativeSpec:
     KS = tuple(L[f"k_sin{k + 1}"] for k in range(N_HARMONICS))
     EC = tuple(L[f"e_cos{k + 1}"] for k in range(N_HARMONICS))
     ES = tuple(L[f"e_sin{k + 1}"] for k in range(N_HARMONICS))
+    HARMONICS_AT = (K.P_NH, K.P_E0, K.P_KC, K.P_KS, K.P_EC, K.P_ES)
     IN_M1, IN_M2 = L["M1"], L["M2"]
     PORT_VR = tuple(L[name] for name in cls.ports)
     PORT_IX = tuple(PORTS.index(name) for name in cls.ports)
@@ -337,7 +339,7 @@ def _gearpair_adapter(cls, six: bool) -> NativeSpec:
         from gearfmu.physics.rhs import rhs
 
         (check_derived, check_work, message, harmonics_last, ksum, ksum_ok, step_stats,
-         work_of_step, sample_times) = compiled_helpers()
+         work_of_step, sample_times, pack_harmonics) = compiled_helpers()
         clearance_ok = njit(clearance_fits)
         unbalance_ok = njit(unbalance_fits)
 
@@ -398,15 +400,7 @@ def _gearpair_adapter(cls, six: bool) -> NativeSpec:
             p[K.P_EU1] = r[EU1] / Cr
             p[K.P_EU2] = r[EU2] / Cr
             p[K.P_OMEGA1] = omega1 / w0
-            p[K.P_NH] = max(harmonics_last(r, KC), harmonics_last(r, KS),
-                            harmonics_last(r, EC), harmonics_last(r, ES))
-            p[K.P_E0] = r[E0] / Cr
-            inv = 1 / Cr
-            for k in range(len(KC)):
-                p[K.P_KC + k] = r[KC[k]] * 1.0
-                p[K.P_KS + k] = r[KS[k]] * 1.0
-                p[K.P_EC + k] = r[EC[k]] * inv
-                p[K.P_ES + k] = r[ES[k]] * inv
+            pack_harmonics(r, p, Cr, E0, KC, KS, EC, ES, HARMONICS_AT)
             return w0
 
         @njit

@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 
 __all__ = ["stiffness_sum", "step_statistics", "sample_times", "set_message",
-           "harmonic_length"]
+           "harmonic_length", "pack_mesh_harmonics"]
 
 
 def stiffness_sum(r, kc, ks):
@@ -74,3 +74,22 @@ def harmonic_length(r, vrs):
         if r[vrs[k]] != 0.0:
             m = k + 1
     return m
+
+
+def pack_mesh_harmonics(r, p, cr, e0, kc, ks, ec, es, at):
+    """The mesh's Fourier series into the packed parameters p, as GearPairModel._pack and
+    TrainModel._pack pack them: the values r[e0] and r[kc], r[ks], r[ec], r[es] (value
+    references; the k per k0 already) to p[at[1]] = e0/Cr and the blocks k_cp/k0, k_sp/k0,
+    e_cp/Cr, e_sp/Cr from p[at[2]], p[at[3]], p[at[4]], p[at[5]]; p[at[0]] the harmonics
+    used, the longest of the four series with trailing zeros stripped (harmonic_length)."""
+    p[at[1]] = r[e0] / cr
+    inv = 1 / cr
+    nh = 0
+    for k in range(len(kc)):
+        p[at[2] + k] = r[kc[k]] * 1.0
+        p[at[3] + k] = r[ks[k]] * 1.0
+        p[at[4] + k] = r[ec[k]] * inv
+        p[at[5] + k] = r[es[k]] * inv
+        if r[kc[k]] != 0.0 or r[ks[k]] != 0.0 or r[ec[k]] != 0.0 or r[es[k]] != 0.0:
+            nh = k + 1
+    p[at[0]] = nh

@@ -127,6 +127,7 @@ def train_adapter(cls) -> NativeSpec:
     KS = tuple(L[f"k_sin{k + 1}"] for k in range(N_HARMONICS))
     EC = tuple(L[f"e_cos{k + 1}"] for k in range(N_HARMONICS))
     ES = tuple(L[f"e_sin{k + 1}"] for k in range(N_HARMONICS))
+    HARMONICS_AT = (TK.TP_NH, TK.TP_E0, TK.TP_KC, TK.TP_KS, TK.TP_EC, TK.TP_ES)
     IN_M1, IN_M2 = L["M1"], L["M2"]
     from gearfmu.fmus._train import FROM_OUTPUTS, SECTION_AUX
     PORT_VR = tuple(L[p] for p in FROM_OUTPUTS)
@@ -169,7 +170,7 @@ def train_adapter(cls) -> NativeSpec:
         from numba import carray, njit
 
         (check_derived, check_work, message, harmonics_last, ksum, ksum_ok, step_stats,
-         work_of_step, sample_times) = compiled_helpers()
+         work_of_step, sample_times, pack_harmonics) = compiled_helpers()
 
         @njit
         def header(r, iv, p):
@@ -180,15 +181,7 @@ def train_adapter(cls) -> NativeSpec:
             p[TK.TP_CG] = c_g * W0 / K0
             p[TK.TP_B] = r[BACK] / CR
             p[TK.TP_DAMP] = DAMPING_CONTACT if iv[DAMP] == 2 else DAMPING_LINEAR
-            p[TK.TP_NH] = max(harmonics_last(r, KC), harmonics_last(r, KS),
-                              harmonics_last(r, EC), harmonics_last(r, ES))
-            p[TK.TP_E0] = r[E0] / CR
-            inv = 1 / CR
-            for k in range(len(KC)):
-                p[TK.TP_KC + k] = r[KC[k]] * 1.0
-                p[TK.TP_KS + k] = r[KS[k]] * 1.0
-                p[TK.TP_EC + k] = r[EC[k]] * inv
-                p[TK.TP_ES + k] = r[ES[k]] * inv
+            pack_harmonics(r, p, CR, E0, KC, KS, EC, ES, HARMONICS_AT)
 
         @njit
         def set_torques(p, M1, M2):
