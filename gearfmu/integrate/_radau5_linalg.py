@@ -152,12 +152,12 @@ def lu_solve_complex(Er, Ei, m, ip, br, bi):
 
 
 @jit
-def decomp_real(J, n, so, fac, E, ip):
-    """Factor ``fac I - J`` (so False: n x n) or its second-order reduction
-    ``fac I - Jv - Jx / fac`` (so True: n/2 x n/2). Returns the :func:`lu_real` status."""
+def _shifted(J, n, so, fac, inv, E):
+    """``E = fac I - J`` (so False: n x n) or its second-order reduction
+    ``fac I - Jv - Jx inv`` (so True: n/2 x n/2, ``inv = 1 / fac``, or the real part of
+    ``1 / fac`` for the complex shift); returns the order m of ``E``."""
     if so:
         m = n // 2
-        inv = 1.0 / fac
         for i in range(m):
             for k in range(m):
                 E[i, k] = -J[m + i, m + k] - J[m + i, k] * inv
@@ -168,32 +168,30 @@ def decomp_real(J, n, so, fac, E, ip):
             for k in range(m):
                 E[i, k] = -J[i, k]
             E[i, i] += fac
+    return m
+
+
+@jit
+def decomp_real(J, n, so, fac, E, ip):
+    """Factor ``fac I - J`` (so False: n x n) or its second-order reduction
+    ``fac I - Jv - Jx / fac`` (so True: n/2 x n/2). Returns the :func:`lu_real` status."""
+    m = _shifted(J, n, so, fac, 1.0 / fac, E)
     return lu_real(E, m, ip)
 
 
 @jit
 def decomp_complex(J, n, so, fr, fi, Er, Ei, ip):
-    """Factor ``(fr + i fi) I - J`` or its second-order reduction (as :func:`decomp_real`)."""
-    if so:
-        m = n // 2
-        d = fr * fr + fi * fi
-        ir = fr / d                      # 1 / (fr + i fi)
-        ii = -fi / d
-        for i in range(m):
-            for k in range(m):
-                jx = J[m + i, k]
-                Er[i, k] = -J[m + i, m + k] - jx * ir
-                Ei[i, k] = -jx * ii
-            Er[i, i] += fr
-            Ei[i, i] += fi
-    else:
-        m = n
-        for i in range(m):
-            for k in range(m):
-                Er[i, k] = -J[i, k]
-                Ei[i, k] = 0.0
-            Er[i, i] += fr
-            Ei[i, i] += fi
+    """Factor ``(fr + i fi) I - J`` or its second-order reduction (as :func:`decomp_real`):
+    the real part as the real shift ``fr`` with ``Re 1 / (fr + i fi)``, the imaginary part
+    ``fi I - Jx Im 1 / (fr + i fi)``."""
+    d = fr * fr + fi * fi
+    ir = fr / d                      # 1 / (fr + i fi)
+    ii = -fi / d
+    m = _shifted(J, n, so, fr, ir, Er)
+    for i in range(m):
+        for k in range(m):
+            Ei[i, k] = -J[m + i, k] * ii if so else 0.0
+        Ei[i, i] += fi
     return lu_complex(Er, Ei, m, ip)
 
 
