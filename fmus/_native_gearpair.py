@@ -38,7 +38,6 @@ from gearfmu.physics import fmath
 from gearfmu.physics.bearing import kernels as BK
 from gearfmu.physics.bearing.journal import COEF_STEP, EPS_MAX, EQUILIBRIUM_RTOL
 from gearfmu.integrate import dop853
-from gearfmu.physics.mesh import DAMPING_CONTACT, DAMPING_LINEAR
 from gearfmu.physics.params import (CLEARANCE, STIFFNESS_SUM, UNBALANCE, clearance_fits,
                                     stiffness_sum_fits, unbalance_fits)
 from gearfmu.physics.gearpair import kernels as K
@@ -47,8 +46,9 @@ from gearfmu.physics.rhs import GEARPAIR5, GEARPAIR6
 from gearfmu.fmus._gearpair import N_HARMONICS, SECTION_STATES
 from gearfmu.fmi.native.spec import (DISCARD, EARLY, ERROR, OK, STEP_EARLY_RETURN,
                                      STEP_SECTIONS, Layout, NativeSpec)
-from gearfmu.fmus._native_helpers import (harmonic_length, pack_mesh_harmonics, sample_times,
-                                          set_message, step_statistics, stiffness_sum)
+from gearfmu.fmus._native_helpers import (harmonic_length, pack_mesh_contact,
+                                          pack_mesh_harmonics, sample_times, set_message,
+                                          step_statistics, stiffness_sum)
 
 __all__ = ["gearpair6_adapter", "gearpair5_adapter", "MESSAGES", "MAX_SAMPLES_PER_STEP",
            "MAX_SECTIONS_PER_STEP", "check_derived_values", "check_work_values",
@@ -143,12 +143,12 @@ def compiled_helpers():
     """The helpers the gear-pair and the train kernels share, compiled by numba (in the
     compile step): check_derived_values, check_work_values, set_message, harmonic_length,
     stiffness_sum, the STIFFNESS_SUM predicate, step_statistics, work_of_step, sample_times
-    and pack_mesh_harmonics."""
+    pack_mesh_harmonics and pack_mesh_contact."""
     from numba import njit
     return tuple(njit(f) for f in (check_derived_values, check_work_values, set_message,
                                    harmonic_length, stiffness_sum, stiffness_sum_fits,
                                    step_statistics, work_of_step, sample_times,
-                                   pack_mesh_harmonics))
+                                   pack_mesh_harmonics, pack_mesh_contact))
 
 
 def work_of_step(msamp, h, omega1, n1, stats, section, info):
@@ -285,6 +285,7 @@ def _gearpair_adapter(cls, six: bool) -> NativeSpec:
     EC = tuple(L[f"e_cos{k + 1}"] for k in range(N_HARMONICS))
     ES = tuple(L[f"e_sin{k + 1}"] for k in range(N_HARMONICS))
     HARMONICS_AT = (K.P_NH, K.P_E0, K.P_KC, K.P_KS, K.P_EC, K.P_ES)
+    CONTACT_AT = (K.P_CG, K.P_B, K.P_DAMP)
     IN_M1, IN_M2 = L["M1"], L["M2"]
     PORT_VR = tuple(L[name] for name in cls.ports)
     PORT_IX = tuple(PORTS.index(name) for name in cls.ports)
@@ -339,7 +340,7 @@ def _gearpair_adapter(cls, six: bool) -> NativeSpec:
         from gearfmu.physics.rhs import rhs
 
         (check_derived, check_work, message, harmonics_last, ksum, ksum_ok, step_stats,
-         work_of_step, sample_times, pack_harmonics) = compiled_helpers()
+         work_of_step, sample_times, pack_harmonics, pack_contact) = compiled_helpers()
         clearance_ok = njit(clearance_fits)
         unbalance_ok = njit(unbalance_fits)
 
@@ -390,10 +391,7 @@ def _gearpair_adapter(cls, six: bool) -> NativeSpec:
             p[K.P_SIGMA] = 2 * r[VISC] * w0 * r[LEN] * (R * R * R) / (k0 * (Cr * Cr * Cr))
             p[K.P_DL] = r[DIAM] / r[LEN]
             p[K.P_BMODEL] = iv[BMODEL] - 1
-            c_g = 2.0 * r[ZETA] * math.sqrt(m * k0)
-            p[K.P_CG] = c_g * w0 / k0
-            p[K.P_B] = r[BACK] / Cr
-            p[K.P_DAMP] = DAMPING_CONTACT if iv[DAMP] == 2 else DAMPING_LINEAR
+            pack_contact(r, iv, p, m, k0, w0, Cr, ZETA, BACK, DAMP, CONTACT_AT)
             g = r[G] if iv[GRAV] != 0 else 0.0
             p[K.P_G1] = r[M1_] * g / (k0 * Cr)
             p[K.P_G2] = r[M2_] * g / (k0 * Cr)

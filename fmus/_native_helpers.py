@@ -3,10 +3,14 @@
 compiled by numba in the kernels' compile step (one implementation for both FMUs)."""
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
+from gearfmu.physics.mesh import DAMPING_CONTACT, DAMPING_LINEAR
+
 __all__ = ["stiffness_sum", "step_statistics", "sample_times", "set_message",
-           "harmonic_length", "pack_mesh_harmonics"]
+           "harmonic_length", "pack_mesh_contact", "pack_mesh_harmonics"]
 
 
 def stiffness_sum(r, kc, ks):
@@ -93,3 +97,14 @@ def pack_mesh_harmonics(r, p, cr, e0, kc, ks, ec, es, at):
         if r[kc[k]] != 0.0 or r[ks[k]] != 0.0 or r[ec[k]] != 0.0 or r[es[k]] != 0.0:
             nh = k + 1
     p[at[0]] = nh
+
+
+def pack_mesh_contact(r, iv, p, m, k0, w0, cr, zeta, back, damp, at):
+    """The mesh's contact into the packed parameters p, as GearPairModel._pack and
+    TrainModel._pack pack it: p[at[0]] = c_g w0 / k0, the damping c_g = 2 zeta_g sqrt(m k0)
+    (GearPairParams.c_g) of the value r[zeta]; p[at[1]] = b / Cr of the backlash r[back];
+    p[at[2]] the damping law of the integer iv[damp] (2: DAMPING_CONTACT, else linear)."""
+    c_g = 2.0 * r[zeta] * math.sqrt(m * k0)
+    p[at[0]] = c_g * w0 / k0
+    p[at[1]] = r[back] / cr
+    p[at[2]] = DAMPING_CONTACT if iv[damp] == 2 else DAMPING_LINEAR

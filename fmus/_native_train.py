@@ -29,7 +29,6 @@ import numpy as np
 from gearfmu.physics.bearing import kernels as BK
 from gearfmu.physics.bearing.journal import COEF_STEP, EPS_MAX, EQUILIBRIUM_RTOL
 from gearfmu.integrate import core as IC, radau5
-from gearfmu.physics.mesh import DAMPING_CONTACT, DAMPING_LINEAR
 from gearfmu.physics.gearpair import kernels as K
 from gearfmu.physics.rhs import TRAIN as TK_MODEL
 from gearfmu.fmus._gearpair import N_HARMONICS, SECTION_STATES
@@ -128,6 +127,7 @@ def train_adapter(cls) -> NativeSpec:
     EC = tuple(L[f"e_cos{k + 1}"] for k in range(N_HARMONICS))
     ES = tuple(L[f"e_sin{k + 1}"] for k in range(N_HARMONICS))
     HARMONICS_AT = (TK.TP_NH, TK.TP_E0, TK.TP_KC, TK.TP_KS, TK.TP_EC, TK.TP_ES)
+    CONTACT_AT = (TK.TP_CG, TK.TP_B, TK.TP_DAMP)
     IN_M1, IN_M2 = L["M1"], L["M2"]
     from gearfmu.fmus._train import FROM_OUTPUTS, SECTION_AUX
     PORT_VR = tuple(L[p] for p in FROM_OUTPUTS)
@@ -170,17 +170,14 @@ def train_adapter(cls) -> NativeSpec:
         from numba import carray, njit
 
         (check_derived, check_work, message, harmonics_last, ksum, ksum_ok, step_stats,
-         work_of_step, sample_times, pack_harmonics) = compiled_helpers()
+         work_of_step, sample_times, pack_harmonics, pack_contact) = compiled_helpers()
 
         @njit
         def header(r, iv, p):
             """The tunable entries of TrainModel._pack's header."""
             p[TK.TP_SIGMA] = 2 * r[VISC] * W0 * LEN * R3 / (K0 * CR3)
             p[TK.TP_BMODEL] = iv[BMODEL] - 1
-            c_g = 2.0 * r[ZETA] * math.sqrt(Pg_m * K0)
-            p[TK.TP_CG] = c_g * W0 / K0
-            p[TK.TP_B] = r[BACK] / CR
-            p[TK.TP_DAMP] = DAMPING_CONTACT if iv[DAMP] == 2 else DAMPING_LINEAR
+            pack_contact(r, iv, p, Pg_m, K0, W0, CR, ZETA, BACK, DAMP, CONTACT_AT)
             pack_harmonics(r, p, CR, E0, KC, KS, EC, ES, HARMONICS_AT)
 
         @njit
