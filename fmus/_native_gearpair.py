@@ -555,6 +555,10 @@ def _gearpair_adapter(cls, six: bool) -> NativeSpec:
                 return st
             ws = (r[BACK] + F / r[K0]) if F >= 0 else (-r[BACK] + F / r[K0])
             x = np.zeros(n)
+            x[0] = x1            # the journals: slots 0, 1, 3, 4 of both STATE6 and STATE5
+            x[1] = y1
+            x[3] = x2
+            x[4] = y2
             if MODEL == GEARPAIR6:
                 phi1 = r[PHI1_START]
                 nh_c = harmonics_last(r, EC)
@@ -568,20 +572,12 @@ def _gearpair_adapter(cls, six: bool) -> NativeSpec:
                 e = r[E0] + sc + ss
                 delta = ws - y1 + y2 + e
                 phi2 = (r[R1] * phi1 - delta) / r[R2]
-                x[0] = x1
-                x[1] = y1
                 x[2] = phi1
-                x[3] = x2
-                x[4] = y2
                 x[5] = phi2
                 x[8] = om1
                 x[11] = om1 / (r[R2] / r[R1])
             else:
-                x[0] = x1
-                x[1] = y1
                 x[2] = ws
-                x[3] = x2
-                x[4] = y2
             y = w[W_Y:W_Y + n]
             to_kernel(r, w, x, y)
             w[W_TAU] = t0 * w0
