@@ -15,12 +15,12 @@ import numpy as np
 from gearfmu._jit import jit
 from gearfmu.physics.gearpair.jacobian import mesh_force_branch_jac, torque_jac
 from gearfmu.physics.bearing.jacobian import film_force_jac
-from gearfmu.physics.mesh import fourier, fourier2
+from gearfmu.physics.mesh import fourier
 from gearfmu.physics.train.kernels import (
     BEARING_LINEAR, C_FX1, C_FX2, C_FY1, C_FY2, C_M1, C_M2, C_MESH, NH_MAX, R_T2, R_TL, R_TM,
     R_W, R_X1, R_X2, R_Y1, R_Y2, TP_B, TP_BMODEL, TP_CG, TP_DAMP, TP_DL, TP_E0, TP_EC, TP_ES,
-    TP_GYRO, TP_J, TP_KC, TP_KS, TP_LB1, TP_LB2, TP_MODE, TP_N, TP_N1, TP_NH, TP_SIGMA, TP_T1,
-    TP_T2, dot, journals, offsets)
+    TP_GYRO, TP_J, TP_LB1, TP_LB2, TP_MODE, TP_N, TP_N1, TP_NH, TP_SIGMA, TP_T1,
+    TP_T2, dot, journals, mesh_deflection, offsets)
 
 _Z5 = (0.0, 0.0, 0.0, 0.0, 0.0)
 
@@ -91,12 +91,8 @@ def jac_train(tau, y, p, J):
     _grad_bearing(p, oH, R_X2, R_Y2, n, j, dfx2, R_T2, -1.0, G[2])
     _grad_bearing(p, oH, R_X2, R_Y2, n, j, dfy2, R_T2, -1.0, G[3])
     # mesh
-    nh = int(p[TP_NH])
     n1 = p[TP_N1]
-    th = n1 * y[j]
-    kg, dkg, _, e, de, dde = fourier2(th, p, 1.0, TP_KC, TP_KS, p[TP_E0], TP_EC, TP_ES, nh)
-    W = dot(p, oH + R_W * n, y, 0, n) - e
-    Wd = dot(p, oH + R_W * n, y, n, n) - de * n1 * Om1
+    W, Wd, kg, dkg, de, dde = mesh_deflection(p, y, n, j, oH)
     _, fW, fWd, fk = mesh_force_branch_jac(W, Wd, kg, p[TP_B], p[TP_CG], int(p[TP_DAMP]),
                                            int(p[TP_MODE]))
     for k in range(n):

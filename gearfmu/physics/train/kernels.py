@@ -150,19 +150,28 @@ def _restoring(p, off, X, Y, Xd, Yd, Om):
     return s * gx, s * gy, False
 
 
+@jit(inline="always")
+def mesh_deflection(p, y, n, j, oH):
+    """The mesh deflection of the train, eq. (7), ``W = h_W . z - e(phi1)`` and
+    ``W' = h_W . z' - e'(phi1) Omega1`` (``theta = n1 phi1``), with the stiffness and the
+    error series there: ``(W, W', kg, dkg/dtheta, de/dtheta, d2e/dtheta2)``. Both series in
+    one pass, offsets instead of slices (fourier2: the bits of fourier)."""
+    nh = int(p[TP_NH])
+    n1 = p[TP_N1]
+    th = n1 * y[j]
+    kg, dkg, _, e, de, dde = fourier2(th, p, 1.0, TP_KC, TP_KS, p[TP_E0], TP_EC, TP_ES, nh)
+    W = dot(p, oH + R_W * n, y, 0, n) - e
+    Wd = dot(p, oH + R_W * n, y, n, n) - de * n1 * y[n + j]
+    return W, Wd, kg, dkg, de, dde
+
+
 @jit
 def mesh_train(p, y, mode):
     """Mesh quantities (W, W', kg, fg) of the train, eqs. (7)-(10)."""
     n = int(p[TP_N])
     j = int(p[TP_J])
     oA, oH, oB, o0 = offsets(n)
-    nh = int(p[TP_NH])
-    n1 = p[TP_N1]
-    th = n1 * y[j]
-    # both series in one pass, offsets instead of slices (fourier2: the bits of fourier)
-    kg, _, _, e, de, _ = fourier2(th, p, 1.0, TP_KC, TP_KS, p[TP_E0], TP_EC, TP_ES, nh)
-    W = dot(p, oH + R_W * n, y, 0, n) - e
-    Wd = dot(p, oH + R_W * n, y, n, n) - de * n1 * y[n + j]
+    W, Wd, kg, _, _, _ = mesh_deflection(p, y, n, j, oH)
     fg = mesh_force_branch(W, Wd, kg, p[TP_B], p[TP_CG], int(p[TP_DAMP]), mode)
     return W, Wd, kg, fg
 
