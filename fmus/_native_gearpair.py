@@ -38,7 +38,6 @@ from gearfmu.physics import fmath
 from gearfmu.physics.bearing import kernels as BK
 from gearfmu.physics.bearing.journal import COEF_STEP, EPS_MAX, EQUILIBRIUM_RTOL
 from gearfmu.integrate import dop853
-from gearfmu.physics.mesh import DAMPING_CONTACT, DAMPING_LINEAR
 from gearfmu.physics.params import (CLEARANCE, STIFFNESS_SUM, UNBALANCE, clearance_fits,
                                     stiffness_sum_fits, unbalance_fits)
 from gearfmu.physics.gearpair import kernels as K
@@ -47,7 +46,8 @@ from gearfmu.physics.rhs import GEARPAIR5, GEARPAIR6
 from gearfmu.fmus._gearpair import N_HARMONICS, SECTION_STATES
 from gearfmu.fmi.native.spec import (DISCARD, EARLY, ERROR, OK, STEP_EARLY_RETURN,
                                      STEP_SECTIONS, Layout, NativeSpec)
-from gearfmu.fmus._native_helpers import (harmonic_length, sample_times, set_message,
+from gearfmu.fmus._native_helpers import (harmonic_length, pack_mesh_contact,
+                                          pack_mesh_harmonics, sample_times, set_message,
                                           step_statistics, stiffness_sum)
 
 __all__ = ["gearpair6_adapter", "gearpair5_adapter", "MESSAGES", "MAX_SAMPLES_PER_STEP",
@@ -142,12 +142,13 @@ MESSAGES = (
 def compiled_helpers():
     """The helpers the gear-pair and the train kernels share, compiled by numba (in the
     compile step): check_derived_values, check_work_values, set_message, harmonic_length,
-    stiffness_sum, the STIFFNESS_SUM predicate, step_statistics, work_of_step and
-    sample_times."""
+    stiffness_sum, the STIFFNESS_SUM predicate, step_statistics, work_of_step, sample_times
+    pack_mesh_harmonics and pack_mesh_contact."""
     from numba import njit
     return tuple(njit(f) for f in (check_derived_values, check_work_values, set_message,
                                    harmonic_length, stiffness_sum, stiffness_sum_fits,
-                                   step_statistics, work_of_step, sample_times))
+                                   step_statistics, work_of_step, sample_times,
+                                   pack_mesh_harmonics, pack_mesh_contact))
 
 
 def work_of_step(msamp, h, omega1, n1, stats, section, info):
@@ -283,6 +284,8 @@ def _gearpair_adapter(cls, six: bool) -> NativeSpec:
     KS = tuple(L[f"k_sin{k + 1}"] for k in range(N_HARMONICS))
     EC = tuple(L[f"e_cos{k + 1}"] for k in range(N_HARMONICS))
     ES = tuple(L[f"e_sin{k + 1}"] for k in range(N_HARMONICS))
+    HARMONICS_AT = (K.P_NH, K.P_E0, K.P_KC, K.P_KS, K.P_EC, K.P_ES)
+    CONTACT_AT = (K.P_CG, K.P_B, K.P_DAMP)
     IN_M1, IN_M2 = L["M1"], L["M2"]
     PORT_VR = tuple(L[name] for name in cls.ports)
     PORT_IX = tuple(PORTS.index(name) for name in cls.ports)
@@ -337,7 +340,7 @@ def _gearpair_adapter(cls, six: bool) -> NativeSpec:
         from gearfmu.physics.rhs import rhs
 
         (check_derived, check_work, message, harmonics_last, ksum, ksum_ok, step_stats,
-         work_of_step, sample_times) = compiled_helpers()
+         work_of_step, sample_times, pack_harmonics, pack_contact) = compiled_helpers()
         clearance_ok = njit(clearance_fits)
         unbalance_ok = njit(unbalance_fits)
 
@@ -388,25 +391,14 @@ def _gearpair_adapter(cls, six: bool) -> NativeSpec:
             p[K.P_SIGMA] = 2 * r[VISC] * w0 * r[LEN] * (R * R * R) / (k0 * (Cr * Cr * Cr))
             p[K.P_DL] = r[DIAM] / r[LEN]
             p[K.P_BMODEL] = iv[BMODEL] - 1
-            c_g = 2.0 * r[ZETA] * math.sqrt(m * k0)
-            p[K.P_CG] = c_g * w0 / k0
-            p[K.P_B] = r[BACK] / Cr
-            p[K.P_DAMP] = DAMPING_CONTACT if iv[DAMP] == 2 else DAMPING_LINEAR
+            pack_contact(r, iv, p, m, k0, w0, Cr, ZETA, BACK, DAMP, CONTACT_AT)
             g = r[G] if iv[GRAV] != 0 else 0.0
             p[K.P_G1] = r[M1_] * g / (k0 * Cr)
             p[K.P_G2] = r[M2_] * g / (k0 * Cr)
             p[K.P_EU1] = r[EU1] / Cr
             p[K.P_EU2] = r[EU2] / Cr
             p[K.P_OMEGA1] = omega1 / w0
-            p[K.P_NH] = max(harmonics_last(r, KC), harmonics_last(r, KS),
-                            harmonics_last(r, EC), harmonics_last(r, ES))
-            p[K.P_E0] = r[E0] / Cr
-            inv = 1 / Cr
-            for k in range(len(KC)):
-                p[K.P_KC + k] = r[KC[k]] * 1.0
-                p[K.P_KS + k] = r[KS[k]] * 1.0
-                p[K.P_EC + k] = r[EC[k]] * inv
-                p[K.P_ES + k] = r[ES[k]] * inv
+            pack_harmonics(r, p, Cr, E0, KC, KS, EC, ES, HARMONICS_AT)
             return w0
 
         @njit
@@ -563,6 +555,10 @@ def _gearpair_adapter(cls, six: bool) -> NativeSpec:
                 return st
             ws = (r[BACK] + F / r[K0]) if F >= 0 else (-r[BACK] + F / r[K0])
             x = np.zeros(n)
+            x[0] = x1            # the journals: slots 0, 1, 3, 4 of both STATE6 and STATE5
+            x[1] = y1
+            x[3] = x2
+            x[4] = y2
             if MODEL == GEARPAIR6:
                 phi1 = r[PHI1_START]
                 nh_c = harmonics_last(r, EC)
@@ -576,20 +572,12 @@ def _gearpair_adapter(cls, six: bool) -> NativeSpec:
                 e = r[E0] + sc + ss
                 delta = ws - y1 + y2 + e
                 phi2 = (r[R1] * phi1 - delta) / r[R2]
-                x[0] = x1
-                x[1] = y1
                 x[2] = phi1
-                x[3] = x2
-                x[4] = y2
                 x[5] = phi2
                 x[8] = om1
                 x[11] = om1 / (r[R2] / r[R1])
             else:
-                x[0] = x1
-                x[1] = y1
                 x[2] = ws
-                x[3] = x2
-                x[4] = y2
             y = w[W_Y:W_Y + n]
             to_kernel(r, w, x, y)
             w[W_TAU] = t0 * w0
