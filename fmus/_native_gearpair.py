@@ -46,7 +46,7 @@ from gearfmu.physics.rhs import GEARPAIR5, GEARPAIR6
 from gearfmu.fmus._gearpair import N_HARMONICS, SECTION_STATES
 from gearfmu.fmi.native.spec import (DISCARD, EARLY, ERROR, OK, STEP_EARLY_RETURN,
                                      STEP_SECTIONS, Layout, NativeSpec)
-from gearfmu.fmus._native_helpers import (harmonic_length, pack_mesh_contact,
+from gearfmu.fmus._native_helpers import (harmonic_length, harmonic_vrs, pack_mesh_contact,
                                           pack_mesh_harmonics, sample_times, set_message,
                                           step_statistics, stiffness_sum)
 
@@ -280,10 +280,7 @@ def _gearpair_adapter(cls, six: bool) -> NativeSpec:
     names = STATE6 if six else STATE5
     (N1, R1, R2, M1_, M2_, I1, I2, LEN, DIAM, CR, VISC, EPSC, BMODEL, K0, E0, ZETA, BACK,
      DAMP, GRAV, G, EU1, EU2, RTOL, ATOL, MAXST, MSAMP) = (L[p] for p in _PARAMS)
-    KC = tuple(L[f"k_cos{k + 1}"] for k in range(N_HARMONICS))
-    KS = tuple(L[f"k_sin{k + 1}"] for k in range(N_HARMONICS))
-    EC = tuple(L[f"e_cos{k + 1}"] for k in range(N_HARMONICS))
-    ES = tuple(L[f"e_sin{k + 1}"] for k in range(N_HARMONICS))
+    KC, KS, EC, ES = harmonic_vrs(L, N_HARMONICS)
     HARMONICS_AT = (K.P_NH, K.P_E0, K.P_KC, K.P_KS, K.P_EC, K.P_ES)
     CONTACT_AT = (K.P_CG, K.P_B, K.P_DAMP)
     IN_M1, IN_M2 = L["M1"], L["M2"]

@@ -10,7 +10,7 @@ import numpy as np
 from gearfmu.physics.mesh import DAMPING_CONTACT, DAMPING_LINEAR
 
 __all__ = ["stiffness_sum", "step_statistics", "sample_times", "set_message",
-           "harmonic_length", "pack_mesh_contact", "pack_mesh_harmonics"]
+           "harmonic_length", "harmonic_vrs", "pack_mesh_contact", "pack_mesh_harmonics"]
 
 
 def stiffness_sum(r, kc, ks):
@@ -78,6 +78,14 @@ def harmonic_length(r, vrs):
         if r[vrs[k]] != 0.0:
             m = k + 1
     return m
+
+
+def harmonic_vrs(L, n):
+    """The value references (L: name -> value reference) of the mesh's Fourier coefficients
+    k_cos1..n, k_sin1..n, e_cos1..n, e_sin1..n (eq. 7), four tuples, for
+    :func:`pack_mesh_harmonics` (Python, at the kernels' build)."""
+    return tuple(tuple(L[f"{c}{k + 1}"] for k in range(n))
+                 for c in ("k_cos", "k_sin", "e_cos", "e_sin"))
 
 
 def pack_mesh_harmonics(r, p, cr, e0, kc, ks, ec, es, at):

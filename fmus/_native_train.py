@@ -36,6 +36,7 @@ from gearfmu.fmus._native_gearpair import (M_KSUM, M_OVERLOAD, M_SECTIONS,
                                            M_STEP_CONTACT_OUT, M_STOPPED_OTHER, M_TORQUE,
                                            M_UNBALANCED, MESSAGES, W_CR, W_FORCE, W_H, W_OMEGA0, W_RESET, W_TAU,
                                            W_Y, STOP_MESSAGES, compiled_helpers)
+from gearfmu.fmus._native_helpers import harmonic_vrs
 from gearfmu.fmi.native.spec import DISCARD, ERROR, OK, NativeSpec, Layout
 
 __all__ = ["train_adapter", "TRAIN_TUNABLE"]
@@ -148,10 +149,7 @@ def train_adapter(cls) -> NativeSpec:
     (VISC, BMODEL, ZETA, BACK, DAMP, E0, RTOL, ATOL, MAXST, OM1_START) = (
         L[p] for p in TRAIN_TUNABLE[:10])
     EPSC = L["eps_contact"]
-    KC = tuple(L[f"k_cos{k + 1}"] for k in range(N_HARMONICS))
-    KS = tuple(L[f"k_sin{k + 1}"] for k in range(N_HARMONICS))
-    EC = tuple(L[f"e_cos{k + 1}"] for k in range(N_HARMONICS))
-    ES = tuple(L[f"e_sin{k + 1}"] for k in range(N_HARMONICS))
+    KC, KS, EC, ES = harmonic_vrs(L, N_HARMONICS)
     HARMONICS_AT = (TK.TP_NH, TK.TP_E0, TK.TP_KC, TK.TP_KS, TK.TP_EC, TK.TP_ES)
     CONTACT_AT = (TK.TP_CG, TK.TP_B, TK.TP_DAMP)
     IN_M1, IN_M2 = L["M1"], L["M2"]

@@ -102,6 +102,18 @@ def _set_pair(X, Y, M, i, x1, x2, x3):
     Y[2, i] = M[6] * x1 + M[7] * x2 + M[8] * x3
 
 
+@jit(inline="always")
+def _err_norm(E1, ip1, J, n, so, fac1, cr, wr, scal):
+    """RADAU5's error estimate (ESTRAD): ``cr`` <- (fac1 I - J)^-1 cr with the real factors,
+    then its scaled RMS norm, at least 1e-10."""
+    _la.solve_real(E1, ip1, J, n, so, fac1, cr, wr)
+    err = 0.0
+    for i in range(n):
+        e = cr[i] / scal[i]
+        err += e * e
+    return max(math.sqrt(err / n), 1e-10)
+
+
 @jit
 def _redo_past(x, h, min_step, nrej, stats):
     """A crossing (switching surface or event) at ``x`` of the step, not within ``X_NEAR`` of
@@ -441,12 +453,7 @@ def _integrate(model, p, t0, y, t_end, h, atol_in, rtol_in, hmax, max_steps,
                 f2 = hee1 * Z[0, i] + hee2 * Z[1, i] + hee3 * Z[2, i]
                 ftmp[i] = f2
                 cr[i] = f2 + f0[i]
-            _la.solve_real(E1, ip1, J, n, so, fac1, cr, wr)
-            err = 0.0
-            for i in range(n):
-                e = cr[i] / scal[i]
-                err += e * e
-            err = max(math.sqrt(err / n), 1e-10)
+            err = _err_norm(E1, ip1, J, n, so, fac1, cr, wr, scal)
             if err >= 1.0 and (first or reject):
                 for i in range(n):
                     ytmp[i] = y[i] + cr[i]
@@ -455,12 +462,7 @@ def _integrate(model, p, t0, y, t_end, h, atol_in, rtol_in, hmax, max_steps,
                 if st == 0:
                     for i in range(n):
                         cr[i] = ci[i] + ftmp[i]
-                    _la.solve_real(E1, ip1, J, n, so, fac1, cr, wr)
-                    err = 0.0
-                    for i in range(n):
-                        e = cr[i] / scal[i]
-                        err += e * e
-                    err = max(math.sqrt(err / n), 1e-10)
+                    err = _err_norm(E1, ip1, J, n, so, fac1, cr, wr, scal)
             if not math.isfinite(err):
                 err = 1e10
             # ---- new step size (RADAU5, Gustafsson's predictive controller)
