@@ -133,19 +133,37 @@ def _replace_rows(old: list, new: list) -> list:
     return out
 
 
-def _replace_part(cell: str, quantity: str, ours: str, n_seps: int) -> str:
-    """``cell`` ("q1: a; q2: b; ...") with the part of ``quantity`` set to ``ours`` (appended if
-    absent); ``n_seps``: "; " inside one part's text."""
-    key = f"{quantity}: "
-    parts = cell.split("; ") if cell else []
-    i = 0
-    while i < len(parts):
-        if parts[i].startswith(key):
-            del parts[i:i + 1 + n_seps]
-            parts.insert(i, key + ours)
-            return "; ".join(parts)
-        i += 1
-    return "; ".join(parts + [key + ours])
+def _replace_parts(cell: str, new_parts: list) -> str:
+    """``cell`` ("q1: a; q2: b; ...") with the parts of each quantity in ``new_parts`` (pairs
+    (quantity, ours), in report order) replaced by the new ones: all the old parts of that
+    quantity go, the new ones take the place of the first (appended if there was none). One
+    scenario may give several parts of one quantity (the readings of the speed-scale study):
+    the old parts of a quantity end where its next part starts; a part followed by another
+    quantity's spans as many "; " as the new text of its quantity."""
+    toks = cell.split("; ") if cell else []
+    keys = list(dict.fromkeys(q for q, _ in new_parts))
+
+    def key_of(t):
+        return next((k for k in keys if t.startswith(k + ": ")), None)
+
+    starts = [i for i, t in enumerate(toks) if key_of(t) is not None]
+    owner = [None] * len(toks)
+    for j, i in enumerate(starts):
+        k = key_of(toks[i])
+        nxt = starts[j + 1] if j + 1 < len(starts) else None
+        seps = max(o.count("; ") for q, o in new_parts if q == k)
+        end = nxt if nxt is not None and key_of(toks[nxt]) == k else i + 1 + seps
+        for t in range(i, min(end, len(toks))):
+            owner[t] = k
+    out, placed = [], set()
+    for t, k in zip(toks, owner):
+        if k is None:
+            out.append(t)
+        elif k not in placed:
+            placed.add(k)
+            out += [f"{k}: {o}" for q, o in new_parts if q == k]
+    out += [f"{k}: {o}" for k in keys if k not in placed for q, o in new_parts if q == k]
+    return "; ".join(out)
 
 
 def _union(cell: str, texts) -> str:
@@ -173,9 +191,7 @@ def merge(old: Parts, new: Parts, rerun: list, order: list, *, groups: dict, cel
             m.headline.append(next(r for r in new.headline if r[0] == gq))
             continue
         r = list(m.headline[i])
-        for h in hs:
-            ours = cell(h.ours)
-            r[1] = _replace_part(r[1], cell(h.quantity), ours, ours.count("; "))
+        r[1] = _replace_parts(r[1], [(cell(h.quantity), cell(h.ours)) for h in hs])
         r[2] = _union(r[2], [cell(h.paper) for h in hs])
         r[3] = _union(r[3], [cell(h.comment) for h in hs])
         m.headline[i] = r
