@@ -2,9 +2,12 @@
 module imports from here, never from another test module."""
 from __future__ import annotations
 
+import math
+
 import numpy as np
-from fmpy import read_model_description
-from fmpy.fmi2 import FMU2Slave
+from fmpy import extract, read_model_description
+from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
+from fmpy.fmi3 import FMU3Slave
 
 from gearfmu.physics.params import GearPairParams
 
@@ -115,3 +118,97 @@ def host_reads(out, command, convert):
         elif line.startswith(command + " "):
             current.append(convert(line.split()[2]))
     return result
+
+
+class FmuRun:
+    """One instance of an FMU of either FMI version behind the same calls."""
+
+    def __init__(self, path, fmi, name="inst", log=None, early_return=False):
+        self.md = read_model_description(str(path))
+        self.fmi = fmi
+        self.log = log if log is not None else []
+        self.vr = {v.name: v.valueReference for v in self.md.modelVariables}
+        self.outputs = [v.valueReference for v in self.md.modelVariables
+                        if v.causality == "output" and v.type in ("Real", "Float64")]
+        # the values of the outputs (an FMI 3.0 array counts its elements): FlexibleTrain's
+        # q and q_dot are FMI 3.0 arrays, the FMI 2.0 scalars q[k] in the same order
+        self.n_outputs = sum(math.prod(v.shape) if v.shape else 1 for v in self.md.modelVariables
+                             if v.valueReference in set(self.outputs))
+        self.int_outputs = [v.valueReference for v in self.md.modelVariables
+                            if v.causality == "output" and v.type in ("Integer", "Int32")]
+        d = extract(str(path))
+        ident = self.md.coSimulation.modelIdentifier
+        if fmi == 2:
+            self.s = FMU2Slave(guid=self.md.guid, unzipDirectory=d, modelIdentifier=ident,
+                               instanceName=name)
+            cb = fmi2CallbackFunctions()
+            cb.logger = fmi2CallbackLoggerTYPE(
+                lambda env, inst, st, cat, msg: self.log.append((st, msg.decode())))
+            self.s.instantiate(callbacks=cb)
+            self._keep = cb
+        else:
+            self.s = FMU3Slave(guid=self.md.guid, unzipDirectory=d, modelIdentifier=ident,
+                               instanceName=name)
+            self.s.instantiate(earlyReturnAllowed=early_return, logMessage=lambda env, st, cat,
+                               msg: self.log.append((st, msg.decode())))
+        self.t = 0.0
+
+    def start(self, reals=(), ints=()):
+        if self.fmi == 2:
+            self.s.setupExperiment(startTime=0.0)
+            self.s.enterInitializationMode()
+        else:
+            self.s.enterInitializationMode(startTime=0.0)
+        for name, x in reals:
+            self.set(name, x)
+        for name, x in ints:
+            (self.s.setInteger if self.fmi == 2 else self.s.setInt32)([self.vr[name]], [x])
+        self.s.exitInitializationMode()
+
+    def set(self, name, x):
+        (self.s.setReal if self.fmi == 2 else self.s.setFloat64)([self.vr[name]], [x])
+
+    def reals(self, vrs=None):
+        if vrs is None:
+            vrs = self.outputs
+            if self.fmi == 3:
+                return list(self.s.getFloat64(vrs, nValues=self.n_outputs))
+        return list((self.s.getReal if self.fmi == 2 else self.s.getFloat64)(vrs))
+
+    def real(self, *names):
+        vrs = [self.vr[n] for n in names]
+        return (self.s.getReal if self.fmi == 2 else self.s.getFloat64)(vrs)
+
+    def vector(self, name):
+        """The array `name`: FMI 2.0 its scalars name[1..n], FMI 3.0 the array variable."""
+        if self.fmi == 2:
+            n = sum(1 for k in self.vr if k.startswith(name + "["))
+            return np.array(self.s.getReal([self.vr[f"{name}[{k + 1}]"] for k in range(n)]))
+        v = next(v for v in self.md.modelVariables if v.name == name)
+        return np.array(self.s.getFloat64([self.vr[name]], nValues=math.prod(v.shape)))
+
+    def ints(self):
+        if not self.int_outputs:
+            return []
+        return list((self.s.getInteger if self.fmi == 2 else self.s.getInt32)(self.int_outputs))
+
+    def step(self, h):
+        self.s.doStep(self.t, h)
+        self.t += h
+
+    def get_state(self):
+        return self.s.getFMUstate() if self.fmi == 2 else self.s.getFMUState()
+
+    def set_state(self, state):
+        (self.s.setFMUstate if self.fmi == 2 else self.s.setFMUState)(state)
+
+    def serialize(self, state):
+        return bytes(self.s.serializeFMUstate(state) if self.fmi == 2
+                     else self.s.serializeFMUState(state))
+
+    def deserialize(self, data):
+        return (self.s.deSerializeFMUstate(data) if self.fmi == 2
+                else self.s.deserializeFMUState(data))
+
+    def close(self):
+        self.s.freeInstance()

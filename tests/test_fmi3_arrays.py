@@ -35,11 +35,10 @@ import zipfile
 
 import numpy as np
 import pytest
-from fmpy import extract, read_model_description, simulate_fmu
+from fmpy import read_model_description, simulate_fmu
 from fmpy.fmi1 import FMICallException
-from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
-from fmpy.fmi3 import FMU3Slave
 from fmpy.validation import validate_fmu
+from helpers import FmuRun      # one instance of either FMI version
 
 from gearfmu.models.train import ReducedTrain, TrainParams
 
@@ -69,54 +68,15 @@ def built(tmp_path_factory):
     return get
 
 
-class Slave:
-    """An instantiated FlexibleTrain of either FMI version, its log collected."""
+class Slave(FmuRun):
+    """An instantiated FlexibleTrain of either FMI version, its log collected, stepped by
+    one mesh period."""
 
     def __init__(self, path, fmi):
-        self.md = read_model_description(str(path))
-        self.fmi, self.log = fmi, []
-        self.vr = {v.name: v.valueReference for v in self.md.modelVariables}
-        ident, d = self.md.coSimulation.modelIdentifier, extract(str(path))
-        if fmi == 2:
-            self.s = FMU2Slave(guid=self.md.guid, unzipDirectory=d, modelIdentifier=ident,
-                               instanceName="a")
-            self._cb = fmi2CallbackFunctions()
-            self._cb.logger = fmi2CallbackLoggerTYPE(
-                lambda env, inst, st, cat, msg: self.log.append((st, msg.decode())))
-            self.s.instantiate(callbacks=self._cb)
-        else:
-            self.s = FMU3Slave(guid=self.md.guid, unzipDirectory=d, modelIdentifier=ident,
-                               instanceName="a")
-            self.s.instantiate(logMessage=lambda env, st, cat, msg:
-                               self.log.append((st, msg.decode())))
-        self.t = 0.0
-
-    def start(self, ints=()):
-        if self.fmi == 2:
-            self.s.setupExperiment(startTime=0.0)
-            self.s.enterInitializationMode()
-        else:
-            self.s.enterInitializationMode(startTime=0.0)
-        for name, x in ints:
-            (self.s.setInteger if self.fmi == 2 else self.s.setInt32)([self.vr[name]], [x])
-        self.s.exitInitializationMode()
+        super().__init__(path, fmi, name="a")
 
     def step(self, h=TM):
-        self.s.doStep(self.t, h)
-        self.t += h
-
-    def real(self, *names):
-        vrs = [self.vr[n] for n in names]
-        return (self.s.getReal if self.fmi == 2 else self.s.getFloat64)(vrs)
-
-    def vector(self, name):
-        """The array `name`: FMI 2.0 its scalars name[1..n], FMI 3.0 the array variable."""
-        if self.fmi == 2:
-            return np.array(self.s.getReal([self.vr[f"{name}[{k + 1}]"] for k in range(N)]))
-        return np.array(self.s.getFloat64([self.vr[name]], nValues=N))
-
-    def close(self):
-        self.s.freeInstance()
+        super().step(h)
 
 
 def bits(a):
