@@ -212,3 +212,14 @@ class FmuRun:
 
     def close(self):
         self.s.freeInstance()
+
+
+#: (the monodromy check's and the integrator's tests at the contact wall) an n = 1 orbit of the speed-scale study's reading C (docs/calibration.md) at zeta_g = 0.05
+#: and Omega1 = 0.0155487727, where continue_orbit stopped it (from 0.0975 down): the journal
+#: of bearing 2 reaches eps = 0.994992, within 1e-5 of eps_contact = 0.995, so the check's
+#: run from y0 + h v slides along the contact wall and stops. Before the one-sided
+#: difference the check raised ShootingError there and the study's branch was lost.
+EDGE_LAM = 0.0155487727
+EDGE_Y0 = [0.13643165947506838, -0.613692037165678, 1.3281264042206984, 0.12521967591959604,
+           0.9870811809671085, 0.001562738090894596, -0.0046139651085490155,
+           0.0015494929492146459, -3.713716876320267e-05, 5.180800245841793e-06]

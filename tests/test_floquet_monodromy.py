@@ -39,6 +39,7 @@ from gearfmu.analysis.shooting import (CHECK_THRESHOLD, FlowMap, MonodromyCheckW
                                        ShootingOptions, check_monodromy, shoot,
                                        sort_multipliers)
 from gearfmu.physics.params import GearPairParams
+from helpers import EDGE_LAM, EDGE_Y0
 
 P0 = GearPairParams()
 P_CONST = P0.replace(e_cos=(), k_cos=())
@@ -205,3 +206,65 @@ def test_check_threshold_separates_small_corruptions():
     assert not c.passed and c.error == pytest.approx(5 * CHECK_THRESHOLD, rel=0.05)
     assert len(w) == 1 and issubclass(w[0].category, MonodromyCheckWarning)
     assert "at test" in str(w[0].message)
+
+
+# ------------------------------------------------------------ orbits at the domain's edge
+# (helpers.EDGE_Y0: an orbit whose journal is within 1e-5 of the contact wall)
+def test_check_at_the_contact_wall_is_one_sided():
+    from gearfmu.analysis.calibration import parameter_set
+    fam = ParameterFamily(parameter_set("C").replace(zeta_g=0.05))
+    flow = FlowMap(fam.model_id, fam.kernel(EDGE_LAM), fam.mesh_period(EDGE_LAM))
+    y0 = np.array(EDGE_Y0)
+    from gearfmu.analysis.shooting import CHECK_STEP, ShootingError, _check_direction
+    with pytest.raises(ShootingError, match="stopped"):
+        FlowMap(flow.model_id, flow.p, flow.T, ORACLE)(y0 + CHECK_STEP * _check_direction(10))
+    _, M = flow.monodromy(y0)
+    c = check_monodromy(flow, y0, M, "edge")
+    # the backward second-order difference: its floor is the central one's (O(h^2) and
+    # 8 x 1e-13 / 2h = 4e-8), so the variational monodromy passes with the usual margin
+    assert c.formula == "backward"
+    assert c.passed and c.error < 0.1 * CHECK_THRESHOLD
+
+
+def _one_side_stops(monkeypatch, y0, sign):
+    """FlowMap.__call__ stopping (ShootingError) for states on the ``sign`` side of ``y0``
+    along the check's direction (both sides with sign 0)."""
+    from gearfmu.analysis.shooting import ShootingError, _check_direction
+    orig = FlowMap.__call__
+    v = _check_direction(len(y0))
+
+    def stops(self, y):
+        s = float(np.dot(np.asarray(y) - y0, v))
+        if s != 0.0 and (sign == 0 or np.sign(s) == sign):
+            raise ShootingError("flow map: integration stopped (test)")
+        return orig(self, y)
+
+    monkeypatch.setattr(FlowMap, "__call__", stops)
+
+
+@pytest.mark.parametrize("sign, formula", [(-1, "forward"), (1, "backward")])
+def test_one_sided_check_equals_central(monkeypatch, sign, formula):
+    """Where one side's run stops, the one-sided column equals the central one to the sum
+    of their floors: the one-sided truncation term is twice the central one (h^2 / 3 against
+    h^2 / 6 times the third derivative), measured 2.3e-7 against 1.1e-7 relative to
+    ||fd column||_inf = 4.2 on this orbit; asserted: 5e-7 relative, 5 % of the threshold."""
+    fam = ParameterFamily(P_CONST)
+    orb = shoot(fam, 0.045)
+    flow = FlowMap(fam.model_id, fam.kernel(orb.lam), orb.T)
+    _one_side_stops(monkeypatch, orb.y0, sign)
+    c = check_monodromy(flow, orb.y0, orb.monodromy)
+    assert c.formula == formula and c.passed and c.error < 0.1 * CHECK_THRESHOLD
+    scale = max(1.0, np.max(np.abs(orb.check.fd_column)))
+    assert np.allclose(c.fd_column, orb.check.fd_column, rtol=0, atol=5e-7 * scale)
+
+
+@pytest.mark.filterwarnings("default::gearfmu.analysis.shooting.MonodromyCheckWarning")
+def test_check_not_made_warns(monkeypatch):
+    fam = ParameterFamily(P_CONST)
+    orb = shoot(fam, 0.045)
+    flow = FlowMap(fam.model_id, fam.kernel(orb.lam), orb.T)
+    _one_side_stops(monkeypatch, orb.y0, 0)
+    with pytest.warns(MonodromyCheckWarning, match=r"could not be made at here: from y0 \+ h v"
+                                                   r".*stopped.*unchecked"):
+        c = check_monodromy(flow, orb.y0, orb.monodromy, "here")
+    assert c.formula == "none" and not c.passed and c.error == float("inf")

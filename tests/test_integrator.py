@@ -183,3 +183,37 @@ def test_an_end_within_a_few_ulp_of_a_step_end_is_reached():
         np.zeros(0), np.zeros((0, 2)), np.zeros(2), 0.0, 0.0, 0, np.zeros(0), np.zeros((0, 2)))
     assert st == dop853.OK and t == 10.0 and h == 0.1
     assert abs(y[0] - np.cos(10.0)) < 1e-6
+
+
+def test_a_trajectory_sliding_along_the_contact_wall_stops_as_contact():
+    """A run whose journal slides along the contact wall (the field pushing outward, each
+    step's stages refused at eps >= eps_contact and retried at h / 4) stops with the contact
+    status after integrator.core.SLIDE_RETRIES retries, as a run crossing the wall does,
+    instead of creeping on at steps of ~1e-11 to max_steps (it took 2e6 steps to cover 1e-5
+    of tau before). The case: the speed-scale study's reading C (docs/calibration.md) at
+    zeta_g = 0.05, the n = 1 orbit at Omega1 = 0.0155487727 (eps2 = 0.994992) moved by the
+    monodromy check's step 1e-5 towards the wall (tests/test_floquet_monodromy.py)."""
+    from gearfmu.analysis.calibration import parameter_set
+    from gearfmu.analysis.family import ParameterFamily
+    from gearfmu.analysis.shooting import CHECK_STEP, _check_direction
+    from gearfmu.integrate.core import CONTACT2, SLIDE_RETRIES
+    from gearfmu.physics.rhs import rhs
+    from helpers import EDGE_LAM, EDGE_Y0
+    fam = ParameterFamily(parameter_set("C").replace(zeta_g=0.05))
+    p = fam.kernel(EDGE_LAM)
+    y0 = np.array(EDGE_Y0) + CHECK_STEP * _check_direction(10)
+    T = fam.mesh_period(EDGE_LAM)
+    cases = {"dop853": lambda it: it.advance(T).status,
+             "variational": lambda it: it.advance_variational(T, np.eye(10))[0],
+             "radau5": lambda it: it.advance(T).status}
+    for method, run in cases.items():
+        it = Integrator(fam.model_id, p, y0, 0.0, rtol=1e-11, atol=1e-11, max_steps=100_000,
+                        method="radau5" if method == "radau5" else "dop853")
+        status = run(it)
+        # stopped at the wall (at tau = 0.3899 for DOP853), well before max_steps
+        assert status == CONTACT2, method
+        assert 0.3 < it.t < 0.4, method
+        assert it.n_accepted + it.n_rejected < 20 * SLIDE_RETRIES + 2000, method
+        # the state where it stopped: inside the domain, at the wall (eps2 = 0.995 to 1e-6)
+        assert rhs(fam.model_id, it.t, it.y, p, np.empty(10)) == 0, method
+        assert math.hypot(it.y[3], it.y[4]) == pytest.approx(0.995, abs=1e-6), method

@@ -41,14 +41,20 @@ Self-check
 Every returned orbit carries :class:`MonodromyCheck` (:attr:`PeriodicOrbit.check`): the
 monodromy applied to one fixed direction ``v`` (``||v||_inf = 1``, all components non-zero)
 against a central difference of the flow map along it,
-``(phi_T(y0 + h v) - phi_T(y0 - h v)) / 2h``, with ``h`` = :data:`CHECK_STEP` and the two
+``(phi_T(y0 + h v) - phi_T(y0 - h v)) / 2h``, with ``h`` = :data:`CHECK_STEP` and the
 runs at tolerance :data:`CHECK_RTOL` (independent of the variational path and of the
-orbit's own tolerances). Its error is ``max_i |(M v)_i - d_i| / max(1, ||d||_inf)``; a
+orbit's own tolerances). An orbit at the edge of the model's domain (a journal within
+``h`` of ``eps_contact``) may have one side's run stop at the wall: then the check takes the
+second-order one-sided difference ``+-(-3 phi_T(y0) + 4 phi_T(y0 +- h v) -
+phi_T(y0 +- 2h v)) / 2h`` of the other side (:attr:`MonodromyCheck.formula`); if both sides
+stop, the check is not made and says so in the warning (error inf). The perturbed runs
+are bounded by :data:`CHECK_MAX_STEPS` times the steps of the run from ``y0``. Its error is ``max_i |(M v)_i - d_i| / max(1, ||d||_inf)``; a
 result above :data:`CHECK_THRESHOLD` gets a :class:`MonodromyCheckWarning` with both
 columns' entries. The check's own floor, measured on a constant solution, rattling and
 smooth period-1 orbits, a period-2 orbit and an orbit near the Hopf point of the nominal
 set: 6e-8 (truncation O(h^2) and the integration error 1e-13 / h); the threshold is
-1e-5, the accuracy the multipliers are tested to. Cost: two flow maps.
+1e-5, the accuracy the multipliers are tested to. Cost: three flow maps (four
+one-sided).
 
 The Liouville value ``det M = exp(int_0^T tr J dt)`` is not used for the check: on this
 model ``det M`` is dominated by a strongly damped mode (smallest multiplier ~1e-13 at
@@ -89,6 +95,8 @@ CHECK_STEP = 1e-5
 CHECK_RTOL = 1e-13
 #: a monodromy whose check error exceeds this gets a MonodromyCheckWarning
 CHECK_THRESHOLD = 1e-5
+#: the check's runs from perturbed states stop after this many times the steps from y0
+CHECK_MAX_STEPS = 20
 
 
 class ShootingError(GearfmuError):
@@ -171,6 +179,8 @@ class FlowMap:
         self.T = float(T)
         self.options = options or ShootingOptions()
         self.n_evaluations = 0
+        #: integrator steps (accepted + rejected) of the last call
+        self.last_steps = 0
 
     def _integrator(self, y0):
         o = self.options
@@ -182,6 +192,7 @@ class FlowMap:
         it = self._integrator(y0)
         r = it.advance(self.T)
         self.n_evaluations += 1
+        self.last_steps = it.n_accepted + it.n_rejected
         if not r.ok:
             raise ShootingError(f"flow map: integration stopped at tau = {r.t:.6g} of "
                                 f"{self.T:.6g}: {r.message}")
@@ -250,8 +261,13 @@ class MonodromyCheck:
     fd_column : (n,) array
         ``(phi_T(y0 + h v) - phi_T(y0 - h v)) / 2h`` at tolerance :data:`CHECK_RTOL`.
     error : float
-        ``max_i |M_column_i - fd_column_i| / max(1, ||fd_column||_inf)``.
+        ``max_i |M_column_i - fd_column_i| / max(1, ||fd_column||_inf)``; inf when the check
+        could not be made.
     threshold : float
+    formula : str
+        ``"central"``; ``"forward"`` / ``"backward"`` (second order, from ``y0``, ``y0 +- h v``
+        and ``y0 +- 2h v``) when the flow map from the other side stops; ``"none"`` when the
+        check could not be made (``fd_column`` NaN).
     """
 
     direction: np.ndarray
@@ -260,6 +276,7 @@ class MonodromyCheck:
     fd_column: np.ndarray
     error: float
     threshold: float = CHECK_THRESHOLD
+    formula: str = "central"
 
     @property
     def passed(self) -> bool:
@@ -275,31 +292,68 @@ def _check_direction(n: int) -> np.ndarray:
 
 
 def check_monodromy(flow: FlowMap, y0, M, where: str = "") -> MonodromyCheck:
-    """Check ``M`` against a central difference of ``flow`` at ``y0`` along one direction
-    (module notes); a failed check gives a :class:`MonodromyCheckWarning` naming ``where``
-    and both columns' entries at the largest difference."""
+    """Check ``M`` against a difference of ``flow`` at ``y0`` along one direction (module
+    notes): central, or one-sided where the flow map from one side stops (an orbit at the
+    edge of the model's domain); a failed check, or one that cannot be made, gives a
+    :class:`MonodromyCheckWarning` naming ``where`` (and both columns' entries at the largest
+    difference)."""
     y0 = np.asarray(y0, dtype=float)
     M = np.asarray(M, dtype=float)
     v = _check_direction(y0.shape[0])
+    h = CHECK_STEP
     o = replace(flow.options, rtol=min(flow.options.rtol, CHECK_RTOL),
                 atol=min(flow.options.atol, CHECK_RTOL))
     tight = FlowMap(flow.model_id, flow.p, flow.T, o)
-    h = CHECK_STEP
-    d = (tight(y0 + h * v) - tight(y0 - h * v)) / (2.0 * h)
+    at = f" at {where}" if where else ""
     Mv = M @ v
+    try:
+        phi0 = tight(y0)
+    except ShootingError as e:
+        return _check_not_made(v, h, Mv, f"the flow map from y0 stopped ({e})", at)
+    # the runs from the perturbed states: bounded by CHECK_MAX_STEPS x the steps from y0
+    # (a run that slides along the journal-contact wall creeps at tiny steps to max_steps)
+    tight = FlowMap(flow.model_id, flow.p, flow.T,
+                    replace(o, max_steps=min(o.max_steps, CHECK_MAX_STEPS * tight.last_steps + 100)))
+    runs, why = {}, []
+    for s in (1, -1):
+        try:
+            runs[s] = tight(y0 + s * h * v)
+        except ShootingError as e:
+            why.append(f"from y0 {'+-'[s < 0]} h v: {e}")
+    if len(runs) == 2:
+        d, formula = (runs[1] - runs[-1]) / (2.0 * h), "central"
+    else:
+        if not runs:
+            return _check_not_made(v, h, Mv, "; ".join(why), at)
+        s = next(iter(runs))
+        try:
+            far = tight(y0 + 2 * s * h * v)
+        except ShootingError as e:
+            return _check_not_made(v, h, Mv, "; ".join(why + [f"from y0 {'+-'[s < 0]} 2h v: {e}"]), at)
+        # the second-order one-sided difference on the side whose runs complete
+        d = s * (-3.0 * phi0 + 4.0 * runs[s] - far) / (2.0 * h)
+        formula = "forward" if s > 0 else "backward"
     diff = np.abs(Mv - d)
     err = float(np.max(diff) / max(1.0, float(np.max(np.abs(d)))))
     if not np.isfinite(err):
         err = float("inf")
-    chk = MonodromyCheck(v, h, Mv, d, err)
+    chk = MonodromyCheck(v, h, Mv, d, err, formula=formula)
     if not chk.passed:
         i = int(np.argmax(np.where(np.isfinite(diff), diff, np.inf)))
         warnings.warn(MonodromyCheckWarning(
-            f"monodromy check failed{' at ' + where if where else ''}: (M v)[{i}] = "
-            f"{Mv[i]:.10g} but the central difference of the flow map gives {d[i]:.10g} "
-            f"(relative error {err:.3g} > {chk.threshold:g}, h = {h:g}); the Floquet "
-            f"multipliers are not those of the flow"), stacklevel=3)
+            f"monodromy check failed{at}: (M v)[{i}] = {Mv[i]:.10g} but the {formula} "
+            f"difference of the flow map gives {d[i]:.10g} (relative error {err:.3g} > "
+            f"{chk.threshold:g}, h = {h:g}); the Floquet multipliers are not those of the "
+            f"flow"), stacklevel=3)
     return chk
+
+
+def _check_not_made(v, h, Mv, reason: str, at: str) -> MonodromyCheck:
+    """A check whose flow maps stopped: error inf (not passed), with the warning saying why."""
+    warnings.warn(MonodromyCheckWarning(
+        f"monodromy check could not be made{at}: {reason}; the Floquet multipliers are "
+        f"unchecked"), stacklevel=4)
+    return MonodromyCheck(v, h, Mv, np.full_like(Mv, np.nan), float("inf"), formula="none")
 
 
 def sort_multipliers(mu) -> np.ndarray:

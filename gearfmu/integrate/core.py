@@ -65,6 +65,32 @@ DENSE_DOP853 = 0    # Hairer's contd8: u(x) = y0 + sum of the 7 rows of F (DOP85
 DENSE_RADAU = 1     # RADAU5's CONTR5: the collocation polynomial in 4 rows (Radau IIA)
 
 
+# --- a trajectory sliding along the domain's wall --------------------------------------------
+
+#: A step whose stages leave the model's domain (journal contact) is retried at h / 4 until
+#: h is within 1e3 ``min_step``: a trajectory that crosses the wall reaches it so, in some 20
+#: retries. One that slides along it (the field pushing outward, the state held just inside
+#: by the retries) would instead creep on at steps of ~1e-11 until ``max_steps`` (measured:
+#: 2e6 steps over 1e-5 of tau). More than SLIDE_RETRIES retries with fewer than SLIDE_CLEAN
+#: steps free of them in between are taken as reaching the wall: the loop stops there with
+#: the contact status, as at a crossing.
+SLIDE_RETRIES = 64
+SLIDE_CLEAN = 8
+
+
+@jit
+def wall_count(ndom, nclean, hit):
+    """``(ndom, nclean)`` after an accepted step: ``ndom`` domain retries of the current run
+    of them, ``nclean`` steps since the last one that needed a retry (``hit``); a run ends
+    after SLIDE_CLEAN clean steps."""
+    if hit:
+        return ndom, 0
+    nclean += 1
+    if nclean >= SLIDE_CLEAN:
+        return 0, nclean
+    return ndom, nclean
+
+
 # --- step bookkeeping -------------------------------------------------------------------------
 
 #: the verdict of :func:`begin_step` that lets the step be tried; its other verdicts are the

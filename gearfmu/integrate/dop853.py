@@ -34,7 +34,8 @@ from gearfmu.integrate.core import (CONTACT1, CONTACT2, DENSE_DOP853, EVENT_STOP
                                     GRAZE_TOL, MAX_STEPS, N_SCAN, NONFINITE, OK, STATUS_TEXT,
                                     STEP, STEP_TOO_SMALL, SWITCHED, begin_step, capture_at,
                                     capture_dense, dense_eval, dot, step_event_levels, initial_step,
-                                    locate_events, next_step, start_run, switch_step)
+                                    locate_events, next_step, start_run, switch_step,
+                                    SLIDE_RETRIES, wall_count)
 from gearfmu.physics.fmath import inv_root8
 from gearfmu.physics.rhs import clear_mode, rhs, set_mode, switch_value
 
@@ -127,8 +128,9 @@ def judge_attempt(st, K, h, y, ynew, atol, rtol, n, min_step, rejected, clipped,
     """The error control of one attempted step whose stages returned status ``st``:
     ``(verdict, h, factor, status, nrej, rejected, clipped)``. A stage that left the model's
     domain (journal contact) retries with ``h / 4``, or fails with its status when ``h`` is
-    already within 1000 ``min_step`` (the trajectory itself reaches the boundary). Otherwise
-    the error norm of the first ``n`` components decides: accepted with ``factor`` the growth
+    already within 1000 ``min_step`` (the trajectory itself reaches the boundary; a run
+    that slides along it is stopped by the loop: ``core.SLIDE_RETRIES``). Otherwise the
+    error norm of the first ``n`` components decides: accepted with ``factor`` the growth
     of the next step, or rejected (counted in ``nrej``; the step no longer ends at ``t_end``)
     and retried with the controller's smaller ``h``, or failed with ``STEP_TOO_SMALL`` when
     that is below ``min_step``."""
@@ -321,6 +323,8 @@ def _integrate(model, p, t0, y, t_end, h, atol, rtol, hmax, max_steps,
         nfev += 1
     h = min(h, hmax)
     g_old = dot(ev_a, y, n) if use_ev else 0.0
+    ndom = 0
+    nclean = 0
     while t < t_end:
         if nacc + nrej >= max_steps:
             return MAX_STEPS, t, h, nacc, nrej, nfev, k_out, n_ev
@@ -330,13 +334,20 @@ def _integrate(model, p, t0, y, t_end, h, atol, rtol, hmax, max_steps,
             return go, t, h, nacc, nrej, nfev, k_out, n_ev
         rejected = False
         verdict = RETRY
+        hit = False
         while verdict == RETRY:
             st, stage_margin = _stages(model, p, t, y, h, K, ynew, n, has_sw)
             nfev += N_STAGES
+            if st != 0:
+                hit = True
+                ndom += 1
+                if ndom > SLIDE_RETRIES:   # sliding along the wall (core.SLIDE_RETRIES)
+                    return st, t, h, nacc, nrej, nfev, k_out, n_ev
             verdict, h, factor, st, nrej, rejected, clipped = judge_attempt(
                 st, K, h, y, ynew, atol, rtol, n, min_step, rejected, clipped, nrej)
         if verdict != ACCEPT:
             return st, t, h, nacc, nrej, nfev, k_out, n_ev
+        ndom, nclean = wall_count(ndom, nclean, hit)
         for i in range(n):
             if not math.isfinite(ynew[i]):
                 return NONFINITE, t, h, nacc, nrej, nfev, k_out, n_ev

@@ -51,7 +51,7 @@ from gearfmu._jit import jit
 from gearfmu.integrate.core import (DENSE_DOP853, GRAZE_TOL, MAX_STEPS, NONFINITE,
                                     OK, STEP, begin_step, capture_at,
                                     capture_dense, dense_eval, initial_step, next_step,
-                                    switch_step)
+                                    switch_step, SLIDE_RETRIES, wall_count)
 from gearfmu.integrate.dop853 import (ACCEPT, C, N_EXT, N_STAGES, RETRY, dense_rows,
                                       end_state, error_norm, judge_error,
                                       stage_state)
@@ -233,6 +233,8 @@ def _integrate_variational(model, p, t0, y0, Phi, t_end, h, atol, rtol, hmax, ma
         h = initial_step(model, p, t0, y[:n], K[0, :n], t_end, atol, rtol, ytmp[:n], f1)
         nfev += 1
     h = min(h, hmax)
+    ndom = 0
+    nclean = 0
     while t < t_end:
         if nacc + nrej >= max_steps:
             status = MAX_STEPS
@@ -244,9 +246,15 @@ def _integrate_variational(model, p, t0, y0, Phi, t_end, h, atol, rtol, hmax, ma
             break
         rejected = False
         verdict = RETRY
+        hit = False
         while verdict == RETRY:
             st, stage_margin = _stages_aug(model, p, t, y, h, K, ynew, N, n, m, J, so, has_sw, pf)
             nfev += N_STAGES
+            if st != 0:
+                hit = True
+                ndom += 1
+                if ndom > SLIDE_RETRIES:   # sliding along the wall (core.SLIDE_RETRIES)
+                    break
             err = 0.0
             if st == 0:   # the norm of the state and of Phi (its rows with y_i's tolerances)
                 err = max(error_norm(K, h, y, ynew, atol, rtol, n),
@@ -256,6 +264,7 @@ def _integrate_variational(model, p, t0, y0, Phi, t_end, h, atol, rtol, hmax, ma
         if verdict != ACCEPT:
             status = st
             break
+        ndom, nclean = wall_count(ndom, nclean, hit)
         nonfinite = False
         for i in range(N):
             if not math.isfinite(ynew[i]):

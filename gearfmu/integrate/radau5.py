@@ -54,7 +54,8 @@ from gearfmu.integrate import _radau5_linalg as _la
 from gearfmu.integrate.core import (DENSE_RADAU, GRAZE_TOL, MAX_STEPS, NONFINITE, OK,
                                     STEP, STEP_TOO_SMALL, at_switch, begin_step, capture_at,
                                     capture_dense, dense_eval, dot, step_event_levels, event_root,
-                                    locate_events, next_step, switch_root)
+                                    locate_events, next_step, switch_root, SLIDE_RETRIES,
+                                    wall_count)
 from gearfmu.physics.fmath import ipow
 from gearfmu.physics.jacobian import jac, second_order
 from gearfmu.physics.rhs import GEARPAIR5, GEARPAIR6, LINEAR, TRAIN, clear_mode, rhs, set_mode, switch_value
@@ -312,12 +313,15 @@ def _integrate(model, p, t0, y, t_end, h, atol_in, rtol_in, hmax, max_steps,
     g_new = 0.0
     lo = 0.0
     hi = -1.0
+    ndom = 0
+    nclean = 0
     while t < t_end:
         t, h, h_prop, clipped, min_step, k_out, go = begin_step(t, h, t_end, y, t_out, y_out,
                                                                 k_out, n)
         if go != STEP:
             return go, t, h, nacc, nrej, nfev, k_out, n_ev
         # ---- attempts of one step, until accepted
+        hit = False
         while True:
             if nacc + nrej >= max_steps:
                 return MAX_STEPS, t, h, nacc, nrej, nfev, k_out, n_ev
@@ -383,7 +387,9 @@ def _integrate(model, p, t0, y, t_end, h, atol_in, rtol_in, hmax, max_steps,
                 st = _stage_rhs(model, p, t, h, y, Z, FZ, ytmp, n)
                 nfev += 3
                 if st != 0:
-                    if h < 1e3 * min_step:
+                    hit = True
+                    ndom += 1
+                    if h < 1e3 * min_step or ndom > SLIDE_RETRIES:   # reached or sliding
                         return st, t, h, nacc, nrej, nfev, k_out, n_ev
                     outcome = 4           # a stage left the domain (journal contact)
                     break
@@ -537,6 +543,7 @@ def _integrate(model, p, t0, y, t_end, h, atol_in, rtol_in, hmax, max_steps,
                     continue
             break
         # ---- accepted: Gustafsson's step-size prediction
+        ndom, nclean = wall_count(ndom, nclean, hit)
         naccpt += 1
         if naccpt > 1:
             facgus = (hacc / h) * math.sqrt(math.sqrt(err * err / erracc)) / SAFE
