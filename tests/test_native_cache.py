@@ -3,7 +3,10 @@ under the key of the sources it was compiled from. Found by tests/test_fmu_train
 key computed again after the compile, a build during which the package's sources changed filed
 the old sources' object under the new sources' key, and a later build of those sources took it
 (the FlexibleTrain FMU then started from a state 1e-12 off the pythonfmu FMU's)."""
+import subprocess
 from pathlib import Path
+
+import pytest
 
 from gearfmu.fmi.native import compile as C
 
@@ -151,3 +154,31 @@ def test_the_compile_lock_excludes_other_processes(tmp_path):
         assert other() == "held"
     assert other() == "free"
     assert not cache.exists()                   # the lock made no file in the cache folder
+
+
+def test_a_compile_child_over_its_cpu_limit_is_a_build_error(tmp_path):
+    """The compile child runs under RLIMIT_CPU = ``timeout`` CPU seconds (a loaded machine
+    stretches its wall time, not its CPU time): a 1 s limit stops a real compile (importing
+    numba and the kernels alone takes more) with a BuildError naming the limit."""
+    import sys
+
+    from gearfmu.errors import BuildError
+    if sys.platform == "win32":
+        pytest.skip("no RLIMIT_CPU on Windows: only the wall-time limit applies there")
+    definition = Path(__file__).resolve().parent.parent / "fmus" / "GearPair6.py"
+    with pytest.raises(BuildError, match=r"CPU-time limit of 1 s"):
+        C._compile_in_child(definition, {"linux64": tmp_path / "x.o"}, 1.0)
+
+
+def test_a_compile_child_over_its_wall_limit_is_a_build_error(tmp_path, monkeypatch):
+    """The wall clock bounds the child at WALL_FACTOR x its CPU limit (a child blocked, not
+    computing): subprocess's TimeoutExpired becomes a BuildError naming that limit."""
+    from gearfmu.errors import BuildError
+
+    def run(cmd, **kw):
+        assert kw["timeout"] == C.WALL_FACTOR * 2.0 and "--cpu=2" in cmd
+        raise subprocess.TimeoutExpired(cmd, kw["timeout"])
+
+    monkeypatch.setattr(subprocess, "run", run)
+    with pytest.raises(BuildError, match=rf"wall-time limit of {C.WALL_FACTOR * 2:g} s"):
+        C._compile_in_child(Path("X.py"), {"linux64": tmp_path / "x.o"}, 2.0)

@@ -403,11 +403,20 @@ def cache_key(definition: Path, plat: str = "linux64", frozen: tuple = ()) -> st
     return h.hexdigest()[:32]
 
 
+#: the compile child's wall-clock limit, in multiples of its CPU-time limit: a loaded
+#: machine stretches a compile's wall time (measured: a GearPair6 compile niced under load 10
+#: ran past 900 s of wall time), not its CPU time
+WALL_FACTOR = 4.0
+
+
 def compile_in_child(definition: Path, objects: dict, timeout: float = 900.0,
                      frozen: tuple = ()) -> dict:
     """The objects ``{platform: path}`` of `definition` (with the frozen parameters at the
     values `frozen`, see :func:`cache_key`): taken from the cache, the missing ones compiled
-    by :func:`main` in one fresh interpreter; returns ``{kernel: symbol}``.
+    by :func:`main` in one fresh interpreter; returns ``{kernel: symbol}``. ``timeout``: the
+    child's CPU time [s] (``RLIMIT_CPU`` where the platform has it); its wall time, and the
+    wait for another process's compile of the same objects, at most :data:`WALL_FACTOR`
+    times that. A child over either limit is a BuildError naming it.
 
     One compile per object across processes: the missing objects are compiled under a lock
     per key (:func:`_compile_locks`); a process that waited for another's lock takes the
@@ -418,7 +427,8 @@ def compile_in_child(definition: Path, objects: dict, timeout: float = 900.0,
     symbols, missing = _from_cache(cache, keys, dict(objects))
     if not missing:
         return symbols
-    with _compile_locks(cache, sorted(keys[p] for p in missing) if cache else [], timeout):
+    with _compile_locks(cache, sorted(keys[p] for p in missing) if cache else [],
+                        WALL_FACTOR * timeout):
         found, missing = _from_cache(cache, keys, missing)   # filed while this one waited
         if not missing:
             return found
@@ -558,16 +568,38 @@ def _compile_in_child(definition: Path, objects: dict, timeout: float,
             env.pop(k, None)
         else:
             env[k] = v
-    proc = subprocess.run([python_executable(), "-m", "gearfmu.fmi.native.compile",
-                           *([f"--frozen={json.dumps([list(f) for f in frozen])}"] if frozen
-                             else []),
-                           str(definition), str(json_path),
-                           *(f"{plat}={path}" for plat, path in objects.items())],
-                          env=env, capture_output=True, text=True, timeout=timeout)
+    try:
+        proc = subprocess.run([python_executable(), "-m", "gearfmu.fmi.native.compile",
+                               f"--cpu={timeout:g}",
+                               *([f"--frozen={json.dumps([list(f) for f in frozen])}"]
+                                 if frozen else []),
+                               str(definition), str(json_path),
+                               *(f"{plat}={path}" for plat, path in objects.items())],
+                              env=env, capture_output=True, text=True,
+                              timeout=WALL_FACTOR * timeout)
+    except subprocess.TimeoutExpired:
+        raise BuildError(f"compiling the numba kernels of {definition} exceeded its wall-time "
+                         f"limit of {WALL_FACTOR * timeout:g} s") from None
     if proc.returncode != 0:
+        import signal
+        if proc.returncode == -getattr(signal, "SIGXCPU", -1) or \
+                proc.returncode == -getattr(signal, "SIGKILL", -1):
+            raise BuildError(f"compiling the numba kernels of {definition} exceeded its "
+                             f"CPU-time limit of {timeout:g} s (timeout)")
         raise BuildError(f"compiling the numba kernels of {definition} failed "
                          f"(exit {proc.returncode}):\n{proc.stderr[-4000:]}")
     return json.loads(json_path.read_text())
+
+
+def limit_cpu(seconds: float) -> None:
+    """Limit this process's CPU time to ``seconds`` (SIGXCPU, then SIGKILL one second
+    later); nothing where there is no ``resource`` module (Windows)."""
+    try:
+        import resource
+    except ImportError:
+        return
+    soft = max(1, int(seconds + 0.999))
+    resource.setrlimit(resource.RLIMIT_CPU, (soft, soft + 1))
 
 
 def main(argv=None) -> int:
@@ -575,6 +607,8 @@ def main(argv=None) -> int:
     from .spec import adapter_for
 
     args = list(argv or sys.argv[1:])
+    if args and args[0].startswith("--cpu="):
+        limit_cpu(float(args.pop(0).partition("=")[2]))
     frozen = ()
     if args and args[0].startswith("--frozen="):
         frozen = tuple(tuple(f) for f in json.loads(args.pop(0).partition("=")[2]))
