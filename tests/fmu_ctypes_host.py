@@ -11,6 +11,7 @@ pytest)::
 
     python fmu_ctypes_host.py fuzz UNZIPDIR COUNT SEED
     python fmu_ctypes_host.py core UNZIPDIR
+    python fmu_ctypes_host.py core3 UNZIPDIR       # the FMI 3.0 face, through fmpy
 
 `fuzz` prints one JSON line: the counts of each outcome and the failures (a doStep or getReal
 returning fmi2OK with a non-finite output, a refusal without a message, a call slower
@@ -434,9 +435,62 @@ def core(unzipdir, h: float = 1e-3) -> dict:
     return out
 
 
+def core3(unzipdir, h: float = 1e-3) -> dict:
+    """The core sequence on the FMI 3.0 face of the same C layer, through fmpy's FMU3Slave:
+    initialise, step, get every Float64 output (arrays with all their elements: the nValues
+    rule), nValues one short (fmi3Error), a NaN step, FMU states (get, serialize,
+    deserialize, set), reset, initialise again, terminate; returns the statuses (FMI 3.0 numbers them as FMI
+    2.0: 0 OK, 3 error)."""
+    from fmpy import read_model_description
+    from fmpy.fmi3 import FMU3Slave
+
+    md = read_model_description(unzipdir)
+    log = []
+    s = FMU3Slave(guid=md.guid, unzipDirectory=unzipdir,
+                  modelIdentifier=md.coSimulation.modelIdentifier, instanceName="core3")
+    s.instantiate(logMessage=lambda env, st, cat, msg: log.append((st, msg.decode())))
+    outs = [v for v in md.modelVariables if v.causality == "output" and v.type == "Float64"]
+    vrs = [v.valueReference for v in outs]
+    n_values = sum(math.prod(v.shape) if v.shape else 1 for v in outs)
+
+    def status(call, *args, **kw):
+        try:
+            call(*args, **kw)
+            return OK
+        except Exception:      # fmpy raises on fmi3Error / fmi3Discard; the log says which
+            return log[-1][0] if log else ERROR
+
+    out = {"init": status(s.enterInitializationMode, startTime=0.0)}
+    out["exit_init"] = status(s.exitInitializationMode)
+    out["steps"] = [status(s.doStep, k * h, h) for k in range(5)]
+    values = s.getFloat64(vrs, nValues=n_values)
+    out["n_values"] = [len(values), n_values]
+    out["arrays"] = sum(1 for v in outs if v.shape)
+    out["finite"] = bool(all(math.isfinite(x) for x in values))
+    out["short"] = status(s.getFloat64, vrs, nValues=n_values - 1)
+    out["nan_step"] = status(s.doStep, 5 * h, math.nan)
+    state = s.getFMUState()
+    blob = s.serializeFMUState(state)
+    s.doStep(5 * h, h)
+    more = list(s.getFloat64(vrs, nValues=n_values))
+    out["set_state"] = status(s.setFMUState, s.deserializeFMUState(blob))
+    s.doStep(5 * h, h)
+    out["same_after_restore"] = more == list(s.getFloat64(vrs, nValues=n_values))
+    s.freeFMUState(state)
+    out["reset"] = status(s.reset)
+    out["reinit"] = status(s.enterInitializationMode, startTime=0.0)
+    s.exitInitializationMode()
+    out["terminate"] = status(s.terminate)
+    s.freeInstance()
+    out["messages"] = len(log)
+    return out
+
+
 if __name__ == "__main__":
     if sys.argv[1] == "fuzz":
         print(json.dumps(fuzz(sys.argv[2], int(sys.argv[3]), int(sys.argv[4]))), flush=True)
     elif sys.argv[1] == "core":
         print(json.dumps(core(sys.argv[2])), flush=True)
+    elif sys.argv[1] == "core3":
+        print(json.dumps(core3(sys.argv[2])), flush=True)
     os._exit(0)     # no interpreter teardown with the FMU's memory still mapped

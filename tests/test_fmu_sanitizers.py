@@ -5,8 +5,10 @@ Each native FMU is built again with ``-fsanitize=address,undefined`` on the C la
 is linked as it is: numba's LLVM code is not instrumented, but every allocation, also the
 kernels', goes through the sanitizer's malloc). A child Python with the ASan runtime
 preloaded runs the FMU tests' core sequence (``fmu_ctypes_host.core``) and a short fuzz of
-forged states (``fmu_ctypes_host.fuzz``, 150 per FMU) on it: no sanitizer report, statuses as
-in the uninstrumented tests. Skips, saying why, where gcc or its sanitizer runtimes are
+forged states (``fmu_ctypes_host.fuzz``, 150 per FMU) on it, and the FMI 3.0 build of the same
+layer the core sequence through fmpy (``fmu_ctypes_host.core3``: fmi3_layer.c, FlexibleTrain's
+array outputs with the nValues rule): no sanitizer report, statuses as in the uninstrumented
+tests. Skips, saying why, where gcc or its sanitizer runtimes are
 missing.
 """
 from __future__ import annotations
@@ -57,16 +59,16 @@ def sanitized(tmp_path_factory):
     out = tmp_path_factory.mktemp("asan")
     dirs = {}
 
-    def get(name):
-        if name not in dirs:
+    def get(name, fmi=2):
+        if (name, fmi) not in dirs:
             path = DEFINITIONS_DIR / f"{name}.py"
-            fmu = build_native_fmu(load_definition(path), path, out, platforms=["linux64"],
-                                   cflags=FLAGS)
-            d = tmp_path_factory.mktemp(f"asan_{name}")
+            fmu = build_native_fmu(load_definition(path), path, out / f"fmi{fmi}",
+                                   platforms=["linux64"], cflags=FLAGS, fmi=fmi)
+            d = tmp_path_factory.mktemp(f"asan_{name}_{fmi}")
             with zipfile.ZipFile(fmu) as z:
                 z.extractall(d)
-            dirs[name] = d
-        return dirs[name]
+            dirs[name, fmi] = d
+        return dirs[name, fmi]
 
     get.runtime = rt
     return get
@@ -91,6 +93,21 @@ def test_core_sequence_under_sanitizers(sanitized, name):
     OK, ERROR = 0, 3
     assert r["init"] == OK and r["steps"] == [OK] * 5 and r["get"] == OK
     assert r["bad_vr"] == ERROR and r["nan_step"] == ERROR
+    assert r["set_state"] == OK and r["same_after_restore"]
+    assert r["reset"] == OK and r["reinit"] == OK and r["terminate"] == OK
+    assert r["messages"] >= 2          # the two refused calls said why
+
+
+@pytest.mark.parametrize("name", NATIVE)
+def test_fmi3_core_sequence_under_sanitizers(sanitized, name):
+    """The FMI 3.0 face (fmi3_layer.c), FlexibleTrain's array outputs q and q_dot included:
+    every Float64 output read in one call with the nValues rule, one value short refused."""
+    r = _child(sanitized, "core3", sanitized(name, 3))
+    OK, ERROR = 0, 3
+    assert r["init"] == OK and r["exit_init"] == OK and r["steps"] == [OK] * 5
+    assert r["n_values"][0] == r["n_values"][1] and r["finite"]
+    assert r["arrays"] == (2 if name == "FlexibleTrain" else 0)
+    assert r["short"] == ERROR and r["nan_step"] == ERROR
     assert r["set_state"] == OK and r["same_after_restore"]
     assert r["reset"] == OK and r["reinit"] == OK and r["terminate"] == OK
     assert r["messages"] >= 2          # the two refused calls said why
