@@ -223,3 +223,12 @@ EDGE_LAM = 0.0155487727
 EDGE_Y0 = [0.13643165947506838, -0.613692037165678, 1.3281264042206984, 0.12521967591959604,
            0.9870811809671085, 0.001562738090894596, -0.0046139651085490155,
            0.0015494929492146459, -3.713716876320267e-05, 5.180800245841793e-06]
+
+#: (the monodromy check's test near a grazing orbit) the period-2 orbit of the nominal set
+#: (reading A, docs/calibration.md) at zeta_g = 0.005, Omega1 = GRAZE_LAM, where the check at
+#: h = 1e-5 failed in the speed-scale study (relative error 5.2e-4): the flow map bends
+#: sharply there, the difference reaches M v at smaller steps
+GRAZE_LAM = 0.03191802572363313
+GRAZE_Y0 = [0.2447697946202818, -0.3769064362463767, 1.3127015621125337, 0.23296018261204085,
+            0.9463423002826916, 0.00040459013121422533, 0.0014837673705097262,
+            0.010806811755293109, -2.0383924198005826e-05, -0.00018409262486410692]

@@ -39,7 +39,7 @@ from gearfmu.analysis.shooting import (CHECK_THRESHOLD, FlowMap, MonodromyCheckW
                                        ShootingOptions, check_monodromy, shoot,
                                        sort_multipliers)
 from gearfmu.physics.params import GearPairParams
-from helpers import EDGE_LAM, EDGE_Y0
+from helpers import EDGE_LAM, EDGE_Y0, GRAZE_LAM, GRAZE_Y0
 
 P0 = GearPairParams()
 P_CONST = P0.replace(e_cos=(), k_cos=())
@@ -268,3 +268,24 @@ def test_check_not_made_warns(monkeypatch):
                                                    r".*stopped.*unchecked"):
         c = check_monodromy(flow, orb.y0, orb.monodromy, "here")
     assert c.formula == "none" and not c.passed and c.error == float("inf")
+
+
+def test_check_near_a_grazing_orbit_takes_smaller_steps():
+    """Near a grazing orbit the central difference at h = 1e-5 is off M v by the flow map's
+    curvature (5.2e-4 measured, forward and backward differences 1.1e-2 apart), at 1e-6 by
+    4.9e-6 and at 1e-7 by 3e-8, while the variational monodromy at 1e-13 equals the one at
+    1e-11 to 1.6e-8: the check tries the smaller steps of CHECK_STEPS and passes, without a
+    warning (this module turns one into an error)."""
+    from gearfmu.analysis.calibration import parameter_set
+    from gearfmu.analysis.shooting import CHECK_STEP, _check_direction
+    fam = ParameterFamily(parameter_set("A").replace(zeta_g=0.005))
+    flow = FlowMap(fam.model_id, fam.kernel(GRAZE_LAM), 2 * fam.mesh_period(GRAZE_LAM))
+    y0 = np.array(GRAZE_Y0)
+    _, M = flow.monodromy(y0)
+    c = check_monodromy(flow, y0, M, "grazing")
+    assert c.passed and c.step < CHECK_STEP and c.formula == "central"
+    # the first step alone would have failed it (the report's warning before)
+    v = _check_direction(10)
+    tight = FlowMap(flow.model_id, flow.p, flow.T, ORACLE)
+    d = (tight(y0 + CHECK_STEP * v) - tight(y0 - CHECK_STEP * v)) / (2 * CHECK_STEP)
+    assert np.max(np.abs(M @ v - d)) / max(1.0, np.max(np.abs(d))) > 10 * CHECK_THRESHOLD

@@ -48,13 +48,20 @@ orbit's own tolerances). An orbit at the edge of the model's domain (a journal w
 second-order one-sided difference ``+-(-3 phi_T(y0) + 4 phi_T(y0 +- h v) -
 phi_T(y0 +- 2h v)) / 2h`` of the other side (:attr:`MonodromyCheck.formula`); if both sides
 stop, the check is not made and says so in the warning (error inf). The perturbed runs
-are bounded by :data:`CHECK_MAX_STEPS` times the steps of the run from ``y0``. Its error is ``max_i |(M v)_i - d_i| / max(1, ||d||_inf)``; a
-result above :data:`CHECK_THRESHOLD` gets a :class:`MonodromyCheckWarning` with both
-columns' entries. The check's own floor, measured on a constant solution, rattling and
-smooth period-1 orbits, a period-2 orbit and an orbit near the Hopf point of the nominal
-set: 6e-8 (truncation O(h^2) and the integration error 1e-13 / h); the threshold is
-1e-5, the accuracy the multipliers are tested to. Cost: three flow maps (four
-one-sided).
+are bounded by :data:`CHECK_MAX_STEPS` times the steps of the run from ``y0``. Its error is
+``max_i |(M v)_i - d_i| / max(1, ||d||_inf)``; a result above :data:`CHECK_THRESHOLD` is
+tried again at the smaller steps of :data:`CHECK_STEPS` (1e-6, 1e-7), and one that fails at
+all of them gets a :class:`MonodromyCheckWarning` with both columns' entries and the error
+at each step. The check's own floor, measured on a constant solution, rattling and smooth
+period-1 orbits, a period-2 orbit and an orbit near the Hopf point of the nominal set: 6e-8
+(truncation O(h^2) and the integration error 1e-13 / h); the threshold is 1e-5, the accuracy
+the multipliers are tested to. Near a grazing orbit the flow map, smooth, bends sharply: on
+the nominal set's period-2 orbit at Omega1 = 0.0319180257 (zeta_g = 0.005) the central
+difference is off M v by 5.2e-4, 4.9e-6 and 3.0e-8 at h = 1e-5, 1e-6, 1e-7 (forward and
+backward differences apart by 1.1e-2, 1.1e-3, 1.1e-4: curvature, not a kink), while the
+variational monodromy at 1e-13 equals the one at 1e-11 to 1.6e-8: the monodromy is right,
+the first step too coarse. Cost: three flow maps (four one-sided; two more per step tried
+again).
 
 The Liouville value ``det M = exp(int_0^T tr J dt)`` is not used for the check: on this
 model ``det M`` is dominated by a strongly damped mode (smallest multiplier ~1e-13 at
@@ -89,8 +96,11 @@ __all__ = ["ShootingOptions", "ShootingError", "PeriodicOrbit", "FloquetStabilit
            "shoot", "orbit_measures", "OrbitMeasures", "MonodromyCheck", "MonodromyCheckWarning",
            "check_monodromy"]
 
-#: central-difference step (normalised state units) of the monodromy self-check
-CHECK_STEP = 1e-5
+#: difference steps (normalised state units) of the monodromy self-check, tried in turn
+#: while it fails: near a grazing orbit the flow map's curvature is large and the difference
+#: reaches M v only at smaller steps (module notes); 1e-7 keeps the noise 1e-13 / h at 1e-6
+CHECK_STEPS = (1e-5, 1e-6, 1e-7)
+CHECK_STEP = CHECK_STEPS[0]
 #: integrator tolerance (rtol = atol) of the self-check's two flow maps
 CHECK_RTOL = 1e-13
 #: a monodromy whose check error exceeds this gets a MonodromyCheckWarning
@@ -294,13 +304,13 @@ def _check_direction(n: int) -> np.ndarray:
 def check_monodromy(flow: FlowMap, y0, M, where: str = "") -> MonodromyCheck:
     """Check ``M`` against a difference of ``flow`` at ``y0`` along one direction (module
     notes): central, or one-sided where the flow map from one side stops (an orbit at the
-    edge of the model's domain); a failed check, or one that cannot be made, gives a
+    edge of the model's domain), at the steps :data:`CHECK_STEPS` in turn until it passes;
+    a check that fails at every step, or cannot be made, gives a
     :class:`MonodromyCheckWarning` naming ``where`` (and both columns' entries at the largest
-    difference)."""
+    difference, for the first step)."""
     y0 = np.asarray(y0, dtype=float)
     M = np.asarray(M, dtype=float)
     v = _check_direction(y0.shape[0])
-    h = CHECK_STEP
     o = replace(flow.options, rtol=min(flow.options.rtol, CHECK_RTOL),
                 atol=min(flow.options.atol, CHECK_RTOL))
     tight = FlowMap(flow.model_id, flow.p, flow.T, o)
@@ -309,43 +319,59 @@ def check_monodromy(flow: FlowMap, y0, M, where: str = "") -> MonodromyCheck:
     try:
         phi0 = tight(y0)
     except ShootingError as e:
-        return _check_not_made(v, h, Mv, f"the flow map from y0 stopped ({e})", at)
+        return _check_not_made(v, CHECK_STEP, Mv, f"the flow map from y0 stopped ({e})", at)
     # the runs from the perturbed states: bounded by CHECK_MAX_STEPS x the steps from y0
     # (a run that slides along the journal-contact wall creeps at tiny steps to max_steps)
     tight = FlowMap(flow.model_id, flow.p, flow.T,
                     replace(o, max_steps=min(o.max_steps, CHECK_MAX_STEPS * tight.last_steps + 100)))
-    runs, why = {}, []
+    first, errors, why = None, [], []
+    for h in CHECK_STEPS:
+        d, formula = _difference(tight, y0, phi0, v, h, why)
+        if d is None:
+            continue
+        diff = np.abs(Mv - d)
+        err = float(np.max(diff) / max(1.0, float(np.max(np.abs(d)))))
+        chk = MonodromyCheck(v, h, Mv, d, err if np.isfinite(err) else float("inf"),
+                             formula=formula)
+        if chk.passed:
+            return chk
+        first = first or chk
+        errors.append(f"{chk.error:.3g} at h = {h:g}")
+    if first is None:
+        return _check_not_made(v, CHECK_STEP, Mv, "; ".join(why), at)
+    diff = np.abs(first.M_column - first.fd_column)
+    i = int(np.argmax(np.where(np.isfinite(diff), diff, np.inf)))
+    warnings.warn(MonodromyCheckWarning(
+        f"monodromy check failed{at}: (M v)[{i}] = {Mv[i]:.10g} but the {first.formula} "
+        f"difference of the flow map gives {first.fd_column[i]:.10g} (relative error "
+        f"{first.error:.3g} > {first.threshold:g}, h = {first.step:g}; "
+        f"{', '.join(errors)}); the Floquet multipliers are not those of the flow"),
+        stacklevel=3)
+    return first
+
+
+def _difference(tight: FlowMap, y0, phi0, v, h: float, why: list):
+    """``(d, formula)``: the difference of ``tight`` at ``y0`` along ``v`` with step ``h``,
+    central, or the second-order one-sided one where one side's run stops; ``(None, None)``
+    with the reasons appended to ``why`` where it cannot be made."""
+    runs = {}
     for s in (1, -1):
         try:
             runs[s] = tight(y0 + s * h * v)
         except ShootingError as e:
-            why.append(f"from y0 {'+-'[s < 0]} h v: {e}")
+            why.append(f"from y0 {'+-'[s < 0]} h v (h = {h:g}): {e}")
     if len(runs) == 2:
-        d, formula = (runs[1] - runs[-1]) / (2.0 * h), "central"
-    else:
-        if not runs:
-            return _check_not_made(v, h, Mv, "; ".join(why), at)
-        s = next(iter(runs))
-        try:
-            far = tight(y0 + 2 * s * h * v)
-        except ShootingError as e:
-            return _check_not_made(v, h, Mv, "; ".join(why + [f"from y0 {'+-'[s < 0]} 2h v: {e}"]), at)
-        # the second-order one-sided difference on the side whose runs complete
-        d = s * (-3.0 * phi0 + 4.0 * runs[s] - far) / (2.0 * h)
-        formula = "forward" if s > 0 else "backward"
-    diff = np.abs(Mv - d)
-    err = float(np.max(diff) / max(1.0, float(np.max(np.abs(d)))))
-    if not np.isfinite(err):
-        err = float("inf")
-    chk = MonodromyCheck(v, h, Mv, d, err, formula=formula)
-    if not chk.passed:
-        i = int(np.argmax(np.where(np.isfinite(diff), diff, np.inf)))
-        warnings.warn(MonodromyCheckWarning(
-            f"monodromy check failed{at}: (M v)[{i}] = {Mv[i]:.10g} but the {formula} "
-            f"difference of the flow map gives {d[i]:.10g} (relative error {err:.3g} > "
-            f"{chk.threshold:g}, h = {h:g}); the Floquet multipliers are not those of the "
-            f"flow"), stacklevel=3)
-    return chk
+        return (runs[1] - runs[-1]) / (2.0 * h), "central"
+    if not runs:
+        return None, None
+    s = next(iter(runs))
+    try:
+        far = tight(y0 + 2 * s * h * v)
+    except ShootingError as e:
+        why.append(f"from y0 {'+-'[s < 0]} 2h v (h = {h:g}): {e}")
+        return None, None
+    # the second-order one-sided difference on the side whose runs complete
+    return s * (-3.0 * phi0 + 4.0 * runs[s] - far) / (2.0 * h), ("forward" if s > 0 else "backward")
 
 
 def _check_not_made(v, h, Mv, reason: str, at: str) -> MonodromyCheck:
