@@ -47,8 +47,9 @@ NONFINITE = 12
 EVENT_STOP = 13     # the event buffer is full and stop_on_event_full was set
 SWITCHED = 14       # stopped on a switching surface, as asked (stop_switch: the caller resumes)
 
-STATUS_TEXT = {OK: "ok", CONTACT1: "journal contact in bearing 1 (eps >= 1)",
-               CONTACT2: "journal contact in bearing 2 (eps >= 1)",
+# the contact limit is the gear pair's eps_contact (0.995 nominal), 1 for the train
+STATUS_TEXT = {OK: "ok", CONTACT1: "journal contact in bearing 1 (eps at its contact limit)",
+               CONTACT2: "journal contact in bearing 2 (eps at its contact limit)",
                STEP_TOO_SMALL: "step size too small", MAX_STEPS: "maximum number of steps reached",
                NONFINITE: "non-finite state", EVENT_STOP: "event buffer full",
                SWITCHED: "stopped on a switching surface"}
