@@ -180,7 +180,10 @@ def test_every_error_names_file_key_and_reason(tmp_path, fmu_dir, old, new, cls,
     assert msg.startswith(f"{path}: {key}: ") and reason in msg
 
 
-def test_direct_mode_is_parsed_and_needs_a_runner(tmp_path):
+def test_direct_mode_is_parsed_and_needs_a_runner(tmp_path, monkeypatch):
+    # the loader also looks in ./fmus (where `gearfmu build` puts them): from tmp_path, so that
+    # FMUs built into the checkout's fmus/ by an earlier run do not resolve Motor.fmu
+    monkeypatch.chdir(tmp_path)
     text = """mode = "direct"
 main = "gear"
 [fmus.gear]
