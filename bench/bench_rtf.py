@@ -7,7 +7,8 @@ Run from the repository root (needs a C compiler; a few minutes with the FMU bui
 What it measures, in one run:
 
 * **FMU cases**: the native ``GearPair6`` (default tolerance, and rtol = atol = 1e-6) and
-  ``FlexibleTrain`` (default tolerance) are stepped by ``tests/c_host/host.c`` (compiled here
+  ``FlexibleTrain`` (default tolerance: 1e-5 since 2026-12-25, 1e-9 before; and rtol =
+  atol = 1e-9) are stepped by ``tests/c_host/host.c`` (compiled here
   with ``-O2``; it dlopens the FMU binary as a simulation tool does) at the communication
   step T_M = 2 pi / (n1 omega1_start), the inputs held at their start values (the nominal
   torques). CPU time of the host process (user + system, ``getrusage`` of the children),
@@ -58,7 +59,8 @@ N_STATES = 64
 #: (label, FMU, start values set before initialisation)
 CASES = (("GearPair6, default tolerance (1e-9)", "GearPair6", {}),
          ("GearPair6, rtol = atol = 1e-6", "GearPair6", {"rtol": 1e-6, "atol": 1e-6}),
-         ("FlexibleTrain, default tolerance (1e-9)", "FlexibleTrain", {}))
+         ("FlexibleTrain, default tolerance", "FlexibleTrain", {}),
+         ("FlexibleTrain, rtol = atol = 1e-9", "FlexibleTrain", {"rtol": 1e-9, "atol": 1e-9}))
 
 _RHS_C = r"""
 /* GearPair6 right-hand side (gearfmu.physics.gearpair.kernels.rhs6, finite bearing of

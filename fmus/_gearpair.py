@@ -56,8 +56,10 @@ def _ranged(f, name, kind, start, description):
                             description, f"GearPairParams.{f.name}")
 
 
-def parameter_table(defaults: GearPairParams | None = None) -> tuple:
-    """FMU parameters of the physical model, generated from the GearPairParams fields."""
+def parameter_table(defaults: GearPairParams | None = None, *, tolerance: float = 1e-9,
+                    method: str = "DOP853") -> tuple:
+    """FMU parameters of the physical model, generated from the GearPairParams fields, and
+    the internal integrator's (``method``) tolerances with start value ``tolerance``."""
     P = defaults or GearPairParams()
     out = []
     for f in dataclasses.fields(GearPairParams):
@@ -87,9 +89,9 @@ def parameter_table(defaults: GearPairParams | None = None) -> tuple:
                                  description="include the gear weights m_i g along +y "
                                              "(the line of action)"))
         # M1, M2 (torque laws) are the FMU's inputs
-    out.append(parameter("rtol", "Ratio", start=1e-9, min=1e-14, max=1e-3,
-                         description="relative tolerance of the internal DOP853 integrator"))
-    out.append(parameter("atol", "Ratio", start=1e-9, min=1e-14, max=1e-3,
+    out.append(parameter("rtol", "Ratio", start=tolerance, min=1e-14, max=1e-3,
+                         description=f"relative tolerance of the internal {method} integrator"))
+    out.append(parameter("atol", "Ratio", start=tolerance, min=1e-14, max=1e-3,
                          description="absolute tolerance of the internal integrator, in "
                                      "units of Cr (lengths) and Cr omega0 (velocities)"))
     out.append(parameter("max_steps", "Integer", start=200000, min=100, max=1000000000,

@@ -60,10 +60,16 @@ FROM_OUTPUTS = tuple(n for n in PORTS if n != "omega1")
 SECTION_AUX = {"u1": 0, "v1": 1, "u2": 2, "v2": 3}
 
 
+#: the start value of rtol and atol (Radau IIA): the integration error at it is at most
+#: 1/500 of the error of the CMS reduction itself (5 modes against the complete FE model) in
+#: every output, measured by bench/bench_train_accuracy.py (docs/fmus.md); 1e-9 stays settable
+TOLERANCE = 1e-5
+
+
 def train_parameter_table():
     from gearfmu.physics.train.shaft import GEOMETRY_BOUNDS, TrainGeometry
     g = TrainGeometry()
-    out = list(parameter_table())
+    out = list(parameter_table(tolerance=TOLERANCE, method="Radau IIA"))
     for name, kind in GEOMETRY.items():
         unit, bound = GEOMETRY_BOUNDS[name]
         out.append(ranged_parameter(

@@ -11,7 +11,8 @@ reference of ``q[1]``, read with nValues = its 26 values. Checked:
 * FMI 3.0 ``q`` == FMI 2.0 ``q[1..n]`` bit for bit after every step (the same kernel writes
   both: the faces only copy values), and the pythonfmu FMU's (the same kernels);
 * q and q_dot against the direct model stepped the same way: the ReducedTrain's Radau IIA
-  integrator (gearfmu.integrate.Integrator, the same kernels, tolerances and p) advanced to
+  integrator (gearfmu.integrate.Integrator, the same kernels, p and tolerances: the FMU's
+  default, gearfmu.fmus._train.TOLERANCE) advanced to
   the same communication points, its kernel state z mapped by ``x = Q z`` (the model's Q:
   diag(ell) plus the rigid rotation r in column J), ``q = w x``: bit for bit, as the same
   operations on the same numbers (the direct integrator locating the section crossings as
@@ -40,6 +41,7 @@ from fmpy.fmi1 import FMICallException
 from fmpy.validation import validate_fmu
 from helpers import FmuRun      # one instance of either FMI version
 
+from gearfmu.fmus._train import TOLERANCE
 from gearfmu.models.train import ReducedTrain, TrainParams
 
 TP = TrainParams()
@@ -115,7 +117,7 @@ def test_model_descriptions_declare_the_arrays(built):
 
 def _direct(model, steps):
     """The kernel state of the direct model after each step of TM: the ReducedTrain's
-    integrator (Radau IIA, rtol = atol = 1e-9 with rtol 0 on phi1, as the FMU) from the
+    integrator (Radau IIA, rtol = atol = the FMU's default with rtol 0 on phi1) from the
     static state at omega1_start, torques held at the FMU's start inputs, locating the
     section crossings as the FMU's step does (mesh_section_event: a Radau step with a
     crossing inside is redone to end just past it, so the crossings shape the steps)."""
@@ -148,7 +150,7 @@ def test_q_fmi3_equals_fmi2_and_the_direct_model(built):
     bit, and == the direct model's state mapped to q bit for bit (module docstring); the
     model's own SI state (from_kernel, numpy's matrix product, which may fuse or reorder the
     two nonzero products of a row) to 4 ulp of each entry's terms."""
-    m = ReducedTrain(TP)
+    m = ReducedTrain(TP, rtol=TOLERANCE, atol=TOLERANCE)
     assert m.n_q == N and m.state_names[:N][10] == "A.gear.x"
     ref = _direct(m, STEPS)
     r2, r3 = Slave(built(2), 2), Slave(built(3), 3)

@@ -1,5 +1,7 @@
 """FlexibleTrain FMU (paper section 4): validation, equality with the package's direct
-ReducedTrain simulation, FMU state replay, bad input. Exactness tests (same kernels).
+ReducedTrain simulation, FMU state replay, bad input. Exactness tests (same kernels), and
+the accuracy of the default tolerance against a tight reference and against the error of
+the CMS reduction itself.
 Every test runs on both backends; the native build fixes the structural parameters at their
 start values (gearfmu.fmus._native_train.TRAIN_TUNABLE lists those that stay tunable)."""
 import math
@@ -39,14 +41,77 @@ def test_validate_and_ports(fmu_path):
 
 
 def test_equals_direct_reduced_train(fmu_path):
+    """The FMU and the direct model, both at rtol = atol = 1e-9 (the FMU's default is looser:
+    test_default_tolerance_against_the_reduction_error), to 1e-7 Cr and 1e-7 of the speed:
+    100x the tolerance, the global error of both runs (the FMU restarting at every step)."""
     r = simulate_fmu(str(fmu_path("FlexibleTrain")), stop_time=8 * TM, output_interval=TM / 8,
-                     output=["u1", "v1", "w", "omega_motor", "F_mesh"])
-    m = ReducedTrain(TrainParams())
+                     output=["u1", "v1", "w", "omega_motor", "F_mesh"],
+                     start_values={"rtol": 1e-9, "atol": 1e-9})
+    m = ReducedTrain(TrainParams(), rtol=1e-9, atol=1e-9)
     s = m.simulate(m.static_state(OM), (0, 8 * TM), t_eval=r["time"])
     o = m.outputs(s.t, s.x)
     for n in ("u1", "v1", "w"):
         assert np.abs(r[n] - o[n]).max() < 1e-7 * CR, n
     assert np.abs(r["omega_motor"] - o["omega_motor"]).max() < 1e-7 * OM
+
+
+#: outputs of test_default_tolerance_against_the_reduction_error: each one's scale (Cr,
+#: omega1 or the static tooth load F) and the bound on the FMU's error at its default
+#: tolerance, in units of that tolerance: 5x the error bench/bench_train_accuracy.py measured
+#: there over 20 T_M (u1 3.8e-8, v1 6.0e-8, u2 2.7e-9, v2 1.3e-8, w 1.9e-7 Cr; omega1
+#: 5.2e-10, omega_motor 4.9e-10 omega1; F_mesh 7.0e-7 F; the step extremes, from the
+#: collocation polynomials with their O(h^4) interpolation error, F_mesh_max 1.8e-5 and
+#: F_mesh_min 6.0e-6 F). The error shrinks with the tolerance, but not in proportion (u1:
+#: 0.004 tol at 1e-5, 0.65 tol at 1e-9), so the bounds hold at the default only.
+DEFAULT_BOUNDS = {"u1": ("Cr", 0.02), "v1": ("Cr", 0.03), "u2": ("Cr", 0.0015),
+                  "v2": ("Cr", 0.007), "w": ("Cr", 0.1), "omega1": ("omega1", 2.6e-4),
+                  "omega_motor": ("omega1", 2.5e-4), "F_mesh": ("F", 0.35),
+                  "F_mesh_max": ("F", 9.0), "F_mesh_min": ("F", 3.0)}
+
+
+def test_default_tolerance_against_the_reduction_error(fmu_path, backend):
+    """The FMU at its default tolerance (rtol = atol = 1e-5, fmus/_train.py TOLERANCE),
+    stepped at T_M over 20 mesh periods of the nominal scenario: its outputs against the
+    same reduction integrated once at rtol = atol = 1e-12 within DEFAULT_BOUNDS (the
+    measured error/tolerance relation), and those bounds at most 1/100 of the error of the
+    reduction itself in every output (5 modes against the complete FE model, 170 DOF, also
+    at 1e-12; measured 1.2e-5 .. 2.9e-3 Cr, 1.8e-6 .. 8.6e-6 omega1, 0.09 .. 0.15 F): why the
+    default may be this loose (docs/fmus.md). The step extremes F_mesh_max / F_mesh_min are
+    the maxima of the reference at the FMU's mesh_samples = 16 points per step."""
+    if backend != "native":
+        pytest.skip("the backends are the same bits (test_native_equals_pythonfmu)")
+    from fmpy import read_model_description as _md
+    from gearfmu.models.train import CompleteTrain
+
+    path = fmu_path("FlexibleTrain")
+    start = {v.name: v.start for v in _md(str(path)).modelVariables}
+    tol = float(start["rtol"])
+    assert tol == float(start["atol"]) == 1e-5
+    n = 20
+    names = list(DEFAULT_BOUNDS)
+    r = simulate_fmu(str(path), stop_time=n * TM, output_interval=TM, output=names)
+    P = TrainParams().gear
+    scale = {"Cr": CR, "omega1": OM, "F": P.M1.M0 / P.R1}
+    t = np.arange(16 * n + 1) * TM / 16
+
+    def outputs(m):
+        s = m.simulate(m.static_state(OM), (0, t[-1]), t_eval=t)
+        o = m.outputs(s.t, s.x)
+        o["omega1"] = s.x[:, m.n_q + m.j]
+        win = o["F_mesh"][np.arange(1, n + 1)[:, None] * 16 - np.arange(17)[None, :]]
+        o = {k: v[::16] for k, v in o.items()}
+        o["F_mesh_max"] = np.concatenate([[np.nan], win.max(axis=1)])
+        o["F_mesh_min"] = np.concatenate([[np.nan], win.min(axis=1)])
+        return o
+
+    ref = outputs(ReducedTrain(TrainParams(), rtol=1e-12, atol=1e-12))
+    full = outputs(CompleteTrain(TrainParams(), rtol=1e-12, atol=1e-12))
+    np.testing.assert_allclose(r["time"], np.arange(n + 1) * TM, rtol=0, atol=1e-12 * TM)
+    for k, (sc, c) in DEFAULT_BOUNDS.items():
+        err = np.nanmax(np.abs(r[k] - ref[k])) / scale[sc]
+        model = np.nanmax(np.abs(full[k] - ref[k])) / scale[sc]
+        assert err <= c * tol, (k, err, c * tol)
+        assert 100 * c * tol <= model, (k, c * tol, model)
 
 
 def test_rollback_replays_bit_for_bit(open_fmu, fmu_path):

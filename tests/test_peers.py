@@ -235,7 +235,9 @@ def test_each_fmu_alone(engine, fmus, name):
     1.4e-6 N in libcosim on one machine, 6.8e-5 N (1.2e-7) on another, while its u1 agrees to
     1e-15. Two runs on other sub-step sequences can differ by the integrator's global error:
     about (internal steps) x rtol, ~1e3 x 1e-9 for the stiff train over these 10 steps, so the
-    forces are held to 1e-6 of the largest force. Motor and Load agree exactly."""
+    forces are held to 1e-6 of the largest force. Motor and Load agree exactly.
+    (FlexibleTrain's default tolerance is 1e-5 since 2026-12-25, docs/fmus.md: the bounds
+    held unchanged there, libcosim and Ecos, both backends, 2026-12-25.)"""
     path = fmus.paths[name]
     units = dict(_outputs(path, with_units=True))
     outs = list(units)

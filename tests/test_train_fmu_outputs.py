@@ -11,10 +11,12 @@ Exactness against independent routes (same kernels):
   incommensurate with the mesh period;
 * the crossings equal the event crossings of one direct ``ReducedTrain.simulate`` with
   ``mesh_section_event`` (one integration instead of one per step): to the integrator
-  tolerance (rtol = atol = 1e-9; both integrate with Radau IIA, the FMU stopping at every
+  tolerance (rtol = atol = 1e-9 set in both, the FMU's default being 1e-5 since it runs
+  faster than real time, docs/fmus.md; both integrate with Radau IIA, the FMU stopping at every
   communication point, the direct run not; measured 3e-12 T_M, 2e-10 Cr, 3e-13 of omega1
   over 40 mesh periods; with DOP853 in the FMU before issue 27: 2e-13 T_M, 5e-13 Cr);
-* F_mesh_max / F_mesh_min at a step of T_M with mesh_samples = 16 (samples at t + j T_M/16
+* F_mesh_max / F_mesh_min at a step of T_M with mesh_samples = 16 (rtol = atol = 1e-9;
+  samples at t + j T_M/16
   from the collocation polynomials of the Radau IIA steps) equal the extremes of F_mesh read
   at the ends of a run at step T_M/16 (the same instants, reached as step ends) to the
   interpolation error, O(h^4) in the integrator step h (the degree-3 polynomial): GearPair6's
@@ -24,7 +26,8 @@ Exactness against independent routes (same kernels):
 
 Direct mode (``mode = "direct"``: one ReducedTrain integration of the same drivetrain) gives
 the FMU's columns; with constant torques (the zero-order hold exact) equal to the
-integrator tolerance.
+integrator tolerance. The co-simulations here set rtol = atol = 1e-9 (their bounds and
+measurements are at that tolerance; the coupling error must dominate the integrator's).
 
 Validation of the co-simulation (Motor law 2 + FlexibleTrain + Load M20 + a omega^2, both
 torques depending on the speeds the train computes): the zero-order hold makes the coupling
@@ -60,6 +63,10 @@ def fmu_path(fmu_path, backend):
     return lambda name, other=None: fmu_path(name, other or backend)
 
 
+#: the tolerance the comparisons with direct runs are made at (the FMU's default is 1e-5)
+TIGHT = {"rtol": 1e-9, "atol": 1e-9}
+
+
 def _run(fmu_path, step, stop, output, **start):
     return simulate_fmu(str(fmu_path("FlexibleTrain")), stop_time=stop, output_interval=step,
                         output=output, start_values=start)
@@ -73,7 +80,7 @@ def test_section_count_follows_the_mesh_angle(fmu_path):
 
 
 def test_section_crossings_equal_direct_event_crossings(fmu_path):
-    r = _run(fmu_path, 0.7 * TM, PERIODS * TM, SECTION)
+    r = _run(fmu_path, 0.7 * TM, PERIODS * TM, SECTION, **TIGHT)
     n = np.rint(r["n_section"]).astype(int)
     new = np.flatnonzero(np.diff(n) == 1) + 1               # points that carry a new crossing
     assert np.all(np.diff(n) <= 1) and len(new) == n[-1]    # step < T_M: none missed
@@ -99,8 +106,8 @@ def test_section_crossings_equal_direct_event_crossings(fmu_path):
 
 def test_mesh_force_extremes_over_a_step_equal_fine_step_samples(fmu_path):
     coarse = _run(fmu_path, TM, PERIODS * TM, ["F_mesh", "F_mesh_max", "F_mesh_min",
-                                               "contact_loss"], mesh_samples=16)
-    fine = _run(fmu_path, TM / 16, PERIODS * TM, ["F_mesh"])
+                                               "contact_loss"], mesh_samples=16, **TIGHT)
+    fine = _run(fmu_path, TM / 16, PERIODS * TM, ["F_mesh"], **TIGHT)
     assert len(fine["time"]) == 16 * PERIODS + 1 and len(coarse["time"]) == PERIODS + 1
     F = fine["F_mesh"]
     windows = np.stack([F[16 * (k - 1):16 * k + 1] for k in range(1, PERIODS + 1)])
@@ -153,7 +160,7 @@ connections = ["motor.M -> train.M1", "train.omega_motor -> motor.omega",
                "load.M -> train.M2", "train.omega_load -> load.omega"]
 [fmus.train]
 path = "{f['FlexibleTrain']}"
-parameters = {{ omega1_start = {OMEGA1!r} }}
+parameters = {{ omega1_start = {OMEGA1!r}, rtol = 1e-9, atol = 1e-9 }}
 [fmus.motor]
 path = "{f['Motor']}"
 parameters = {motor}
