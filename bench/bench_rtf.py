@@ -7,7 +7,7 @@ Run from the repository root (needs a C compiler; a few minutes with the FMU bui
 What it measures, in one run:
 
 * **FMU cases**: the native ``GearPair6`` (default tolerance, and rtol = atol = 1e-6) and
-  ``FlexibleTrain`` (default tolerance: 1e-5 since 2026-12-25, 1e-9 before; and rtol =
+  ``FlexibleTrain`` (default tolerance: 1e-7 since 2026-12-25, 1e-9 before; and rtol =
   atol = 1e-9) are stepped by ``tests/c_host/host.c`` (compiled here
   with ``-O2``; it dlopens the FMU binary as a simulation tool does) at the communication
   step T_M = 2 pi / (n1 omega1_start), the inputs held at their start values (the nominal

@@ -3,14 +3,16 @@ FMU at its tolerance (issue 27 item 2: which tolerance the model justifies).
 
 Run from the repository root (a few minutes; builds the native FlexibleTrain unless given)::
 
-    python bench/bench_train_accuracy.py [--periods 20 100] [--fmu-dir DIR]
+    python bench/bench_train_accuracy.py [--periods 20 100] [--fmu-dir DIR] [--Omega1 0.15]
 
-The nominal scenario: the static state at omega1_start = 0.15 omega0 under the nominal
-torques, held (the FMU's start values), over ``--periods`` mesh periods T_M. What it
-compares, at the points t = k T_M / 16 (direct models) or k T_M (the FMU's communication
-points), per output: the gear centres u1, v1, u2, v2 and the journal centres xj1 .. yj2
-(displacements and their speeds), the pinion and shaft-end speeds omega1, omega_motor,
-omega_load, the mesh deflection w and the mesh force F_mesh:
+The nominal scenario: the static state at omega1_start = 0.15 omega0 (``--Omega1``) under
+the nominal torques, held (the FMU's start values), over ``--periods`` mesh periods T_M.
+What it compares, at the points t = k T_M / 16 (direct models) or k T_M (the FMU's
+communication points), per output: the gear centres u1, v1, u2, v2 and the journal centres
+xj1 .. yj2 (displacements and their speeds), the pinion and shaft-end speeds omega1,
+omega_motor, omega_load, the mesh deflection w, the mesh force F_mesh and its extremes over
+each step of T_M (16 samples), the journal forces, the section crossings (time, u1, v1,
+omega1):
 
 * **model error** (truncation of the Craig-Chang reduction, paper section 4, eqs. 22-24):
   the FMU's reduction (5 elastic modes per component, 26 DOF) against the complete FE model
@@ -18,10 +20,10 @@ omega_load, the mesh deflection w and the mesh force F_mesh:
   more modes (10, 20), each started at its own static state and integrated by Radau IIA at
   rtol = atol = 1e-12 (their integration error far below the differences);
 * **integration error**: the native FMU (Radau IIA, restarted at every doStep, as a
-  simulation tool steps it) at rtol = atol = 1e-5 .. 1e-9, at its communication points,
-  against the same 26-DOF model integrated once by DOP853 at rtol = atol = 1e-12 (an
-  independent method; its own distance to Radau IIA at 1e-12 is printed as the reference's
-  error).
+  simulation tool steps it) at rtol = atol = 1e-4 .. 1e-9, at its communication points,
+  against the same 26-DOF model integrated once by Radau IIA at rtol = atol = 1e-12; the
+  distance of DOP853 at 1e-12 (an independent method) to that reference is printed as the
+  reference's error.
 
 Errors are the largest absolute difference over the window, printed as fractions of the
 clearance Cr (displacements), of Cr omega0 (their speeds), of omega1 (rotation speeds), of
@@ -73,11 +75,15 @@ def model_outputs(m, t, x):
     return res
 
 
+#: the pinion's start speed / omega0 (--Omega1)
+OMEGA1 = [0.15]
+
+
 def simulate(m, TM, periods, sub=SUB):
     """The compared outputs at k T_M / sub, and the per-step ones (PER_STEP) at k T_M, of
     one integration from the static state with the section event located on it."""
     P = m.params.gear
-    omega1 = 0.15 * P.omega0
+    omega1 = OMEGA1[0] * P.omega0
     t = np.arange(periods * sub + 1) * TM / sub
     s = m.simulate(m.static_state(omega1), (0.0, t[-1]), t_eval=t,
                    event=m.mesh_section_event())
@@ -94,11 +100,11 @@ def simulate(m, TM, periods, sub=SUB):
     return o, step
 
 
-def fmu_outputs(path, TM, periods, tol):
-    """The native FMU stepped at T_M with rtol = atol = tol: the compared outputs at its
-    communication points (the journals and speeds from its coordinates q, q_dot), and the
-    per-step ones (the section values by crossing: NaN for a crossing that a step with two
-    left out)."""
+def fmu_outputs(path, TM, periods, tol, omega1):
+    """The native FMU started at omega1 [rad/s] and stepped at T_M with rtol = atol = tol:
+    the compared outputs at its communication points (the journals and speeds from its
+    coordinates q, q_dot), and the per-step ones (the section values by crossing: NaN for
+    a crossing that a step with two left out)."""
     sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1] / "tests"))
     from helpers import open_slave
     from gearfmu.fmus._train import coordinate_names
@@ -113,7 +119,8 @@ def fmu_outputs(path, TM, periods, tol):
     cd = [vr[f"q_dot[{names.index(c) + 1}]"] for c in FMU_COORD.values()]
     s.setupExperiment(startTime=0.0)
     s.enterInitializationMode()
-    s.setReal([vr["rtol"], vr["atol"]], [tol, tol])
+    s.setReal([vr["rtol"], vr["atol"], vr["omega1_start"]],
+              [tol, tol, omega1])
     s.exitInitializationMode()
     rows, n_sec = [], []
     for k in range(periods + 1):
@@ -142,8 +149,8 @@ def fmu_outputs(path, TM, periods, tol):
 
 def scales(P, TM):
     F = P.M1.M0 / P.R1
-    return {"Cr": P.clearance, "Cr w0": P.clearance * P.omega0, "omega1": 0.15 * P.omega0,
-            "F": F, "T_M": TM}
+    return {"Cr": P.clearance, "Cr w0": P.clearance * P.omega0,
+            "omega1": OMEGA1[0] * P.omega0, "F": F, "T_M": TM}
 
 
 def window(r, periods, per_tm=SUB, stride=1):
@@ -175,13 +182,16 @@ def main(argv=None) -> int:
     ap.add_argument("--fmu-dir", help="take FlexibleTrain.fmu from here instead of building it")
     ap.add_argument("--modes", type=int, nargs="+", default=[10, 20],
                     help="elastic modes per component of the finer reductions")
+    ap.add_argument("--Omega1", type=float, default=0.15,
+                    help="start speed of the pinion / omega0 (the FMU's omega1_start)")
     a = ap.parse_args(argv)
+    OMEGA1[0] = a.Omega1
     from gearfmu.models.train import CompleteTrain, ReducedTrain, TrainParams
 
     TP = TrainParams()
     P = TP.gear
     m5 = ReducedTrain(TP, n_modes=5, rtol=1e-12, atol=1e-12)
-    TM = m5.mesh_period(0.15 * P.omega0)
+    TM = m5.mesh_period(a.Omega1 * P.omega0)
     N = max(a.periods)
     with tempfile.TemporaryDirectory(prefix="bench-acc-") as tmp:
         if a.fmu_dir:
@@ -197,7 +207,7 @@ def main(argv=None) -> int:
                 for n in a.modes}
         fine["complete FE (170 DOF)"] = simulate(CompleteTrain(TP, rtol=1e-12, atol=1e-12),
                                                  TM, N)
-        fmu = {tol: fmu_outputs(path, TM, N, tol) for tol in TOLERANCES}
+        fmu = {tol: fmu_outputs(path, TM, N, tol, a.Omega1 * P.omega0) for tol in TOLERANCES}
     for periods in a.periods:
         ref = window(ref5, periods)
         rows = {f"model: 5 modes vs {k}": errors(ref, window(v, periods), window(v, periods),

@@ -61,9 +61,10 @@ SECTION_AUX = {"u1": 0, "v1": 1, "u2": 2, "v2": 3}
 
 
 #: the start value of rtol and atol (Radau IIA): the integration error at it is at most
-#: 1/500 of the error of the CMS reduction itself (5 modes against the complete FE model) in
-#: every output, measured by bench/bench_train_accuracy.py (docs/fmus.md); 1e-9 stays settable
-TOLERANCE = 1e-5
+#: 1/350 of the error of the CMS reduction itself (5 modes against the complete FE model) in
+#: every output at Omega1 = 0.03 .. 0.2, measured by bench/bench_train_accuracy.py
+#: (docs/fmus.md; 1e-5 and 1e-6 are not enough at Omega1 = 0.05); 1e-9 stays settable
+TOLERANCE = 1e-7
 
 
 def train_parameter_table():

@@ -41,7 +41,7 @@ def test_validate_and_ports(fmu_path):
 
 
 def test_equals_direct_reduced_train(fmu_path):
-    """The FMU and the direct model, both at rtol = atol = 1e-9 (the FMU's default is looser:
+    """The FMU and the direct model, both at rtol = atol = 1e-9 (the FMU's default is 1e-7:
     test_default_tolerance_against_the_reduction_error), to 1e-7 Cr and 1e-7 of the speed:
     100x the tolerance, the global error of both runs (the FMU restarting at every step)."""
     r = simulate_fmu(str(fmu_path("FlexibleTrain")), stop_time=8 * TM, output_interval=TM / 8,
@@ -55,28 +55,37 @@ def test_equals_direct_reduced_train(fmu_path):
     assert np.abs(r["omega_motor"] - o["omega_motor"]).max() < 1e-7 * OM
 
 
-#: outputs of test_default_tolerance_against_the_reduction_error: each one's scale (Cr,
-#: omega1 or the static tooth load F) and the bound on the FMU's error at its default
-#: tolerance, in units of that tolerance: 5x the error bench/bench_train_accuracy.py measured
-#: there over 20 T_M (u1 3.8e-8, v1 6.0e-8, u2 2.7e-9, v2 1.3e-8, w 1.9e-7 Cr; omega1
-#: 5.2e-10, omega_motor 4.9e-10 omega1; F_mesh 7.0e-7 F; the step extremes, from the
-#: collocation polynomials with their O(h^4) interpolation error, F_mesh_max 1.8e-5 and
-#: F_mesh_min 6.0e-6 F). The error shrinks with the tolerance, but not in proportion (u1:
-#: 0.004 tol at 1e-5, 0.65 tol at 1e-9), so the bounds hold at the default only.
-DEFAULT_BOUNDS = {"u1": ("Cr", 0.02), "v1": ("Cr", 0.03), "u2": ("Cr", 0.0015),
-                  "v2": ("Cr", 0.007), "w": ("Cr", 0.1), "omega1": ("omega1", 2.6e-4),
-                  "omega_motor": ("omega1", 2.5e-4), "F_mesh": ("F", 0.35),
-                  "F_mesh_max": ("F", 9.0), "F_mesh_min": ("F", 3.0)}
+#: outputs of test_default_tolerance_against_the_reduction_error, per start speed Omega1:
+#: each one's scale (Cr, omega1 or the static tooth load F) and the bound on the FMU's error
+#: at its default tolerance, in units of that tolerance: 5x the error that
+#: bench/bench_train_accuracy.py measured there over 20 T_M (Omega1 = 0.15: u1 4.8e-9, v1
+#: 2.0e-9, u2 5.2e-10, v2 4.8e-10, w 5.4e-9 Cr; omega1, omega_motor 1.5e-11 omega1; F_mesh
+#: 2.4e-8 F; the step extremes, from the collocation polynomials with their O(h^4)
+#: interpolation error, F_mesh_max 7.9e-7 and F_mesh_min 1.9e-7 F. Omega1 = 0.05: u1
+#: 2.3e-7, v1 6.3e-7, u2 7.5e-8, v2 2.6e-8, w 1.0e-7 Cr; omega1 4.1e-9, omega_motor 5.2e-9
+#: omega1; F_mesh 3.3e-6, F_mesh_max 3.9e-6, F_mesh_min 1.0e-6 F). The error shrinks with
+#: the tolerance, but not in proportion, so the bounds hold at the default only.
+DEFAULT_BOUNDS = {
+    0.15: {"u1": ("Cr", 0.25), "v1": ("Cr", 0.1), "u2": ("Cr", 0.026), "v2": ("Cr", 0.024),
+           "w": ("Cr", 0.27), "omega1": ("omega1", 7.5e-4), "omega_motor": ("omega1", 7.5e-4),
+           "F_mesh": ("F", 1.2), "F_mesh_max": ("F", 40.0), "F_mesh_min": ("F", 9.5)},
+    0.05: {"u1": ("Cr", 11.5), "v1": ("Cr", 31.5), "u2": ("Cr", 3.75), "v2": ("Cr", 1.3),
+           "w": ("Cr", 5.0), "omega1": ("omega1", 0.2), "omega_motor": ("omega1", 0.26),
+           "F_mesh": ("F", 165.0), "F_mesh_max": ("F", 195.0), "F_mesh_min": ("F", 50.0)}}
 
 
-def test_default_tolerance_against_the_reduction_error(fmu_path, backend):
-    """The FMU at its default tolerance (rtol = atol = 1e-5, fmus/_train.py TOLERANCE),
-    stepped at T_M over 20 mesh periods of the nominal scenario: its outputs against the
-    same reduction integrated once at rtol = atol = 1e-12 within DEFAULT_BOUNDS (the
-    measured error/tolerance relation), and those bounds at most 1/100 of the error of the
-    reduction itself in every output (5 modes against the complete FE model, 170 DOF, also
-    at 1e-12; measured 1.2e-5 .. 2.9e-3 Cr, 1.8e-6 .. 8.6e-6 omega1, 0.09 .. 0.15 F): why the
-    default may be this loose (docs/fmus.md). The step extremes F_mesh_max / F_mesh_min are
+@pytest.mark.parametrize("Omega1", sorted(DEFAULT_BOUNDS))
+def test_default_tolerance_against_the_reduction_error(fmu_path, backend, Omega1):
+    """The FMU at its default tolerance (rtol = atol = 1e-7, fmus/_train.py TOLERANCE),
+    started at Omega1 (0.15: its start value; 0.05: the low end of the shipped speed sweep,
+    where the integration error is largest) and stepped at T_M over 20 mesh periods under
+    the nominal torques: its outputs against the same reduction integrated once at rtol =
+    atol = 1e-12 within DEFAULT_BOUNDS (the measured error), and those bounds at most 1/100
+    of the error of the reduction itself in every output (5 modes against the complete FE
+    model, 170 DOF, also at 1e-12; measured at 0.15: 1.2e-5 .. 2.9e-3 Cr, 1.8e-6 .. 8.6e-6
+    omega1, 0.09 .. 0.15 F; at 0.05: 1.0e-4 .. 2.2e-3 Cr, 1.6e-5 .. 1.9e-5 omega1, 0.015 ..
+    0.079 F): why the default may be this loose, and not looser (at 1e-5 the error at 0.05
+    is up to 9x the model's, docs/fmus.md). The step extremes F_mesh_max / F_mesh_min are
     the maxima of the reference at the FMU's mesh_samples = 16 points per step."""
     if backend != "native":
         pytest.skip("the backends are the same bits (test_native_equals_pythonfmu)")
@@ -86,16 +95,20 @@ def test_default_tolerance_against_the_reduction_error(fmu_path, backend):
     path = fmu_path("FlexibleTrain")
     start = {v.name: v.start for v in _md(str(path)).modelVariables}
     tol = float(start["rtol"])
-    assert tol == float(start["atol"]) == 1e-5
+    assert tol == float(start["atol"]) == 1e-7
     n = 20
-    names = list(DEFAULT_BOUNDS)
-    r = simulate_fmu(str(path), stop_time=n * TM, output_interval=TM, output=names)
+    bounds = DEFAULT_BOUNDS[Omega1]
+    names = list(bounds)
     P = TrainParams().gear
-    scale = {"Cr": CR, "omega1": OM, "F": P.M1.M0 / P.R1}
-    t = np.arange(16 * n + 1) * TM / 16
+    om = Omega1 * P.omega0
+    tm = 2 * math.pi / (P.n1 * om)
+    r = simulate_fmu(str(path), stop_time=n * tm, output_interval=tm, output=names,
+                     start_values={"omega1_start": om})
+    scale = {"Cr": CR, "omega1": om, "F": P.M1.M0 / P.R1}
+    t = np.arange(16 * n + 1) * tm / 16
 
     def outputs(m):
-        s = m.simulate(m.static_state(OM), (0, t[-1]), t_eval=t)
+        s = m.simulate(m.static_state(om), (0, t[-1]), t_eval=t)
         o = m.outputs(s.t, s.x)
         o["omega1"] = s.x[:, m.n_q + m.j]
         win = o["F_mesh"][np.arange(1, n + 1)[:, None] * 16 - np.arange(17)[None, :]]
@@ -106,8 +119,8 @@ def test_default_tolerance_against_the_reduction_error(fmu_path, backend):
 
     ref = outputs(ReducedTrain(TrainParams(), rtol=1e-12, atol=1e-12))
     full = outputs(CompleteTrain(TrainParams(), rtol=1e-12, atol=1e-12))
-    np.testing.assert_allclose(r["time"], np.arange(n + 1) * TM, rtol=0, atol=1e-12 * TM)
-    for k, (sc, c) in DEFAULT_BOUNDS.items():
+    np.testing.assert_allclose(r["time"], np.arange(n + 1) * tm, rtol=0, atol=1e-12 * tm)
+    for k, (sc, c) in bounds.items():
         err = np.nanmax(np.abs(r[k] - ref[k])) / scale[sc]
         model = np.nanmax(np.abs(full[k] - ref[k])) / scale[sc]
         assert err <= c * tol, (k, err, c * tol)

@@ -236,8 +236,8 @@ def test_each_fmu_alone(engine, fmus, name):
     1e-15. Two runs on other sub-step sequences can differ by the integrator's global error:
     about (internal steps) x rtol, ~1e3 x 1e-9 for the stiff train over these 10 steps, so the
     forces are held to 1e-6 of the largest force. Motor and Load agree exactly.
-    (FlexibleTrain's default tolerance is 1e-5 since 2026-12-25, docs/fmus.md: the bounds
-    held unchanged there, libcosim and Ecos, both backends, 2026-12-25.)"""
+    (FlexibleTrain's default tolerance is 1e-7 since 2026-12-25, docs/fmus.md: the bounds
+    held unchanged there, libcosim and Ecos, both backends, 2026-12-25; also at 1e-5.)"""
     path = fmus.paths[name]
     units = dict(_outputs(path, with_units=True))
     outs = list(units)

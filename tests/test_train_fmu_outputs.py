@@ -11,8 +11,8 @@ Exactness against independent routes (same kernels):
   incommensurate with the mesh period;
 * the crossings equal the event crossings of one direct ``ReducedTrain.simulate`` with
   ``mesh_section_event`` (one integration instead of one per step): to the integrator
-  tolerance (rtol = atol = 1e-9 set in both, the FMU's default being 1e-5 since it runs
-  faster than real time, docs/fmus.md; both integrate with Radau IIA, the FMU stopping at every
+  tolerance (rtol = atol = 1e-9 set in both, the FMU's default being 1e-7, docs/fmus.md;
+  both integrate with Radau IIA, the FMU stopping at every
   communication point, the direct run not; measured 3e-12 T_M, 2e-10 Cr, 3e-13 of omega1
   over 40 mesh periods; with DOP853 in the FMU before issue 27: 2e-13 T_M, 5e-13 Cr);
 * F_mesh_max / F_mesh_min at a step of T_M with mesh_samples = 16 (rtol = atol = 1e-9;
@@ -63,7 +63,7 @@ def fmu_path(fmu_path, backend):
     return lambda name, other=None: fmu_path(name, other or backend)
 
 
-#: the tolerance the comparisons with direct runs are made at (the FMU's default is 1e-5)
+#: the tolerance the comparisons with direct runs are made at (the FMU's default is 1e-7)
 TIGHT = {"rtol": 1e-9, "atol": 1e-9}
 
 
