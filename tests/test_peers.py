@@ -236,15 +236,16 @@ def test_each_fmu_alone(engine, fmus, name):
     1e-15. Two runs on other sub-step sequences can differ by the integrator's global error:
     about (internal steps) x rtol, ~1e3 x 1e-9 for the stiff train over these 10 steps, so the
     forces are held to 1e-6 of the largest force. Motor and Load agree exactly.
-    (FlexibleTrain's default tolerance is 1e-7 since 2026-12-25, docs/fmus.md: the bounds
-    held unchanged there, libcosim and Ecos, both backends, 2026-12-25; also at 1e-5.)"""
+    FlexibleTrain runs at rtol = atol = 1e-9 here (its default is 1e-7 since 2026-12-25,
+    docs/fmus.md): the tolerance these bounds were measured and reasoned at."""
     path = fmus.paths[name]
     units = dict(_outputs(path, with_units=True))
     outs = list(units)
+    params = {"rtol": 1e-9, "atol": 1e-9} if name == "FlexibleTrain" else {}
     res = _run(dict(engine=engine, route="api", step=ALONE_STEP, steps=ALONE_STEPS,
-                    components=[{"name": "x", "path": str(path), "parameters": {}}],
+                    components=[{"name": "x", "path": str(path), "parameters": params}],
                     read=[f"x.{v}" for v in outs]))
-    rec = simulate([ComponentSpec("x", path, {})], options=MasterOptions(
+    rec = simulate([ComponentSpec("x", path, params)], options=MasterOptions(
         step=ALONE_STEP, stop=ALONE_STEPS * ALONE_STEP), record=[f"x.{v}" for v in outs])
     assert res["time"] == pytest.approx(ALONE_STEPS * ALONE_STEP, rel=1e-12)
     want = {v: float(rec[f"x.{v}"][-1]) for v in outs}

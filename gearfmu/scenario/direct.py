@@ -255,8 +255,9 @@ def _run_direct_train(scenario, train, *, progress: bool = True):
     P0 = train_params_from_values(vals)
     M1, M2 = _laws(scenario, train, vals)
     P = P0.replace(gear=P0.gear.replace(M1=M1, M2=M2))
-    # the FlexibleTrain FMU's integrator (DOP853 on both backends), so that direct mode is the
-    # co-simulation's reference at the same tolerance
+    # DOP853 at the FlexibleTrain FMU's tolerances (the FMU steps Radau IIA: the two agree to
+    # the tolerance, tests/test_radau5.py), so that direct mode is the co-simulation's
+    # reference by an independent method at the same tolerance
     kw = dict(n_modes=int(vals["n_modes"]), rtol=vals["rtol"], atol=vals["atol"],
               method="dop853")
     model = ReducedTrain(P, **kw)
