@@ -156,15 +156,18 @@ def test_the_compile_lock_excludes_other_processes(tmp_path):
     assert not cache.exists()                   # the lock made no file in the cache folder
 
 
-def test_a_compile_child_over_its_cpu_limit_is_a_build_error(tmp_path):
+def test_a_compile_child_over_its_cpu_limit_is_a_build_error(tmp_path, monkeypatch):
     """The compile child runs under RLIMIT_CPU = ``timeout`` CPU seconds (a loaded machine
     stretches its wall time, not its CPU time): a 1 s limit stops a real compile (importing
-    numba and the kernels alone takes more) with a BuildError naming the limit."""
+    numba and the kernels alone takes more) with a BuildError naming the limit. The wall
+    limit is lifted to 600 s here: at WALL_FACTOR x 1 s = 4 s, a loaded machine reached the
+    wall limit before the child had used its CPU second (a full suite at load ~10)."""
     import sys
 
     from gearfmu.errors import BuildError
     if sys.platform == "win32":
         pytest.skip("no RLIMIT_CPU on Windows: only the wall-time limit applies there")
+    monkeypatch.setattr(C, "WALL_FACTOR", 600.0)
     definition = Path(__file__).resolve().parent.parent / "fmus" / "GearPair6.py"
     with pytest.raises(BuildError, match=r"CPU-time limit of 1 s"):
         C._compile_in_child(definition, {"linux64": tmp_path / "x.o"}, 1.0)
