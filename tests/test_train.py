@@ -154,6 +154,26 @@ def test_rigid_rotation_balance(models):
             model.p[:] = model._pack()
 
 
+def test_rigid_rotation_is_exactly_zero_off_the_torsion(models):
+    """The rigid rotation r (``T r`` = 1 rad on every torsion DOF) has no part in the
+    lateral DOFs nor in the interface-fixed modes: exact zeros there, so that the coordinate
+    outputs ``q_k = l_k z_k + r_k phi1`` of those coordinates do not grow with the unbounded
+    angle phi1 (lstsq left ~1e-13 on them: 1e-7 of a coordinate after 1e6 rad, ~30 min at
+    the nominal speed). Non-zero only on the rigid rotation mode ``qR3`` and the gear
+    torsion of each component (reduced), on the torsion DOFs (complete); ``T r`` equals the
+    rotation to the round-off of the eigenvector basis (1e-10)."""
+    reduced = models["reduced"]
+    names = reduced.A.coord_names + reduced.C.coord_names
+    assert [names[k] for k in np.flatnonzero(reduced.r)] == [
+        "A.qR3", "A.gear.tz", "C.qR3", "C.gear.tz"]
+    complete = models["complete"]
+    tz = np.array([nm.endswith("tz") for nm in complete.A.coord_names + complete.C.coord_names])
+    assert np.all(complete.r[~tz] == 0.0) and np.all(complete.r[tz] != 0.0)
+    for model in models.values():
+        for comp in (model.A, model.C):
+            assert np.abs(comp.T @ comp.r_rot - comp.fe.rotation()).max() < 1e-10
+
+
 def test_static_state_is_equilibrium_and_models_agree():
     gear = P0.replace(k_cos=(), e_cos=())
     tp = TrainParams(gear=gear)

@@ -153,8 +153,13 @@ class _Component:
             self.coord_weight = cw
             self.bidx = red.boundary_coords
         self.n = self.T.shape[1]
-        # rigid rotation (unit torsion) in q: T r = 1 on every torsion DOF
-        self.r_rot = linalg.lstsq(self.T, fe.rotation())[0]
+        # rigid rotation (unit torsion) in q: T r = 1 on every torsion DOF. lstsq leaves
+        # round-off (~1e-13) on the coordinates that have no part in it (lateral DOFs, the
+        # interface-fixed modes): those entries would add r_k phi1, growing with the angle, to
+        # the coordinate outputs q (fmus/_train.py); they are exact zeros
+        r_rot = linalg.lstsq(self.T, fe.rotation())[0]
+        r_rot[np.abs(r_rot) <= 1e-9 * np.abs(r_rot).max()] = 0.0
+        self.r_rot = r_rot
 
     def row(self, node, comp) -> np.ndarray:
         """Physical DOF as a row over q (``u_dof = row . q``)."""
