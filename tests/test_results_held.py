@@ -116,11 +116,15 @@ def test_rattling_gearpair5_radau():
 
 
 #: ReducedTrain (Radau IIA, the method "auto" takes) at Omega1 = 0.15 from the static state
-#: over 10 mesh periods: the section times [s] and the digest of outputs and sections
+#: over 10 mesh periods: the section times [s] and the digest of outputs and sections.
+#: The digest moved once, with the rigid rotation made exactly zero off the torsion
+#: coordinates (2026-12-25): the outputs q_k changed by exactly the r_k phi1 and r_k omega1
+#: that the round-off entries r_k ~ 6e-15 had added (A.qE1: 1.16e-14 of 2.3e-9, its speed
+#: 3.7e-12 of 2.2e-6); the section times stayed within 1e-17 s
 TRAIN_T_EVENTS = np.array([0.00031347501713039, 0.00062694656677255, 0.00094037187996568,
                            0.00125376452356457, 0.00156716653571796, 0.00188060862380016,
                            0.00219406846459139, 0.00250751437741492, 0.00282093939262587])
-TRAIN_DIGEST = "118e72840b289c86d0ce0bc4"
+TRAIN_DIGEST = "224e17b174f25e301f0b4196"
 
 
 def test_reduced_train_radau_sections():
