@@ -65,3 +65,37 @@ def test_the_child_compiles_the_called_model_only_and_emits_no_jit_code(tmp_path
     assert out["emitted"] == 0                            # no machine code for the JIT
     obj = (tmp_path / "k.o").read_bytes()
     assert obj[:4] == b"\x7fELF" and out["symbols"]["calc"].encode() in obj
+
+
+PLAIN = r"""
+import json
+from numba.core.registry import cpu_target
+from numba.core.runtime import nrt
+
+from gearfmu.fmi.native import compile as C
+
+before = C.plain_reference_counts()        # in a fresh process: before numba's runtime
+nrt.rtsys.initialize(cpu_target.target_context)
+ir = nrt.rtsys.library.get_llvm_str()
+print(json.dumps({"set": before, "late": C.plain_reference_counts(),
+                  "incref": "@NRT_incref" in ir, "atomic": "atomicrmw" in ir}))
+"""
+
+
+def test_the_child_counts_references_without_atomics():
+    """The compile child builds numba's NRT_incref / NRT_decref with plain loads and stores
+    (a kernel's arrays never cross threads; the atomics were ~11 % of a FlexibleTrain step):
+    its runtime module then holds the two functions and no atomic read-modify-write (numba's
+    default module has them: the control run), and the flag is refused once the runtime is
+    built (it would not reach the kernels any more)."""
+    env = dict(os.environ, GEARFMU_NUMBA_CACHE="0")
+    proc = subprocess.run([sys.executable, "-c", PLAIN], env=env, capture_output=True,
+                          text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    out = json.loads(proc.stdout.strip().splitlines()[-1])
+    assert out == {"set": True, "late": False, "incref": True, "atomic": False}
+    control = PLAIN.replace("before = C.plain_reference_counts()", "before = True")
+    proc = subprocess.run([sys.executable, "-c", control], env=env, capture_output=True,
+                          text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert json.loads(proc.stdout.strip().splitlines()[-1])["atomic"] is True

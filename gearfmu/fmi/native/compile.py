@@ -602,10 +602,30 @@ def limit_cpu(seconds: float) -> None:
     resource.setrlimit(resource.RLIMIT_CPU, (soft, soft + 1))
 
 
+def plain_reference_counts() -> bool:
+    """Compile numba's reference counting (``NRT_incref`` / ``NRT_decref``, which the kernels
+    call for every array they pass to a function that is not inlined) with plain loads and
+    stores instead of atomic read-modify-writes (``nrtdynmod._disable_atomicity``, read when
+    numba's runtime module is built, so before the first compile of the process). A kernel's
+    arrays are its own: made by ``np.empty`` inside one kernel call, on the thread that
+    runs it, or views of the caller's buffers and constants without a reference count, so no
+    count is ever touched by two threads and the atomics buy nothing (the FlexibleTrain
+    step spent ~11 % of its time in them, a ``lock`` instruction each). For the compile
+    child only (:func:`main`): numba's JIT in that process counts the same way, and the
+    child is single-threaded. Returns whether numba has the flag (0.59-0.69 do)."""
+    from numba.core.runtime import nrt, nrtdynmod
+
+    if not hasattr(nrtdynmod, "_disable_atomicity") or nrt.rtsys._init:
+        return False
+    nrtdynmod._disable_atomicity = 1
+    return True
+
+
 def main(argv=None) -> int:
     from ..registry import load_definition
     from .spec import adapter_for
 
+    plain_reference_counts()
     args = list(argv or sys.argv[1:])
     if args and args[0].startswith("--cpu="):
         limit_cpu(float(args.pop(0).partition("=")[2]))

@@ -63,7 +63,8 @@ HIDDEN int gf_take_python_error(void) { int e = gf_python_error; gf_python_error
 
 typedef void (*gf_dtor)(void *data, size_t size, void *info);
 typedef struct {
-    size_t refct;       /* numba updates it with atomic instructions */
+    size_t refct;       /* NRT_incref / NRT_decref of the kernels: plain adds (compile.py
+                           plain_reference_counts: a kernel's arrays stay on its thread) */
     gf_dtor dtor;
     void *dtor_info;
     void *data;
