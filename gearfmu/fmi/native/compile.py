@@ -615,7 +615,7 @@ def plain_reference_counts() -> bool:
     child is single-threaded. Returns whether numba has the flag (0.59-0.69 do)."""
     from numba.core.runtime import nrt, nrtdynmod
 
-    if not hasattr(nrtdynmod, "_disable_atomicity") or nrt.rtsys._init:
+    if not hasattr(nrtdynmod, "_disable_atomicity") or getattr(nrt.rtsys, "_init", True):
         return False
     nrtdynmod._disable_atomicity = 1
     return True
