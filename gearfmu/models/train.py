@@ -310,7 +310,7 @@ class TrainModel:
                 p[off + 4:off + 8] = (np.asarray(lb.K, dtype=float) / k0).ravel()
                 p[off + 8:off + 12] = (np.asarray(lb.C, dtype=float) * w0 / k0).ravel()
         oA, oH, oB, o0 = TK.offsets(n)
-        p[oA:oH] = np.hstack([AK, AC, AG]).ravel()
+        p[oA:oH] = np.hstack([AK, AC, AG]).T.ravel()       # by columns (kernels.py)
         rw = self.rows
         hrows = {TK.R_X1: rw["xj1"] / Cr, TK.R_Y1: rw["yj1"] / Cr, TK.R_X2: rw["xj2"] / Cr,
                  TK.R_Y2: rw["yj2"] / Cr, TK.R_W: self.gw / Cr, TK.R_U1: rw["u1"] / Cr,

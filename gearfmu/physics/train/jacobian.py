@@ -61,22 +61,22 @@ def jac_train(tau, y, p, J):
     j = int(p[TP_J])
     N = 2 * n
     oA, oH, oB, o0 = offsets(n)
-    n3 = 3 * n
     Om1 = y[n + j]
     gyro = p[TP_GYRO] * Om1
     for i in range(n):
         for k in range(N):
             J[i, k] = 0.0
         J[i, n + i] = 1.0
+    nn = n * n
     for i in range(n):
-        row = oA + i * n3
+        # column k of [A_K | A_C | A_G] at oA + k n (kernels.py, parameter layout)
         for k in range(n):
-            J[n + i, k] = p[row + k]
-            J[n + i, n + k] = p[row + n + k] + gyro * p[row + 2 * n + k]
+            J[n + i, k] = p[oA + k * n + i]
+            J[n + i, n + k] = p[oA + nn + k * n + i] + gyro * p[oA + 2 * nn + k * n + i]
         if p[TP_GYRO] != 0.0:
             g = 0.0
             for k in range(n):
-                g += p[row + 2 * n + k] * y[n + k]
+                g += p[oA + 2 * nn + k * n + i] * y[n + k]
             J[n + i, n + j] += p[TP_GYRO] * g
     X1, Y1, X2, Y2, Xd1, Yd1, Xd2, Yd2, Om2 = journals(p, oH, y, n)
     dfx1, dfy1, c1 = _restoring_jac(p, TP_LB1, X1, Y1, Xd1, Yd1, Om1)

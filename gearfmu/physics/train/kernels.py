@@ -33,7 +33,8 @@ journal (:mod:`gearfmu.physics.gearpair.kernels`), bearing 1 spins at ``+Omega1`
 Parameter layout (``TP_*`` header, then arrays whose offsets depend on ``n``, see
 :func:`offsets`)::
 
-    A   (n, 3n) row-major: [A_K | A_C | A_G]
+    A   (3n, n) row-major: the columns of [A_K | A_C | A_G], each contiguous (the
+        products by columns run over contiguous memory)
     H   (NROW, n): observation rows (R_*): journal 1/2 x, y; W; gear centres u1 v1 u2 v2;
                    motor angle, load angle, driven-gear angle (rad, driven-shaft sense)
     B   (NCOL, n): input columns (C_*): bearing 1/2 x, y; mesh; motor torque; load torque
@@ -194,26 +195,26 @@ def rhs_train(tau, y, p, dy):
     M1 = torque(p, TP_T1, tau, dot(p, oH + R_TM * n, y, 0, n), dot(p, oH + R_TM * n, y, n, n))
     M2 = torque(p, TP_T2, tau, dot(p, oH + R_TL * n, y, 0, n), dot(p, oH + R_TL * n, y, n, n))
     gyro = p[TP_GYRO] * Om1
-    n3 = 3 * n
     for i in range(n):
         dy[i] = y[n + i]
         dy[n + i] = p[o0 + i]
     # [A_K | A_C] (z, z') column by column: each row's sum is accumulated in the same order
     # as a row-wise dot product (the same bits), but the rows' sums are independent, so the
-    # loop is not bound by the latency of one chain of n additions per row
+    # loop is not bound by the latency of one chain of n additions per row, and each column
+    # is contiguous in p (the inner loop vectorises)
+    nn = n * n
     for k in range(n):
         zk = y[k]
         vk = y[n + k]
+        ck = oA + k * n
         for i in range(n):
-            row = oA + i * n3
-            dy[n + i] += p[row + k] * zk + p[row + n + k] * vk
+            dy[n + i] += p[ck + i] * zk + p[ck + nn + i] * vk
     for i in range(n):
-        row = oA + i * n3
         acc = dy[n + i]
         if gyro != 0.0:
             g = 0.0
             for k in range(n):
-                g += p[row + 2 * n + k] * y[n + k]
+                g += p[oA + 2 * nn + k * n + i] * y[n + k]
             acc += gyro * g
         acc -= (p[oB + C_FX1 * n + i] * fx1 + p[oB + C_FY1 * n + i] * fy1
                 + p[oB + C_FX2 * n + i] * fx2 + p[oB + C_FY2 * n + i] * fy2)
