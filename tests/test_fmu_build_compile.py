@@ -68,34 +68,56 @@ def test_the_child_compiles_the_called_model_only_and_emits_no_jit_code(tmp_path
 
 
 PLAIN = r"""
-import json
-from numba.core.registry import cpu_target
-from numba.core.runtime import nrt
+import json, sys
+import numpy as np
+from numba import njit
+from numba.core.runtime import _nrt_python, nrt
 
 from gearfmu.fmi.native import compile as C
 
-before = C.plain_reference_counts()        # in a fresh process: before numba's runtime
-nrt.rtsys.initialize(cpu_target.target_context)
+_nrt_python.memsys_enable_stats()
+before = C.plain_reference_counts() if sys.argv[1] == "plain" else None
+
+@njit
+def first(a):                     # not inlined: the caller counts a reference to a
+    return a[0]
+
+@njit
+def calls(n):
+    s = 0.0
+    for i in range(n):
+        a = np.ones(5)
+        s += first(a)
+    return s
+
+s0 = nrt.rtsys.get_allocation_stats()
+total = calls(1000)
+s1 = nrt.rtsys.get_allocation_stats()
 ir = nrt.rtsys.library.get_llvm_str()
-print(json.dumps({"set": before, "late": C.plain_reference_counts(),
+print(json.dumps({"set": before, "late": C.plain_reference_counts(), "sum": total,
+                  "alloc": s1.mi_alloc - s0.mi_alloc, "free": s1.mi_free - s0.mi_free,
                   "incref": "@NRT_incref" in ir, "atomic": "atomicrmw" in ir}))
 """
 
 
-def test_the_child_counts_references_without_atomics():
+def _plain(mode):
+    env = dict(os.environ, GEARFMU_NUMBA_CACHE="0")
+    proc = subprocess.run([sys.executable, "-c", PLAIN, mode], env=env, capture_output=True,
+                          text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    return json.loads(proc.stdout.strip().splitlines()[-1])
+
+
+def test_the_child_counts_references_without_atomics_and_frees_every_array():
     """The compile child builds numba's NRT_incref / NRT_decref with plain loads and stores
     (a kernel's arrays never cross threads; the atomics were ~11 % of a FlexibleTrain step):
     its runtime module then holds the two functions and no atomic read-modify-write (numba's
-    default module has them: the control run), and the flag is refused once the runtime is
-    built (it would not reach the kernels any more)."""
-    env = dict(os.environ, GEARFMU_NUMBA_CACHE="0")
-    proc = subprocess.run([sys.executable, "-c", PLAIN], env=env, capture_output=True,
-                          text=True, timeout=600)
-    assert proc.returncode == 0, proc.stderr[-3000:]
-    out = json.loads(proc.stdout.strip().splitlines()[-1])
-    assert out == {"set": True, "late": False, "incref": True, "atomic": False}
-    control = PLAIN.replace("before = C.plain_reference_counts()", "before = True")
-    proc = subprocess.run([sys.executable, "-c", control], env=env, capture_output=True,
-                          text=True, timeout=600)
-    assert proc.returncode == 0, proc.stderr[-3000:]
-    assert json.loads(proc.stdout.strip().splitlines()[-1])["atomic"] is True
+    default module has them: the control run), every one of 1000 arrays passed to a function
+    that is not inlined is freed (numba's own switch ``_disable_atomicity`` frees none of
+    them: its decrement returns the old count), and the replacement is refused once the
+    runtime is built (it would not reach the kernels any more)."""
+    out = _plain("plain")
+    assert out == {"set": True, "late": False, "sum": 1000.0, "alloc": 1000, "free": 1000,
+                   "incref": True, "atomic": False}
+    control = _plain("atomic")
+    assert control["atomic"] is True and control["free"] == control["alloc"] == 1000

@@ -241,6 +241,51 @@ def test_thousand_load_free_cycles_keep_memory_bounded(fmu_path, tmp_path):
     assert b - a < 4 * 2**20, (a, b)
 
 
+_STEPS = r'''
+import resource, sys
+import fmpy
+from fmpy import read_model_description
+from fmpy.fmi2 import FMU2Slave
+path = sys.argv[1]
+md = read_model_description(path)
+d = fmpy.extract(path)
+def rss():
+    with open("/proc/self/statm") as f:
+        return int(f.read().split()[1]) * resource.getpagesize()
+s = FMU2Slave(guid=md.guid, unzipDirectory=d, modelIdentifier=md.coSimulation.modelIdentifier,
+              instanceName="c")
+s.instantiate()
+s.setupExperiment(startTime=0.0)
+s.enterInitializationMode()
+s.exitInitializationMode()
+h = float(sys.argv[2])
+marks = {}
+for k in range(3000):
+    s.doStep(k * h, h)
+    if k + 1 in (200, 3000):
+        marks[k + 1] = rss()
+s.terminate()
+s.freeInstance()
+print(marks[200], marks[3000])
+'''
+
+
+@pytest.mark.parametrize("name", ["GearPair6", "FlexibleTrain"])
+def test_thousands_of_steps_keep_memory_bounded(fmu_path, tmp_path, name):
+    """3000 steps of T_M of one instance: the resident set grows by less than 2 MB between
+    step 200 and step 3000. Each step makes its work arrays (outputs, samples, crossings:
+    kilobytes) and numba's reference counts free them (compiled without atomics,
+    gearfmu.fmi.native.compile.plain_reference_counts: a decrement that never reached zero
+    kept every one, tens of megabytes here)."""
+    script = tmp_path / "steps.py"
+    script.write_text(_STEPS)
+    r = subprocess.run([sys.executable, str(script), str(fmu_path(name)), repr(TM)],
+                       capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr[-3000:]
+    a, b = map(int, r.stdout.split())
+    assert b - a < 2 * 2**20, (a, b)
+
+
 def test_eight_instances_on_eight_threads_equal_a_serial_run(fmu_path):
     """fmpy's ctypes calls release the GIL: 8 GearPair6 instances (different M1) stepped
     concurrently on 8 threads end bit for bit where the same instances stepped one after

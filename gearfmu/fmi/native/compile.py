@@ -604,20 +604,38 @@ def limit_cpu(seconds: float) -> None:
 
 def plain_reference_counts() -> bool:
     """Compile numba's reference counting (``NRT_incref`` / ``NRT_decref``, which the kernels
-    call for every array they pass to a function that is not inlined) with plain loads and
-    stores instead of atomic read-modify-writes (``nrtdynmod._disable_atomicity``, read when
-    numba's runtime module is built, so before the first compile of the process). A kernel's
-    arrays are its own: made by ``np.empty`` inside one kernel call, on the thread that
-    runs it, or views of the caller's buffers and constants without a reference count, so no
-    count is ever touched by two threads and the atomics buy nothing (the FlexibleTrain
-    step spent ~11 % of its time in them, a ``lock`` instruction each). For the compile
-    child only (:func:`main`): numba's JIT in that process counts the same way, and the
-    child is single-threaded. Returns whether numba has the flag (0.59-0.69 do)."""
+    call for every array they pass to a function that is not inlined) with a plain load, add
+    and store instead of an atomic read-modify-write: numba's runtime module builds the two
+    from ``nrt_atomic_add`` / ``nrt_atomic_sub`` (``nrtdynmod._define_atomic_inc_dec``,
+    called when the runtime is built, so before the first compile of the process), here
+    replaced by the same functions without atomics, returning the new count as numba's do.
+    (numba's own switch ``_disable_atomicity`` returns the old count, so NRT_decref would
+    never free: not used.) A kernel's arrays are its own: made by ``np.empty`` inside one
+    kernel call, on the thread that runs it, or views of the caller's buffers and constants
+    without a count, so no count is ever touched by two threads and the atomics buy nothing
+    (the FlexibleTrain step spent ~11 % of its time in them, a ``lock`` instruction each).
+    For the compile child only (:func:`main`): numba's JIT in that process counts the same
+    way, and the child is single-threaded. Returns whether the replacement was made (numba
+    0.59-0.69 have the function; not once the runtime is built)."""
+    from llvmlite import ir
     from numba.core.runtime import nrt, nrtdynmod
 
-    if not hasattr(nrtdynmod, "_disable_atomicity") or getattr(nrt.rtsys, "_init", True):
+    if not callable(getattr(nrtdynmod, "_define_atomic_inc_dec", None)) or \
+            getattr(nrt.rtsys, "_init", True):
         return False
-    nrtdynmod._disable_atomicity = 1
+
+    def define_inc_dec(module, op, ordering):
+        word = nrtdynmod._word_type
+        fn = ir.Function(module, ir.FunctionType(word, [word.as_pointer()]),
+                         name=f"nrt_atomic_{op}")
+        [ptr] = fn.args
+        builder = ir.IRBuilder(fn.append_basic_block())
+        new = getattr(builder, op)(builder.load(ptr), ir.Constant(word, 1))
+        builder.store(new, ptr)
+        builder.ret(new)                 # the new count, as numba's atomic version returns
+        return fn
+
+    nrtdynmod._define_atomic_inc_dec = define_inc_dec
     return True
 
 
