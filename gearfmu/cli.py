@@ -379,6 +379,11 @@ def main(argv=None) -> int:
                     else "interrupted")
             print(f"gearfmu {a.cmd}: {what}; what was computed is written (summary.json: "
                   "\"complete\": false)", file=sys.stderr)
+        # an interrupt can land inside a library's constructor (numba compiling, llvmlite):
+        # the half-built object's destructor then fails when it is collected, at exit
+        # ("Exception ignored in ...", after the line above); that noise is dropped, so the
+        # line saying what happened stays the last one
+        sys.unraisablehook = lambda unraisable: None
         return 128 + getattr(e, "signum", 2)     # 130 for SIGINT (signal 2)
     except _input_errors() as e:
         print(f"gearfmu {a.cmd}: {e}", file=sys.stderr)

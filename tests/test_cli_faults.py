@@ -226,6 +226,36 @@ def test_signal_during_run(tmp_path, sig, line, reason):
         assert len(rows) - 1 == s["samples"]
 
 
+_HALF_BUILT = r"""
+import sys
+import gearfmu.commands
+from gearfmu import cli
+
+class HalfBuilt:                      # as llvmlite's ObjectRef when a signal lands in __init__
+    def __del__(self):
+        raise AttributeError("'ValueRef' object has no attribute '_as_parameter_'")
+
+def interrupted(*a, **k):
+    gearfmu.commands.left = HalfBuilt()        # collected at exit, after main returned
+    raise KeyboardInterrupt
+
+gearfmu.commands.train_modes_command = interrupted
+sys.exit(cli.main(["train-modes", "x.toml"]))
+"""
+
+
+def test_interrupt_line_stays_last_when_a_destructor_fails_at_exit(tmp_path):
+    """An interrupt that lands inside a library's constructor (numba compiling its kernels
+    when a run starts with an empty cache: llvmlite's ObjectRef) leaves an object whose
+    destructor fails when it is collected at exit: "Exception ignored in ..." came after the
+    CLI's interrupt line (test_signal_during_run failed so in a full suite). Status 130, and
+    the interrupt line is the last one of stderr."""
+    r = subprocess.run([sys.executable, "-c", _HALF_BUILT], cwd=tmp_path, capture_output=True,
+                       text=True, timeout=120)
+    assert r.returncode == 130, r.stderr
+    _one_line(r.stderr, "gearfmu train-modes: interrupted;")
+
+
 def test_sigterm_during_sweep_then_resume(tmp_path):
     """SIGTERM once the first point of the sweep is stored: status 143, one line that says
     rerun to resume, sweep.json and summary.json complete false with the reason; the rerun
