@@ -195,7 +195,8 @@ def test_one_process_loads_fmus_one_after_another(fmu_path, tmp_path):
     assert len(gp6) == 2 and gp6[0] == gp6[1] and len(gp6[0]) == 33
 
 
-_CYCLES = r'''
+#: the start of the memory scripts: the FMU extracted, the resident set size
+_RSS_HEAD = r'''
 import sys, resource
 import fmpy
 from fmpy import read_model_description
@@ -206,6 +207,9 @@ d = fmpy.extract(path)
 def rss():
     with open("/proc/self/statm") as f:
         return int(f.read().split()[1]) * resource.getpagesize()
+'''
+
+_CYCLES = _RSS_HEAD + r'''
 marks = {}
 for k in range(1000):
     s = FMU2Slave(guid=md.guid, unzipDirectory=d, modelIdentifier=md.coSimulation.modelIdentifier,
@@ -241,17 +245,7 @@ def test_thousand_load_free_cycles_keep_memory_bounded(fmu_path, tmp_path):
     assert b - a < 4 * 2**20, (a, b)
 
 
-_STEPS = r'''
-import resource, sys
-import fmpy
-from fmpy import read_model_description
-from fmpy.fmi2 import FMU2Slave
-path = sys.argv[1]
-md = read_model_description(path)
-d = fmpy.extract(path)
-def rss():
-    with open("/proc/self/statm") as f:
-        return int(f.read().split()[1]) * resource.getpagesize()
+_STEPS = _RSS_HEAD + r'''
 s = FMU2Slave(guid=md.guid, unzipDirectory=d, modelIdentifier=md.coSimulation.modelIdentifier,
               instanceName="c")
 s.instantiate()
