@@ -195,7 +195,8 @@ def test_one_process_loads_fmus_one_after_another(fmu_path, tmp_path):
     assert len(gp6) == 2 and gp6[0] == gp6[1] and len(gp6[0]) == 33
 
 
-#: the start of the memory scripts: the FMU extracted, the resident set size
+#: the start of the memory scripts: the FMU extracted, the resident set size, an instance
+#: initialised at t = 0
 _RSS_HEAD = r'''
 import sys, resource
 import fmpy
@@ -207,17 +208,20 @@ d = fmpy.extract(path)
 def rss():
     with open("/proc/self/statm") as f:
         return int(f.read().split()[1]) * resource.getpagesize()
-'''
-
-_CYCLES = _RSS_HEAD + r'''
-marks = {}
-for k in range(1000):
+def started():
     s = FMU2Slave(guid=md.guid, unzipDirectory=d, modelIdentifier=md.coSimulation.modelIdentifier,
                   instanceName="c")
     s.instantiate()
     s.setupExperiment(startTime=0.0)
     s.enterInitializationMode()
     s.exitInitializationMode()
+    return s
+'''
+
+_CYCLES = _RSS_HEAD + r'''
+marks = {}
+for k in range(1000):
+    s = started()
     s.doStep(0.0, float(sys.argv[2]))
     st = s.getFMUstate()
     s.setFMUstate(st)
@@ -246,12 +250,7 @@ def test_thousand_load_free_cycles_keep_memory_bounded(fmu_path, tmp_path):
 
 
 _STEPS = _RSS_HEAD + r'''
-s = FMU2Slave(guid=md.guid, unzipDirectory=d, modelIdentifier=md.coSimulation.modelIdentifier,
-              instanceName="c")
-s.instantiate()
-s.setupExperiment(startTime=0.0)
-s.enterInitializationMode()
-s.exitInitializationMode()
+s = started()
 h = float(sys.argv[2])
 marks = {}
 for k in range(3000):
