@@ -145,6 +145,12 @@ def test_file_size_limit_mid_run(tmp_path):
     def preexec():
         resource.setrlimit(resource.RLIMIT_FSIZE, (limit, limit))
 
+    # the same run once without the limit: with numba's disk cache still empty (a fresh
+    # checkout), the limited run would first hit the limit writing the compiled kernels
+    # there (files over 64 KiB, an OSError without a file name), not timeseries.csv
+    warm = _cli("run", _scenario(tmp_path, stop=0.01), "--out", tmp_path / "warm",
+                "--no-progress", cwd=tmp_path)
+    assert warm.returncode == 0, warm.stderr
     out = tmp_path / "o"
     r = _cli("run", _scenario(tmp_path, stop=0.01), "--out", out, "--no-progress",
              cwd=tmp_path, preexec_fn=preexec)
