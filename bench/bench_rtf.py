@@ -356,8 +356,10 @@ def radau_costs(m, y, repeat, n_op=20_000):
         wi = np.empty(mm)
         f1, fr, fi = co.GAMMA / h, co.ALPHA / h, co.BETA / h
         jac(TRAIN, 0.0, y, p, J)
-        la.decomp_real(J, n, True, f1, E1, ip1)
-        la.decomp_complex(J, n, True, fr, fi, E2r, E2i, ip2)
+        S = la.structure_array(n, True)      # the sparse path, as the integrator takes it
+        la.structure(J, n, True, S)
+        la.decomp_real(J, n, True, f1, E1, ip1, S)
+        la.decomp_complex(J, n, True, fr, fi, E2r, E2i, ip2, S)
         acc = 0.0
         for it in range(N):
             if op == 0:
@@ -365,18 +367,19 @@ def radau_costs(m, y, repeat, n_op=20_000):
                 acc += dy[n - 1]
             elif op == 1:
                 jac(TRAIN, 0.0, y, p, J)
+                la.structure(J, n, True, S)
                 acc += J[n - 1, n - 1]
             elif op == 2:
-                la.decomp_real(J, n, True, f1, E1, ip1)
-                la.decomp_complex(J, n, True, fr, fi, E2r, E2i, ip2)
+                la.decomp_real(J, n, True, f1, E1, ip1, S)
+                la.decomp_complex(J, n, True, fr, fi, E2r, E2i, ip2, S)
                 acc += E1[mm - 1, mm - 1]
             else:
                 for i in range(n):
                     r[i] = dy[i] * 1e-3
                     cr[i] = r[i]
                     ci[i] = -r[i]
-                la.solve_real(E1, ip1, J, n, True, f1, r, wr)
-                la.solve_complex(E2r, E2i, ip2, J, n, True, fr, fi, cr, ci, wr, wi)
+                la.solve_real(E1, ip1, J, n, True, f1, r, wr, S)
+                la.solve_complex(E2r, E2i, ip2, J, n, True, fr, fi, cr, ci, wr, wi, S)
                 acc += r[0] + cr[0]
         return acc
 

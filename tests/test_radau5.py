@@ -67,20 +67,21 @@ def test_lu_solves_equal_lapack():
     rng = np.random.default_rng(7)
     for n in (2, 6, 26):
         J = rng.normal(size=(n, n))
+        S0, S1 = la.structure_array(n, False), la.structure_array(n, True)   # dense path
         fr, fi = 2.5, 3.1
         r = rng.normal(size=n)
         E = np.empty((n, n))
         ip = np.empty(n, dtype=np.int64)
-        assert la.decomp_real(J, n, False, fr, E, ip) == 0
+        assert la.decomp_real(J, n, False, fr, E, ip, S0) == 0
         x = r.copy()
-        la.solve_real(E, ip, J, n, False, fr, x, np.empty(n))
+        la.solve_real(E, ip, J, n, False, fr, x, np.empty(n), S0)
         ref = np.linalg.solve(fr * np.eye(n) - J, r)
         assert np.abs(x - ref).max() < 1e-12 * np.abs(ref).max()
         Er, Ei = np.empty((n, n)), np.empty((n, n))
-        assert la.decomp_complex(J, n, False, fr, fi, Er, Ei, ip) == 0
+        assert la.decomp_complex(J, n, False, fr, fi, Er, Ei, ip, S0) == 0
         ri = rng.normal(size=n)
         xr, xi = r.copy(), ri.copy()
-        la.solve_complex(Er, Ei, ip, J, n, False, fr, fi, xr, xi, np.empty(n), np.empty(n))
+        la.solve_complex(Er, Ei, ip, J, n, False, fr, fi, xr, xi, np.empty(n), np.empty(n), S0)
         refc = np.linalg.solve((fr + 1j * fi) * np.eye(n) - J, r + 1j * ri)
         assert np.abs(xr + 1j * xi - refc).max() < 1e-12 * np.abs(refc).max()
         # second-order structure J = [[0, I], [Jx, Jv]] reduced to n/2 unknowns
@@ -90,17 +91,93 @@ def test_lu_solves_equal_lapack():
         Jso[m:] = rng.normal(size=(m, n))
         Es = np.empty((m, m))
         ips = np.empty(m, dtype=np.int64)
-        assert la.decomp_real(Jso, n, True, fr, Es, ips) == 0
+        assert la.decomp_real(Jso, n, True, fr, Es, ips, S1) == 0
         x = r.copy()
-        la.solve_real(Es, ips, Jso, n, True, fr, x, np.empty(m))
+        la.solve_real(Es, ips, Jso, n, True, fr, x, np.empty(m), S1)
         ref = np.linalg.solve(fr * np.eye(n) - Jso, r)
         assert np.abs(x - ref).max() < 1e-12 * np.abs(ref).max()
         Esr, Esi = np.empty((m, m)), np.empty((m, m))
-        assert la.decomp_complex(Jso, n, True, fr, fi, Esr, Esi, ips) == 0
+        assert la.decomp_complex(Jso, n, True, fr, fi, Esr, Esi, ips, S1) == 0
         xr, xi = r.copy(), ri.copy()
-        la.solve_complex(Esr, Esi, ips, Jso, n, True, fr, fi, xr, xi, np.empty(m), np.empty(m))
+        la.solve_complex(Esr, Esi, ips, Jso, n, True, fr, fi, xr, xi, np.empty(m), np.empty(m), S1)
         refc = np.linalg.solve((fr + 1j * fi) * np.eye(n) - Jso, r + 1j * ri)
         assert np.abs(xr + 1j * xi - refc).max() < 1e-12 * np.abs(refc).max()
+
+
+def _sparse_second_order(rng, m, density):
+    """A second-order Jacobian [[0, I], [Jx, Jv]] with sparse Jx, Jv (a strong diagonal in
+    Jv, so that the natural order passes the pivot test at moderate shifts)."""
+    n = 2 * m
+    J = np.zeros((n, n))
+    J[:m, m:] = np.eye(m)
+    for blk in (slice(0, m), slice(m, n)):
+        B = rng.normal(size=(m, m)) * (rng.random((m, m)) < density)
+        J[m:, blk] = B
+    J[m:, m:] -= 4.0 * np.eye(m)
+    return J
+
+
+def test_sparse_path_solves_equal_lapack():
+    """The sparse path (no interchanges over the recorded fill pattern, reciprocal pivots in
+    the solves) against numpy.linalg (LAPACK) for the real and the complex Newton matrix of a
+    sparse second-order Jacobian (m = 26, 5 % of Jx and of Jv non-zero; the reduced train
+    has 28 % in a block structure that fills less): relative error within 1e-12, and both
+    factorisations took the sparse path."""
+    rng = np.random.default_rng(11)
+    m = 26
+    n = 2 * m
+    J = _sparse_second_order(rng, m, 0.05)
+    S = la.structure_array(n, True)
+    la.structure(J, n, True, S)
+    assert S[la.S_USE] == 1
+    fr, fi = 3.0, 2.0
+    E = np.empty((m, m))
+    ip = np.empty(m, dtype=np.int64)
+    assert la.decomp_real(J, n, True, fr, E, ip, S) == 0 and S[la.S_REAL] == 1
+    r = rng.normal(size=n)
+    x = r.copy()
+    la.solve_real(E, ip, J, n, True, fr, x, np.empty(m), S)
+    ref = np.linalg.solve(fr * np.eye(n) - J, r)
+    assert np.abs(x - ref).max() < 1e-12 * np.abs(ref).max()
+    Er, Ei = np.empty((m, m)), np.empty((m, m))
+    assert la.decomp_complex(J, n, True, fr, fi, Er, Ei, ip, S) == 0 and S[la.S_CPLX] == 1
+    ri = rng.normal(size=n)
+    xr, xi = r.copy(), ri.copy()
+    la.solve_complex(Er, Ei, ip, J, n, True, fr, fi, xr, xi, np.empty(m), np.empty(m), S)
+    refc = np.linalg.solve((fr + 1j * fi) * np.eye(n) - J, r + 1j * ri)
+    assert np.abs(xr + 1j * xi - refc).max() < 1e-12 * np.abs(refc).max()
+
+
+def test_sparse_path_falls_back_to_partial_pivoting():
+    """A pivot below PIV_U times its column's largest entry sends the factorisation to the
+    dense partial-pivoting LU (S records it), which still solves exactly; a Jacobian with a
+    non-zero outside the recorded pattern grows the pattern (the solve stays exact)."""
+    n = 20                           # >= SPARSE_MIN
+    J = np.zeros((n, n))
+    J[0, 0] = 2.999                  # 3 I - J: pivot 1e-3 under a column entry of 1
+    J[1, 0] = -1.0
+    J[0, 1] = -1.0
+    S = la.structure_array(n, False)
+    la.structure(J, n, False, S)
+    E = np.empty((n, n))
+    ip = np.empty(n, dtype=np.int64)
+    assert la.decomp_real(J, n, False, 3.0, E, ip, S) == 0
+    assert S[la.S_REAL] == 0 and ip[0] == 1            # dense, rows interchanged
+    r = np.arange(1.0, n + 1)
+    x = r.copy()
+    la.solve_real(E, ip, J, n, False, 3.0, x, np.empty(n), S)
+    assert np.allclose(x, np.linalg.solve(3.0 * np.eye(n) - J, r), rtol=1e-13, atol=0)
+    # a well-conditioned matrix on a pattern, then a new entry outside it
+    J = -np.diag(np.arange(1.0, n + 1))
+    S = la.structure_array(n, False)
+    la.structure(J, n, False, S)
+    J[4, 1] = 0.7
+    J[1, 4] = -0.3
+    la.structure(J, n, False, S)
+    assert la.decomp_real(J, n, False, 3.0, E, ip, S) == 0 and S[la.S_REAL] == 1
+    x = r.copy()
+    la.solve_real(E, ip, J, n, False, 3.0, x, np.empty(n), S)
+    assert np.allclose(x, np.linalg.solve(3.0 * np.eye(n) - J, r), rtol=1e-13, atol=0)
 
 
 def test_singular_matrix_is_reported():

@@ -120,11 +120,15 @@ def test_rattling_gearpair5_radau():
 #: The digest moved once, with the rigid rotation made exactly zero off the torsion
 #: coordinates (2026-12-25): the outputs q_k changed by exactly the r_k phi1 and r_k omega1
 #: that the round-off entries r_k ~ 6e-15 had added (A.qE1: 1.16e-14 of 2.3e-9, its speed
-#: 3.7e-12 of 2.2e-6); the section times stayed within 1e-17 s
+#: 3.7e-12 of 2.2e-6); the section times stayed within 1e-17 s. It moved again with the
+#: sparse factorisation of the Newton matrices (_radau5_linalg, no row interchanges, so other
+#: round-off; 2026-12-25): the same 606 + 53 steps and 4249 right-hand sides, the 41 outputs
+#: and 9 section states within 3.2e-11 of each output's peak-to-peak range (the run's rtol
+#: is 1e-9), the section times within 8.3e-18 s
 TRAIN_T_EVENTS = np.array([0.00031347501713039, 0.00062694656677255, 0.00094037187996568,
                            0.00125376452356457, 0.00156716653571796, 0.00188060862380016,
                            0.00219406846459139, 0.00250751437741492, 0.00282093939262587])
-TRAIN_DIGEST = "224e17b174f25e301f0b4196"
+TRAIN_DIGEST = "b706ba137ac57075d42e448d"
 
 
 def test_reduced_train_radau_sections():

@@ -6,8 +6,9 @@ Equations II* (2nd ed.), section IV.8, and their code RADAU5:
 * **Simplified Newton** on the collocation equations, with the transformation ``T`` of
   :mod:`._radau5_coefficients` (eq. IV.8.18) that splits the ``3n`` system into one real
   system with ``gamma/h I - J`` and one complex system with ``(alpha + i beta)/h I - J``,
-  factored by the partial-pivoting LU of :mod:`._radau5_linalg` (no LAPACK; for the
-  mechanical models the second-order reduction to ``n/2`` unknowns). Starting values are
+  factored by the LU of :mod:`._radau5_linalg` (no LAPACK; for the mechanical models the
+  second-order reduction to ``n/2`` unknowns; sparse matrices such as the trains' in their
+  recorded fill pattern, :func:`._radau5_linalg.structure` after each Jacobian). Starting values are
   the previous step's collocation polynomial extrapolated (eq. IV.8.23); the iteration
   stops when ``theta/(1 - theta) ||dZ|| <= kappa Tol`` (eq. IV.8.10-8.11, RADAU5's FNEWT),
   and a slow contraction shortens the step before the iteration limit (RADAU5's DYTH rule).
@@ -104,10 +105,10 @@ def _set_pair(X, Y, M, i, x1, x2, x3):
 
 
 @jit(inline="always")
-def _err_norm(E1, ip1, J, n, so, fac1, cr, wr, scal):
+def _err_norm(E1, ip1, J, n, so, fac1, cr, wr, scal, S):
     """RADAU5's error estimate (ESTRAD): ``cr`` <- (fac1 I - J)^-1 cr with the real factors,
     then its scaled RMS norm, at least 1e-10."""
-    _la.solve_real(E1, ip1, J, n, so, fac1, cr, wr)
+    _la.solve_real(E1, ip1, J, n, so, fac1, cr, wr, S)
     err = 0.0
     for i in range(n):
         e = cr[i] / scal[i]
@@ -260,6 +261,7 @@ def _integrate(model, p, t0, y, t_end, h, atol_in, rtol_in, hmax, max_steps,
     E2i = np.empty((m, m))
     ip1 = np.empty(m, dtype=np.int64)
     ip2 = np.empty(m, dtype=np.int64)
+    S = _la.structure_array(n, so)       # the Newton matrices' sparsity (_radau5_linalg)
     Z = np.zeros((3, n))
     W = np.zeros((3, n))           # transformed stage increments (Hairer's F1, F2, F3)
     FZ = np.empty((3, n))
@@ -335,6 +337,7 @@ def _integrate(model, p, t0, y, t_end, h, atol_in, rtol_in, hmax, max_steps,
                     st = jac(model, t, y, p, J)
                 if st != 0:
                     return st, t, h, nacc, nrej, nfev, k_out, n_ev
+                _la.structure(J, n, so, S)
                 stats[ST_JAC] += 1
                 need_jac = False
                 caljac = True
@@ -343,9 +346,9 @@ def _integrate(model, p, t0, y, t_end, h, atol_in, rtol_in, hmax, max_steps,
             alphn = ALPH / h
             betan = BETA / h
             if h != h_lu:
-                ier = _la.decomp_real(J, n, so, fac1, E1, ip1)
+                ier = _la.decomp_real(J, n, so, fac1, E1, ip1, S)
                 if ier == 0:
-                    ier = _la.decomp_complex(J, n, so, alphn, betan, E2r, E2i, ip2)
+                    ier = _la.decomp_complex(J, n, so, alphn, betan, E2r, E2i, ip2, S)
                 stats[ST_LU] += 1
                 if ier != 0:          # singular Newton matrix: halve the step
                     h *= 0.5
@@ -400,8 +403,8 @@ def _integrate(model, p, t0, y, t_end, h, atol_in, rtol_in, hmax, max_steps,
                     ytmp[i] = TI11 * a1 + TI12 * a2 + TI13 * a3 - W[0, i] * fac1
                     cr[i] = TI21 * a1 + TI22 * a2 + TI23 * a3 - W[1, i] * alphn + W[2, i] * betan
                     ci[i] = TI31 * a1 + TI32 * a2 + TI33 * a3 - W[2, i] * alphn - W[1, i] * betan
-                _la.solve_real(E1, ip1, J, n, so, fac1, ytmp, wr)
-                _la.solve_complex(E2r, E2i, ip2, J, n, so, alphn, betan, cr, ci, wr, wi)
+                _la.solve_real(E1, ip1, J, n, so, fac1, ytmp, wr, S)
+                _la.solve_complex(E2r, E2i, ip2, J, n, so, alphn, betan, cr, ci, wr, wi, S)
                 newt += 1
                 stats[ST_NEWTON] += 1
                 dyno = 0.0
@@ -459,7 +462,7 @@ def _integrate(model, p, t0, y, t_end, h, atol_in, rtol_in, hmax, max_steps,
                 f2 = hee1 * Z[0, i] + hee2 * Z[1, i] + hee3 * Z[2, i]
                 ftmp[i] = f2
                 cr[i] = f2 + f0[i]
-            err = _err_norm(E1, ip1, J, n, so, fac1, cr, wr, scal)
+            err = _err_norm(E1, ip1, J, n, so, fac1, cr, wr, scal, S)
             if err >= 1.0 and (first or reject):
                 for i in range(n):
                     ytmp[i] = y[i] + cr[i]
@@ -468,7 +471,7 @@ def _integrate(model, p, t0, y, t_end, h, atol_in, rtol_in, hmax, max_steps,
                 if st == 0:
                     for i in range(n):
                         cr[i] = ci[i] + ftmp[i]
-                    err = _err_norm(E1, ip1, J, n, so, fac1, cr, wr, scal)
+                    err = _err_norm(E1, ip1, J, n, so, fac1, cr, wr, scal, S)
             if not math.isfinite(err):
                 err = 1e10
             # ---- new step size (RADAU5, Gustafsson's predictive controller)
