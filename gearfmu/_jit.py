@@ -8,11 +8,19 @@ caller (the integrator, which inlines every model's right-hand side) would survi
 in a callee in another module and run stale code. gearfmu therefore stamps every cached
 kernel with a hash of all kernel sources (:func:`kernel_source_stamp`): any change in any of
 them recompiles all of them. ``GEARFMU_NUMBA_CACHE=0`` disables the disk cache altogether.
+
+The cache is only a cache: a read or write of it that fails (a full disk, a file-size limit, a
+folder without write permission) costs a compilation, never the run. numba raises such an
+OSError into the call being compiled (its guard swallows only Windows' EACCES);
+:func:`_install_io_guard` turns it into one :class:`CacheWarning` per process, naming the
+folder and the reason.
 """
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import os
+import warnings
 from functools import lru_cache
 from pathlib import Path
 
@@ -83,8 +91,37 @@ def _install_locators():
         impl._locator_classes.insert(pos, stamped(base))
 
 
+class CacheWarning(UserWarning):
+    """numba's disk cache could not be read or written; kernels compile in memory."""
+
+
+def _install_io_guard():
+    """Make numba's cache I/O errors warnings (module docstring)."""
+    from numba.core import caching
+
+    if getattr(caching.Cache, "_gearfmu_guard", False):
+        return
+    warned = []
+
+    @contextlib.contextmanager
+    def guard(self):
+        try:
+            yield
+        except OSError as e:
+            if not warned:
+                warned.append(True)
+                warnings.warn(CacheWarning(
+                    f"numba's kernel cache in {self._cache_path} cannot be used "
+                    f"({e.strerror or e}); kernels compile in memory and the run goes on"),
+                    stacklevel=2)
+
+    caching.Cache._guard_against_spurious_io_errors = guard
+    caching.Cache._gearfmu_guard = True
+
+
 if CACHE:
     _install_locators()
+    _install_io_guard()
 
 
 def jit(fn=None, **kw):

@@ -146,8 +146,8 @@ def test_file_size_limit_mid_run(tmp_path):
         resource.setrlimit(resource.RLIMIT_FSIZE, (limit, limit))
 
     # the same run once without the limit: with numba's disk cache still empty (a fresh
-    # checkout), the limited run would first hit the limit writing the compiled kernels
-    # there (files over 64 KiB, an OSError without a file name), not timeseries.csv
+    # checkout), the limited run would also hit the limit writing the compiled kernels
+    # there (files over 64 KiB), which prints a CacheWarning (gearfmu._jit) before the line
     warm = _cli("run", _scenario(tmp_path, stop=0.01), "--out", tmp_path / "warm",
                 "--no-progress", cwd=tmp_path)
     assert warm.returncode == 0, warm.stderr

@@ -37,3 +37,39 @@ def test_changed_callee_invalidates_cached_caller(tmp_path):
     mesh = tmp_path / "gearfmu" / "physics" / "mesh.py"
     mesh.write_text(mesh.read_text().replace("        return w - b\n", "        return 2.0 * (w - b)\n", 1))
     assert _run(tmp_path) == 4.0          # the cached mesh5 was recompiled
+
+
+UNWRITABLE = textwrap.dedent("""
+    import resource, warnings
+    from gearfmu._jit import jit
+    resource.setrlimit(resource.RLIMIT_FSIZE, (2048, 2048))    # after the imports
+
+    @jit
+    def f(x):
+        return x + 1.5
+
+    with warnings.catch_warnings(record=True) as w:
+        warnings.simplefilter("always")
+        print(f(1.0), f(2.0))
+    for x in w:
+        print(type(x.message).__name__ + ":", x.message)
+""")
+
+
+def test_a_cache_that_cannot_be_written_costs_only_a_warning(tmp_path):
+    """A file-size limit of 2 KiB (a full disk behaves the same: EFBIG / ENOSPC on write)
+    makes numba's write of the compiled kernel fail. Without the guard of gearfmu._jit that
+    OSError ended the call ("File too large", no file named); now the kernel runs (the sums
+    are exact) and one CacheWarning names the cache folder and the reason."""
+    (tmp_path / "k.py").write_text(UNWRITABLE)
+    out = subprocess.run([sys.executable, "k.py"], cwd=tmp_path, capture_output=True,
+                         text=True, timeout=300,
+                         env={"PATH": "/usr/bin:/bin", "NUMBA_CACHE_DIR": str(tmp_path / "c"),
+                              "PYTHONDONTWRITEBYTECODE": "1",      # no .pyc cut at 2 KiB
+                              "PYTHONPATH": str(Path(gearfmu.__file__).parent.parent)})
+    assert out.returncode == 0, out.stderr
+    lines = out.stdout.splitlines()
+    assert lines[0] == "2.5 3.5"
+    assert len(lines) == 2 and lines[1].startswith("CacheWarning: numba's kernel cache in "
+                                                   f"{tmp_path / 'c'}")
+    assert lines[1].endswith("(File too large); kernels compile in memory and the run goes on")
