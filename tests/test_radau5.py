@@ -148,6 +148,36 @@ def test_sparse_path_solves_equal_lapack():
     assert np.abs(xr + 1j * xi - refc).max() < 1e-12 * np.abs(refc).max()
 
 
+def test_solve_pair_equals_the_two_solves_bit_for_bit():
+    """solve_pair (one pass over the shared pattern for the real and the complex system)
+    against solve_real then solve_complex: the same operations on each value in the same
+    order, so equal to the last bit, on the sparse path and (falling back) on the dense."""
+    rng = np.random.default_rng(5)
+    m = 26
+    n = 2 * m
+    for sparse in (True, False):
+        J = _sparse_second_order(rng, m, 0.05)
+        S = la.structure_array(n, True)
+        if sparse:
+            la.structure(J, n, True, S)
+        fac, fr, fi = 3.0, 2.5, 1.5
+        E1, E2r, E2i = np.empty((m, m)), np.empty((m, m)), np.empty((m, m))
+        ip1, ip2 = np.empty(m, dtype=np.int64), np.empty(m, dtype=np.int64)
+        assert la.decomp_real(J, n, True, fac, E1, ip1, S) == 0
+        assert la.decomp_complex(J, n, True, fr, fi, E2r, E2i, ip2, S) == 0
+        assert (S[la.S_REAL], S[la.S_CPLX]) == ((1, 1) if sparse else (0, 0))
+        r, rr, ri = rng.normal(size=(3, n))
+        a, ar, ai = r.copy(), rr.copy(), ri.copy()
+        w = np.empty((3, m))
+        la.solve_real(E1, ip1, J, n, True, fac, a, w[0], S)
+        la.solve_complex(E2r, E2i, ip2, J, n, True, fr, fi, ar, ai, w[1], w[2], S)
+        b, br, bi = r.copy(), rr.copy(), ri.copy()
+        la.solve_pair(E1, ip1, E2r, E2i, ip2, J, n, True, fac, fr, fi, b, br, bi, w[0], w[1],
+                      w[2], S)
+        assert a.tobytes() == b.tobytes() and ar.tobytes() == br.tobytes()
+        assert ai.tobytes() == bi.tobytes()
+
+
 def test_sparse_path_falls_back_to_partial_pivoting():
     """A pivot below PIV_U times its column's largest entry sends the factorisation to the
     dense partial-pivoting LU (S records it), which still solves exactly; a Jacobian with a

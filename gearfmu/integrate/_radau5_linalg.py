@@ -334,6 +334,83 @@ def solve_complex(Er, Ei, ip, J, n, so, fr, fi, rr, ri, wr, wi, S):
         ri[m + i] = wi[i]
 
 
+@jit
+def solve_pair(E1, ip1, E2r, E2i, ip2, J, n, so, fac, fr, fi, r, rr, ri, w, wr, wi, S):
+    """:func:`solve_real` of ``r`` (factors E1, shift ``fac``) and :func:`solve_complex` of
+    ``rr + i ri`` (factors E2, shift ``fr + i fi``), the two systems of one simplified Newton
+    iteration. When both matrices took the sparse path (second-order reduction), their
+    products, substitutions and reductions run in one pass over the shared pattern: the same
+    operations on each value in the same order (the same bits), but three independent chains
+    in each loop instead of one, so that the substitutions are not bound by the latency of a
+    single chain. ``w``, ``wr``, ``wi``: work vectors of length >= n/2."""
+    if not (so and S[S_REAL] == 1 and S[S_CPLX] == 1):
+        solve_real(E1, ip1, J, n, so, fac, r, w, S)
+        solve_complex(E2r, E2i, ip2, J, n, so, fr, fi, rr, ri, wr, wi, S)
+        return
+    m = n // 2
+    oF, oLp, oUp, oXp, oLi, oUi, oXi = _offsets(m)
+    inv = 1.0 / fac
+    d = fr * fr + fi * fi
+    ir = fr / d
+    ii = -fi / d
+    for i in range(m):
+        w[i] = 0.0
+        wr[i] = 0.0
+        wi[i] = 0.0
+    for k in range(m):                  # Jx r, Jx rr, Jx ri (as _jx_times)
+        rk = r[k]
+        rrk = rr[k]
+        rik = ri[k]
+        for a in range(S[oXp + k], S[oXp + k + 1]):
+            i = S[oXi + a]
+            jx = J[m + i, k]
+            w[i] += jx * rk
+            wr[i] += jx * rrk
+            wi[i] += jx * rik
+    for i in range(m):
+        w[i] = r[m + i] + w[i] * inv
+        ar = wr[i]
+        ai = wi[i]
+        wr[i] = rr[m + i] + ar * ir - ai * ii
+        wi[i] = ri[m + i] + ar * ii + ai * ir
+    for k in range(m):                  # forward (as _solve_sparse_real / _complex)
+        bk = w[k]
+        bkr = wr[k]
+        bki = wi[k]
+        for a in range(S[oLp + k], S[oLp + k + 1]):
+            i = S[oLi + a]
+            w[i] -= E1[i, k] * bk
+            lr = E2r[i, k]
+            li = E2i[i, k]
+            wr[i] -= lr * bkr - li * bki
+            wi[i] -= lr * bki + li * bkr
+    for i in range(m - 1, -1, -1):      # backward, reciprocal pivots
+        acc = w[i]
+        accr = wr[i]
+        acci = wi[i]
+        for a in range(S[oUp + i], S[oUp + i + 1]):
+            c = S[oUi + a]
+            acc -= E1[i, c] * w[c]
+            ur = E2r[i, c]
+            ui = E2i[i, c]
+            accr -= ur * wr[c] - ui * wi[c]
+            acci -= ur * wi[c] + ui * wr[c]
+        w[i] = acc * E1[i, i]
+        pr = E2r[i, i]
+        pi = E2i[i, i]
+        wr[i] = accr * pr - acci * pi
+        wi[i] = accr * pi + acci * pr
+    for i in range(m):                  # back to the 2m unknowns (as solve_real / _complex)
+        r[i] = (r[i] + w[i]) * inv
+        r[m + i] = w[i]
+        sr = rr[i] + wr[i]
+        si = ri[i] + wi[i]
+        rr[i] = sr * ir - si * ii
+        ri[i] = sr * ii + si * ir
+        rr[m + i] = wr[i]
+        ri[m + i] = wi[i]
+
+
 # ----------------------------------------------------------------------------- sparse path
 @jit
 def structure_array(n, so):

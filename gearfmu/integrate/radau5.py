@@ -276,6 +276,7 @@ def _integrate(model, p, t0, y, t_end, h, atol_in, rtol_in, hmax, max_steps,
     ci = np.empty(n)
     wr = np.empty(m)
     wi = np.empty(m)
+    wq = np.empty(m)
     use_ev = t_ev.shape[0] > 0
     k_out = 0
     n_ev = 0
@@ -403,8 +404,8 @@ def _integrate(model, p, t0, y, t_end, h, atol_in, rtol_in, hmax, max_steps,
                     ytmp[i] = TI11 * a1 + TI12 * a2 + TI13 * a3 - W[0, i] * fac1
                     cr[i] = TI21 * a1 + TI22 * a2 + TI23 * a3 - W[1, i] * alphn + W[2, i] * betan
                     ci[i] = TI31 * a1 + TI32 * a2 + TI33 * a3 - W[2, i] * alphn - W[1, i] * betan
-                _la.solve_real(E1, ip1, J, n, so, fac1, ytmp, wr, S)
-                _la.solve_complex(E2r, E2i, ip2, J, n, so, alphn, betan, cr, ci, wr, wi, S)
+                _la.solve_pair(E1, ip1, E2r, E2i, ip2, J, n, so, fac1, alphn, betan, ytmp, cr,
+                               ci, wq, wr, wi, S)
                 newt += 1
                 stats[ST_NEWTON] += 1
                 dyno = 0.0
