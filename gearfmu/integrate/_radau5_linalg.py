@@ -278,6 +278,28 @@ def _jx_times(J, m, rr, ri, wr, wi, cplx, S):
                 wi[i] += jx * rik
 
 
+@jit(inline="always")
+def _reduce_complex(rr, ri, wr, wi, m, i, ir, ii):
+    """Row i of the reduced complex right-hand side ``w = r2 + (Jx r1) / (fr + i fi)``
+    (``w`` holding ``Jx r1``; ``ir + i ii = 1 / (fr + i fi)``)."""
+    ar = wr[i]
+    ai = wi[i]
+    wr[i] = rr[m + i] + ar * ir - ai * ii
+    wi[i] = ri[m + i] + ar * ii + ai * ir
+
+
+@jit(inline="always")
+def _expand_complex(rr, ri, wr, wi, m, i, ir, ii):
+    """Rows i and m + i of the complex solution from the reduced one ``w = dv``:
+    ``dx = (r1 + dv) / (fr + i fi)``."""
+    sr = rr[i] + wr[i]
+    si = ri[i] + wi[i]
+    rr[i] = sr * ir - si * ii
+    ri[i] = sr * ii + si * ir
+    rr[m + i] = wr[i]
+    ri[m + i] = wi[i]
+
+
 @jit
 def solve_real(E, ip, J, n, so, fac, r, w, S):
     """Solve ``(fac I - J) x = r`` in place with the factors of :func:`decomp_real`
@@ -317,21 +339,13 @@ def solve_complex(Er, Ei, ip, J, n, so, fr, fi, rr, ri, wr, wi, S):
     ii = -fi / d
     _jx_times(J, m, rr, ri, wr, wi, True, S)
     for i in range(m):
-        ar = wr[i]
-        ai = wi[i]
-        wr[i] = rr[m + i] + ar * ir - ai * ii
-        wi[i] = ri[m + i] + ar * ii + ai * ir
+        _reduce_complex(rr, ri, wr, wi, m, i, ir, ii)
     if S[S_CPLX] == 1:
         _solve_sparse_complex(Er, Ei, m, wr, wi, S)
     else:
         lu_solve_complex(Er, Ei, m, ip, wr, wi)
     for i in range(m):
-        sr = rr[i] + wr[i]
-        si = ri[i] + wi[i]
-        rr[i] = sr * ir - si * ii
-        ri[i] = sr * ii + si * ir
-        rr[m + i] = wr[i]
-        ri[m + i] = wi[i]
+        _expand_complex(rr, ri, wr, wi, m, i, ir, ii)
 
 
 @jit
@@ -369,10 +383,7 @@ def solve_pair(E1, ip1, E2r, E2i, ip2, J, n, so, fac, fr, fi, r, rr, ri, w, wr, 
             wi[i] += jx * rik
     for i in range(m):
         w[i] = r[m + i] + w[i] * inv
-        ar = wr[i]
-        ai = wi[i]
-        wr[i] = rr[m + i] + ar * ir - ai * ii
-        wi[i] = ri[m + i] + ar * ii + ai * ir
+        _reduce_complex(rr, ri, wr, wi, m, i, ir, ii)
     for k in range(m):                  # forward (as _solve_sparse_real / _complex)
         bk = w[k]
         bkr = wr[k]
@@ -403,12 +414,7 @@ def solve_pair(E1, ip1, E2r, E2i, ip2, J, n, so, fac, fr, fi, r, rr, ri, w, wr, 
     for i in range(m):                  # back to the 2m unknowns (as solve_real / _complex)
         r[i] = (r[i] + w[i]) * inv
         r[m + i] = w[i]
-        sr = rr[i] + wr[i]
-        si = ri[i] + wi[i]
-        rr[i] = sr * ir - si * ii
-        ri[i] = sr * ii + si * ir
-        rr[m + i] = wr[i]
-        ri[m + i] = wi[i]
+        _expand_complex(rr, ri, wr, wi, m, i, ir, ii)
 
 
 # ----------------------------------------------------------------------------- sparse path
