@@ -14,9 +14,9 @@ What it measures, in one run:
   torques). CPU time of the host process (user + system, ``getrusage`` of the children),
   not wall time: the machine is shared. Each case runs twice, ``--steps`` and 2 ``--steps``
   steps after the same start; the difference divided by ``--steps`` is the CPU time of one
-  step (loading, instantiation and initialisation cancel), the best of ``--repeat`` rounds
-  over all cases. Real-time factor RTF = T_M / (CPU time per step): above 1, the FMU
-  computes faster than the motion happens (a
+  step (loading, instantiation and initialisation cancel), from the least time of each
+  run length over ``--repeat`` interleaved rounds over all cases. Real-time factor RTF =
+  T_M / (CPU time per step): above 1, the FMU computes faster than the motion happens (a
   hardware-in-the-loop figure for one core of this machine). ``--baseline-dir``: the FMUs
   of another build (e.g. an earlier commit's ``gearfmu build``) in the same rounds.
 * **Right-hand sides per step**: counted by the package's :class:`gearfmu.integrate.Integrator`
@@ -261,8 +261,12 @@ def _fmu_files(fmu, tmp):
     return binary, (d / "resources").as_uri(), md.guid, vr, start
 
 
-def host_step_cpu(host, binary, uri, guid, vr, values, h, steps, repeat):
-    """Best CPU time of one doStep of h over `repeat` pairs of runs of steps and 2 steps."""
+def host_runs_cpu(host, binary, uri, guid, vr, values, h, steps):
+    """CPU times of one run of `steps` doSteps of h and one of 2 `steps` (one round). The
+    CPU time of a step is the least time of the longer runs over the rounds minus the least
+    of the shorter, over `steps`: each least time estimates a run without the machine's
+    noise (the least of the per-round differences would pick the round whose shorter run
+    was slowed most)."""
     import resource
 
     base = ["inst:bench", "setup:0"] + [f"sr:{vr[k]}:{v!r}" for k, v in values.items()] + [
@@ -277,10 +281,7 @@ def host_step_cpu(host, binary, uri, guid, vr, values, h, steps, repeat):
             raise RuntimeError(f"host failed ({r.returncode}): {r.stdout[-2000:]}")
         return (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
 
-    best = math.inf
-    for _ in range(repeat):
-        best = min(best, (cpu(2 * steps) - cpu(steps)) / steps)
-    return best
+    return cpu(steps), cpu(2 * steps)
 
 
 def rhs_per_step(name, values, start, steps, train_method):
@@ -508,7 +509,7 @@ def main(argv=None) -> int:
             for label, name, values in cases:
                 counts[tag, label] = rhs_per_step(name, values, fmus[tag, name][4], a.steps,
                                                   method)
-        best = {}
+        runs = {}
         c_us = math.inf
         for _ in range(a.repeat):               # interleaved rounds: the load moves
             us, c_dev = c_rhs_lower_bound(tmp, a.n_rhs, 1)
@@ -517,10 +518,13 @@ def main(argv=None) -> int:
                 for tag, _, _ in sets:
                     binary, uri, guid, vr, _ = fmus[tag, name]
                     TM = counts[tag, label][1]
-                    cpu = host_step_cpu(host, binary, uri, guid, vr, values, TM, a.steps, 1)
-                    best[tag, label] = min(best.get((tag, label), math.inf), cpu)
+                    c1, c2 = host_runs_cpu(host, binary, uri, guid, vr, values, TM, a.steps)
+                    lo, hi = runs.get((tag, label), (math.inf, math.inf))
+                    runs[tag, label] = (min(lo, c1), min(hi, c2))
+        best = {k: (hi - lo) / a.steps for k, (lo, hi) in runs.items()}
     print(f"Native FMUs stepped at T_M by tests/c_host/host.c (-O2), CPU time per step "
-          f"(steps {a.steps + 1}-{2 * a.steps}), best of {a.repeat} interleaved rounds; "
+          f"(steps {a.steps + 1}-{2 * a.steps}: the least time of {a.repeat} interleaved rounds of "
+          f"{2 * a.steps} steps minus the least of {a.steps}); "
           f"nominal torques held")
     print()
     print("| case | FMUs | method | T_M | CPU per step | RTF | RHS per step | us per RHS "
