@@ -174,6 +174,31 @@ def test_rigid_rotation_is_exactly_zero_off_the_torsion(models):
             assert np.abs(comp.T @ comp.r_rot - comp.fe.rotation()).max() < 1e-10
 
 
+def test_observation_ranges_cover_the_rows_and_keep_the_sums(models):
+    """The kernels' observation rows are summed over the column range [lo, hi) of their
+    non-zero entries (physics/train/kernels.py, X): every entry outside it is exactly 0, so
+    hdot equals the dense row product bit for bit (the same terms in the same order, only
+    zeros left out), at a random state of either model."""
+    from gearfmu.physics.train import kernels as TK
+
+    rng = np.random.default_rng(3)
+    for model in models.values():
+        p = model.p
+        n = int(p[TK.TP_N])
+        oA, oH, oB, o0 = TK.offsets(n)
+        y = rng.normal(size=2 * n)
+        for r in range(TK.NROW):
+            h = p[oH + r * n:oH + (r + 1) * n]
+            lo, hi = int(p[o0 + n + 2 * r]), int(p[o0 + n + 2 * r + 1])
+            assert np.all(h[:lo] == 0.0) and np.all(h[hi:] == 0.0)
+            assert h[lo] != 0.0 and h[hi - 1] != 0.0
+            for off in (0, n):
+                dense = 0.0
+                for k in range(n):
+                    dense += h[k] * y[off + k]
+                assert TK.hdot(p, r, y, off, n) == dense
+
+
 def test_static_state_is_equilibrium_and_models_agree():
     gear = P0.replace(k_cos=(), e_cos=())
     tp = TrainParams(gear=gear)

@@ -328,6 +328,7 @@ class TrainModel:
         for k, a in cols.items():
             p[oB + k * n: oB + (k + 1) * n] = Qi @ linalg.cho_solve(Mc, a)
         p[o0:o0 + n] = Qi @ linalg.cho_solve(Mc, self.f_grav) / w0 ** 2
+        TK.write_ranges(p)
         return p
 
     # ------------------------------------------------------------------ SI <-> kernel

@@ -20,7 +20,7 @@ from gearfmu.physics.train.kernels import (
     BEARING_LINEAR, C_FX1, C_FX2, C_FY1, C_FY2, C_M1, C_M2, C_MESH, NH_MAX, R_T2, R_TL, R_TM,
     R_W, R_X1, R_X2, R_Y1, R_Y2, TP_B, TP_BMODEL, TP_CG, TP_DAMP, TP_DL, TP_E0, TP_EC, TP_ES,
     TP_GYRO, TP_J, TP_LB1, TP_LB2, TP_MODE, TP_N, TP_N1, TP_NH, TP_SIGMA, TP_T1,
-    TP_T2, dot, journals, mesh_deflection, offsets)
+    TP_T2, hdot, journals, mesh_deflection, offsets)
 
 _Z5 = (0.0, 0.0, 0.0, 0.0, 0.0)
 
@@ -102,10 +102,10 @@ def jac_train(tau, y, p, J):
     G[4, j] += -fW * de * n1 - fWd * dde * n1 * n1 * Om1 + fk * dkg * n1
     G[4, n + j] += -fWd * de * n1
     # torques
-    d1p, d1o = torque_jac(p, TP_T1, tau, dot(p, oH + R_TM * n, y, 0, n),
-                          dot(p, oH + R_TM * n, y, n, n))
-    d2p, d2o = torque_jac(p, TP_T2, tau, dot(p, oH + R_TL * n, y, 0, n),
-                          dot(p, oH + R_TL * n, y, n, n))
+    d1p, d1o = torque_jac(p, TP_T1, tau, hdot(p, R_TM, y, 0, n),
+                          hdot(p, R_TM, y, n, n))
+    d2p, d2o = torque_jac(p, TP_T2, tau, hdot(p, R_TL, y, 0, n),
+                          hdot(p, R_TL, y, n, n))
     for k in range(n):
         G[5, k] = d1p * p[oH + R_TM * n + k]
         G[5, n + k] = d1o * p[oH + R_TM * n + k]

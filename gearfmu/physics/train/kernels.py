@@ -39,10 +39,18 @@ Parameter layout (``TP_*`` header, then arrays whose offsets depend on ``n``, se
                    motor angle, load angle, driven-gear angle (rad, driven-shaft sense)
     B   (NCOL, n): input columns (C_*): bearing 1/2 x, y; mesh; motor torque; load torque
     a0  (n): gravity
+    X   (2 NROW): the column range [lo, hi) of the non-zero entries of each observation row
+        (floats holding integers; :func:`write_ranges`)
+
+The observation rows' products run over those ranges only: the same sums in the same order
+(the same bits but for the sign of a zero). The reduced train's rows have 1 to 4 non-zero
+entries of 26.
 
 Each rhs returns 0, or 1 / 2 when journal 1 / 2 reaches eps >= 1.
 """
 from __future__ import annotations
+
+import numpy as np
 
 from gearfmu._jit import jit
 from gearfmu.physics.bearing.kernels import film_force_nd
@@ -87,7 +95,18 @@ NAUX = 19
 
 def size(n: int) -> int:
     """Length of the parameter array for ``n`` coordinates."""
-    return TP_HDR + 3 * n * n + (NROW + NCOL + 1) * n
+    return TP_HDR + 3 * n * n + (NROW + NCOL + 1) * n + 2 * NROW
+
+
+def write_ranges(p) -> None:
+    """Fill the ranges X of ``p`` (module docstring) from its observation rows H."""
+    n = int(p[TP_N])
+    oA, oH, oB, o0 = offsets(n)
+    for r in range(NROW):
+        idx = np.flatnonzero(p[oH + r * n:oH + (r + 1) * n] != 0.0)
+        lo, hi = (int(idx[0]), int(idx[-1]) + 1) if idx.size else (0, 0)
+        p[o0 + n + 2 * r] = lo
+        p[o0 + n + 2 * r + 1] = hi
 
 
 @jit
@@ -99,10 +118,14 @@ def offsets(n):
     return oA, oH, oB, oB + NCOL * n
 
 
-@jit
-def dot(p, off, y, yoff, n):
+@jit(inline="always")
+def hdot(p, r, y, yoff, n):
+    """Observation row r times ``y[yoff:yoff + n]``, over the row's range (X)."""
+    oH = TP_HDR + 3 * n * n
+    oX = oH + (NROW + NCOL + 1) * n + 2 * r
+    off = oH + r * n
     acc = 0.0
-    for k in range(n):
+    for k in range(int(p[oX]), int(p[oX + 1])):
         acc += p[off + k] * y[yoff + k]
     return acc
 
@@ -110,28 +133,11 @@ def dot(p, off, y, yoff, n):
 @jit
 def journals(p, oH, y, n):
     """Journal-centre coordinates and speeds of the two bearings and the speed of shaft 2:
-    ``(X1, Y1, X2, Y2, X1', Y1', X2', Y2', Omega2)``, rows ``h`` of ``p`` times ``z`` or ``z'``.
-    The nine sums in one pass, each in the order of :func:`dot` (the same bits), so that
-    they do not wait on each other's additions."""
-    x1 = oH + R_X1 * n
-    y1 = oH + R_Y1 * n
-    x2 = oH + R_X2 * n
-    y2 = oH + R_Y2 * n
-    t2 = oH + R_T2 * n
-    X1 = Y1 = X2 = Y2 = Xd1 = Yd1 = Xd2 = Yd2 = Om2 = 0.0
-    for k in range(n):
-        z = y[k]
-        v = y[n + k]
-        X1 += p[x1 + k] * z
-        Y1 += p[y1 + k] * z
-        X2 += p[x2 + k] * z
-        Y2 += p[y2 + k] * z
-        Xd1 += p[x1 + k] * v
-        Yd1 += p[y1 + k] * v
-        Xd2 += p[x2 + k] * v
-        Yd2 += p[y2 + k] * v
-        Om2 += p[t2 + k] * v
-    return X1, Y1, X2, Y2, Xd1, Yd1, Xd2, Yd2, Om2
+    ``(X1, Y1, X2, Y2, X1', Y1', X2', Y2', Omega2)``, rows ``h`` of ``p`` times ``z`` or ``z'``
+    (:func:`hdot`)."""
+    return (hdot(p, R_X1, y, 0, n), hdot(p, R_Y1, y, 0, n), hdot(p, R_X2, y, 0, n),
+            hdot(p, R_Y2, y, 0, n), hdot(p, R_X1, y, n, n), hdot(p, R_Y1, y, n, n),
+            hdot(p, R_X2, y, n, n), hdot(p, R_Y2, y, n, n), hdot(p, R_T2, y, n, n))
 
 
 @jit
@@ -161,8 +167,8 @@ def mesh_deflection(p, y, n, j, oH):
     n1 = p[TP_N1]
     th = n1 * y[j]
     kg, dkg, _, e, de, dde = fourier2(th, p, 1.0, TP_KC, TP_KS, p[TP_E0], TP_EC, TP_ES, nh)
-    W = dot(p, oH + R_W * n, y, 0, n) - e
-    Wd = dot(p, oH + R_W * n, y, n, n) - de * n1 * y[n + j]
+    W = hdot(p, R_W, y, 0, n) - e
+    Wd = hdot(p, R_W, y, n, n) - de * n1 * y[n + j]
     return W, Wd, kg, dkg, de, dde
 
 
@@ -192,8 +198,8 @@ def rhs_train(tau, y, p, dy):
     fx2, fy2, c2 = _restoring(p, TP_LB2, X2, Y2, Xd2, Yd2, -Om2)
     if c2:
         return 2
-    M1 = torque(p, TP_T1, tau, dot(p, oH + R_TM * n, y, 0, n), dot(p, oH + R_TM * n, y, n, n))
-    M2 = torque(p, TP_T2, tau, dot(p, oH + R_TL * n, y, 0, n), dot(p, oH + R_TL * n, y, n, n))
+    M1 = torque(p, TP_T1, tau, hdot(p, R_TM, y, 0, n), hdot(p, R_TM, y, n, n))
+    M2 = torque(p, TP_T2, tau, hdot(p, R_TL, y, 0, n), hdot(p, R_TL, y, n, n))
     gyro = p[TP_GYRO] * Om1
     for i in range(n):
         dy[i] = y[n + i]
@@ -235,10 +241,10 @@ def aux_train(tau, y, p, out):
     Om1 = y[n + j]
     fx1, fy1, c1 = _restoring(p, TP_LB1, X1, Y1, Xd1, Yd1, Om1)
     fx2, fy2, c2 = _restoring(p, TP_LB2, X2, Y2, Xd2, Yd2, -Om2)
-    out[0] = dot(p, oH + R_U1 * n, y, 0, n)
-    out[1] = dot(p, oH + R_V1 * n, y, 0, n)
-    out[2] = dot(p, oH + R_U2 * n, y, 0, n)
-    out[3] = dot(p, oH + R_V2 * n, y, 0, n)
+    out[0] = hdot(p, R_U1, y, 0, n)
+    out[1] = hdot(p, R_V1, y, 0, n)
+    out[2] = hdot(p, R_U2, y, 0, n)
+    out[3] = hdot(p, R_V2, y, 0, n)
     out[4] = W
     out[5] = Wd
     out[6] = kg
@@ -247,8 +253,8 @@ def aux_train(tau, y, p, out):
     out[9] = -fy1
     out[10] = -fx2
     out[11] = -fy2
-    out[12] = dot(p, oH + R_TM * n, y, n, n)
-    out[13] = dot(p, oH + R_TL * n, y, n, n)
+    out[12] = hdot(p, R_TM, y, n, n)
+    out[13] = hdot(p, R_TL, y, n, n)
     out[14] = X1
     out[15] = Y1
     out[16] = X2
